@@ -1,0 +1,26 @@
+# The README's two commands are `make demo` and `make test`; both set up first.
+PY := .venv/bin/python
+EXAMPLE ?= examples/sphere
+
+.PHONY: setup demo test test-heavy schema bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	$(PY) -m usdfire.demo $(EXAMPLE)
+
+test: setup
+	$(PY) -m pytest -q
+
+test-heavy: setup
+	$(PY) -m pytest -q -m heavy
+
+schema: setup
+	$(PY) -m usdfire.plugin.generate
+
+bench: setup
+	$(PY) -m bench
+
+clean:
+	rm -rf out build .pytest_cache

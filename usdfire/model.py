@@ -1,0 +1,329 @@
+"""Plain solver inputs and the output sink: what flows between USD and the solvers.
+
+Nothing here imports ``pxr``. :mod:`usdfire.stage.read` builds these objects
+from a stage; the solvers (``surface``, ``flames``, ``fluid``, ``voxel``) take
+them and push their results into an :class:`OutputSink`, which
+:mod:`usdfire.stage.write` implements on a USD layer (and
+:class:`MemorySink` implements in memory, for tests).
+
+Conventions (everything solver-side):
+
+* lengths in **stage units** (``metersPerUnit`` converts; speeds read from the
+  schema in m/s are already converted to stage units per second);
+* time in **seconds** (``timeCodesPerSecond`` converts; :class:`FrameClock`
+  maps frames to both);
+* world space: transforms are applied, ``gravity`` points down the stage's
+  up axis and has magnitude 9.81 m/s² expressed in stage units/s²;
+* temperature in Kelvin.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+#: ignitionTime written for vertices the front never reached (time codes).
+NEVER_IGNITED: float = float("inf")
+
+
+@dataclass
+class StageInfo:
+    """Stage-level metadata copied to every output layer."""
+
+    path: str                    #: file path of the input layer ("" for in-memory)
+    default_prim: str            #: e.g. "World" ("" when unset)
+    up_axis: str                 #: "Y" or "Z"
+    meters_per_unit: float       #: metres per stage unit, > 0
+    time_codes_per_second: float  #: frames per second, > 0
+    start_time_code: float
+    end_time_code: float
+
+    @property
+    def up(self) -> np.ndarray:
+        """Unit up vector of the stage."""
+        return np.array([0.0, 1.0, 0.0]) if self.up_axis == "Y" else np.array([0.0, 0.0, 1.0])
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity acceleration in stage units/s² (9.81 m/s² down the up axis)."""
+        return -self.up * (9.81 / self.meters_per_unit)
+
+
+@dataclass
+class FuelMesh:
+    """A surface fuel: a world-space triangle mesh with per-vertex fuel properties.
+
+    ``points`` keeps the input mesh's vertex order, so per-vertex results can be
+    written back on an ``over`` of the input prim.
+    """
+
+    path: str                 #: prim path on the stage, e.g. "/World/Sphere"
+    name: str                 #: prim name, used for output prim names
+    points: np.ndarray        #: (V, 3) float64, world space, stage units
+    faces: np.ndarray         #: (F, 3) int64 triangles (polygons fan-triangulated)
+    density: np.ndarray       #: (V,) float64 fuel density, >= 0 (0 = nothing burns)
+    oxygen: np.ndarray        #: (V,) float64 oxygen supply factor, >= 0
+    burn_duration: float      #: seconds a point burns before it is burnt out, > 0
+    combustible: bool = True  #: False: never ignites
+    face_polygon: np.ndarray | None = None  #: (F,) index of the source polygon of each triangle
+
+    @property
+    def vertex_count(self) -> int:
+        return int(self.points.shape[0])
+
+
+@dataclass
+class FuelVolume:
+    """A volumetric fuel: a dense material-density grid in world space.
+
+    Voxel ``[i, j, k]`` has its centre at ``index_to_world @ (i, j, k, 1)``.
+    """
+
+    path: str
+    name: str
+    density: np.ndarray        #: (nx, ny, nz) float32 material density
+    index_to_world: np.ndarray  #: (4, 4) float64, column-vector convention
+    isovalue: float            #: material surface is density == isovalue
+    burn_duration: float       #: seconds
+    fuel_density: float        #: FireFuelAPI fuel density (scales the spread), >= 0
+    oxygen: float              #: oxygen supply factor, >= 0
+    combustible: bool = True
+    field_path: str = ""       #: the OpenVDBAsset the density came from
+    file_path: str = ""        #: resolved .vdb file
+
+    @property
+    def voxel_size(self) -> np.ndarray:
+        return np.linalg.norm(self.index_to_world[:3, :3], axis=0)
+
+
+@dataclass
+class Ignition:
+    """Ignition seeds projected onto the surface of their target fuel."""
+
+    path: str
+    target: str                #: prim path of the fuel it ignites
+    points: np.ndarray         #: (K, 3) seeds in world space before projection
+    surface_points: np.ndarray  #: (K, 3) closest points on the target's surface
+    faces: np.ndarray          #: (K,) triangle index of each projected seed (-1 for volumes)
+    time: float                #: ignition time, seconds
+
+
+@dataclass
+class WindBasis:
+    """One wind basis field V_i with its strength b_i(t).
+
+    ``speed_times``/``speed_values`` are the time samples of ``fire:wind:speed``
+    (seconds, stage units per second); b_i(t) interpolates them linearly and
+    holds the end values outside. Spatial evaluation lives in
+    :mod:`usdfire.flames.wind` (``evaluate``), so that the full set of wind
+    types is in one module.
+    """
+
+    path: str
+    type: str                  #: uniform | vortex | radial | turbulence | field
+    origin: np.ndarray         #: (3,) world position of the prim's origin
+    direction: np.ndarray      #: (3,) unit direction (uniform) or axis (vortex), world space
+    speed_times: np.ndarray    #: (S,) seconds
+    speed_values: np.ndarray   #: (S,) stage units / s
+    radius: float              #: falloff radius, stage units; 0 = unbounded
+    frequency: float           #: turbulence spatial frequency, 1 / stage unit
+    seed: int = 0
+    grid: np.ndarray | None = None          #: type "field": (nx, ny, nz, 3) float32 velocity
+    grid_index_to_world: np.ndarray | None = None  #: (4, 4) for ``grid``
+    field_file: str = ""
+
+    def strength(self, t: float | np.ndarray) -> np.ndarray:
+        """b_i(t): the animated speed at time ``t`` (seconds), stage units / s."""
+        if self.speed_times.size == 1:
+            return np.broadcast_to(self.speed_values[0], np.shape(t)).astype(float)
+        return np.interp(t, self.speed_times, self.speed_values)
+
+    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
+        """V_i(x, t) scaled by b_i(t): (N, 3) positions -> (N, 3) velocities."""
+        from usdfire.flames.wind import evaluate_basis
+
+        return evaluate_basis(self, np.asarray(x, dtype=np.float64), float(t))
+
+
+@dataclass
+class Look:
+    """Flame appearance (``fire:look:*``)."""
+
+    isovalue: float = 0.5
+    layer_colors: np.ndarray = field(default_factory=lambda: np.array(
+        [[1.0, 0.9, 0.6], [1.0, 0.55, 0.1], [0.8, 0.15, 0.02]]))
+    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([0.5, 1.0, 2.0]))
+    intensity: float = 1.0
+
+
+@dataclass
+class Settings:
+    """``FireSimulation`` settings, units converted (stage units, seconds)."""
+
+    path: str
+    start_time_code: float
+    end_time_code: float
+    time_codes_per_second: float
+    seed: int = 0
+    spread_speed: float = 0.05          #: stage units / s
+    spread_wind_factor: float = 1.0
+    spread_slope_factor: float = 1.0
+    flames_enabled: bool = True
+    flames_density: float = 200.0       #: flames per stage unit² (converted from per m²)
+    flames_segments: int = 8
+    flames_lifetime: float = 1.0        #: seconds
+    flames_peak_length: float = 0.2     #: stage units
+    flames_detach_rate: float = 0.1     #: 1 / s
+    fluid_enabled: bool = False
+    fluid_resolution: tuple[int, int, int] = (64, 64, 64)
+    fluid_boundary: str = "fixed"
+    fluid_viscosity: float = 0.0        #: stage units² / s
+    fluid_buoyancy: float = 1.0         #: stage units / s² per Kelvin above ambient
+    fluid_cooling: float = 1.0          #: 1 / s
+    fluid_domain_min: np.ndarray | None = None  #: (3,) world, or None = auto-fit
+    fluid_domain_max: np.ndarray | None = None
+    look: Look = field(default_factory=Look)
+
+    @property
+    def start_seconds(self) -> float:
+        return self.start_time_code / self.time_codes_per_second
+
+    @property
+    def end_seconds(self) -> float:
+        return self.end_time_code / self.time_codes_per_second
+
+
+@dataclass
+class FrameClock:
+    """The frames a simulation writes: time codes and the matching seconds."""
+
+    codes: np.ndarray    #: (T,) time codes, one per written frame
+    fps: float           #: timeCodesPerSecond
+
+    @classmethod
+    def from_range(cls, start: float, end: float, fps: float) -> "FrameClock":
+        n = int(np.floor(end - start + 1e-9)) + 1
+        return cls(codes=start + np.arange(max(n, 1), dtype=np.float64), fps=float(fps))
+
+    @property
+    def seconds(self) -> np.ndarray:
+        return self.codes / self.fps
+
+    def to_code(self, seconds: float | np.ndarray) -> np.ndarray:
+        return np.asarray(seconds, dtype=np.float64) * self.fps
+
+
+@dataclass
+class SimInputs:
+    """Everything a simulation reads from a stage."""
+
+    stage: StageInfo
+    settings: Settings
+    fuels: list[FuelMesh] = field(default_factory=list)
+    volumes: list[FuelVolume] = field(default_factory=list)
+    ignitions: list[Ignition] = field(default_factory=list)
+    winds: list[WindBasis] = field(default_factory=list)
+
+    @property
+    def gravity(self) -> np.ndarray:
+        return self.stage.gravity
+
+    @property
+    def clock(self) -> FrameClock:
+        s = self.settings
+        return FrameClock.from_range(s.start_time_code, s.end_time_code, s.time_codes_per_second)
+
+    def wind(self, x: np.ndarray, t: float) -> np.ndarray:
+        """The user wind V(x, t) = Σ b_i V_i(x, t), stage units/s (no buoyancy)."""
+        x = np.asarray(x, dtype=np.float64)
+        v = np.zeros_like(x)
+        for w in self.winds:
+            v += w(x, t)
+        return v
+
+    def ignitions_of(self, fuel_path: str) -> list[Ignition]:
+        return [ig for ig in self.ignitions if ig.target == fuel_path]
+
+
+class OutputSink(Protocol):
+    """Where solvers put their results; :mod:`usdfire.stage.write` writes them to USD.
+
+    Paths are relative to the simulation prim (e.g. ``"Fronts/Sphere"``) unless
+    they start with "/" (an input prim, for overs). ``time`` is a time code.
+    """
+
+    def curves(self, path: str, time: float, points: np.ndarray, counts: np.ndarray, *,
+               wrap: str = "nonperiodic", widths: np.ndarray | None = None,
+               uniform_primvars: dict[str, np.ndarray] | None = None) -> None:
+        """One time sample of a linear BasisCurves (points (P,3), counts (C,))."""
+
+    def points(self, path: str, time: float, points: np.ndarray, *,
+               widths: np.ndarray | None = None,
+               primvars: dict[str, np.ndarray] | None = None) -> None:
+        """One time sample of a Points prim (vertex-interpolated primvars)."""
+
+    def vertex_primvar(self, mesh_path: str, name: str, values: np.ndarray,
+                       time: float | None = None) -> None:
+        """A per-vertex float primvar on an ``over`` of an input mesh."""
+
+    def volume(self, path: str, time: float, grids: dict[str, "Grid"]) -> None:
+        """One frame of a UsdVol Volume; each grid becomes a field and a .vdb file."""
+
+    def mesh(self, path: str, time: float, points: np.ndarray, faces: np.ndarray) -> None:
+        """One time sample of a triangle mesh (e.g. a marching-cubes flame surface)."""
+
+
+@dataclass
+class Grid:
+    """A dense grid to be written as an OpenVDB grid.
+
+    ``data`` is (nx, ny, nz) for a float grid or (nx, ny, nz, 3) for a vec3
+    grid; voxel ``[i, j, k]`` is centred at ``origin + (i, j, k) * voxel_size``.
+    """
+
+    data: np.ndarray
+    voxel_size: float          #: stage units, > 0 (uniform voxels)
+    origin: np.ndarray         #: (3,) world position of voxel (0, 0, 0)'s centre
+    grid_class: str = "fog"    #: "fog" (fogVolume) or "level_set"
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def index_to_world(self) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] *= self.voxel_size
+        m[:3, 3] = self.origin
+        return m
+
+
+@dataclass
+class MemorySink:
+    """An :class:`OutputSink` that keeps every call in memory (tests, benchmarks)."""
+
+    records: dict = field(default_factory=dict)
+
+    def _add(self, kind: str, path: str, time, payload: dict) -> None:
+        self.records.setdefault((kind, path), {})[time] = payload
+
+    def curves(self, path, time, points, counts, *, wrap="nonperiodic", widths=None,
+               uniform_primvars=None):
+        self._add("curves", path, time, dict(points=np.asarray(points), counts=np.asarray(counts),
+                                             wrap=wrap, widths=widths,
+                                             uniform_primvars=uniform_primvars or {}))
+
+    def points(self, path, time, points, *, widths=None, primvars=None):
+        self._add("points", path, time, dict(points=np.asarray(points), widths=widths,
+                                             primvars=primvars or {}))
+
+    def vertex_primvar(self, mesh_path, name, values, time=None):
+        self._add("primvar", f"{mesh_path}.{name}", time, dict(values=np.asarray(values)))
+
+    def volume(self, path, time, grids):
+        self._add("volume", path, time, dict(grids=grids))
+
+    def mesh(self, path, time, points, faces):
+        self._add("mesh", path, time, dict(points=np.asarray(points), faces=np.asarray(faces)))
+
+    def get(self, kind: str, path: str) -> dict:
+        """All time samples recorded for one output: {time: payload}."""
+        return self.records.get((kind, path), {})
