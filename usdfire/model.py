@@ -153,7 +153,7 @@ class Look:
     isovalue: float = 0.5
     layer_colors: np.ndarray = field(default_factory=lambda: np.array(
         [[1.0, 0.9, 0.6], [1.0, 0.55, 0.1], [0.8, 0.15, 0.02]]))
-    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([0.5, 1.0, 2.0]))
+    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([2.0, 1.0, 0.5]))  # innermost first
     intensity: float = 1.0
 
 

@@ -1,0 +1,78 @@
+"""Attribute, relationship and prim-type names of the usdFire schema (the public contract)."""
+
+# prim types / API schemas
+FIRE_FUEL_API = "FireFuelAPI"
+FIRE_IGNITION = "FireIgnition"
+FIRE_WIND = "FireWind"
+FIRE_SIMULATION = "FireSimulation"
+
+# FireFuelAPI
+FUEL_DENSITY = "fire:fuel:density"
+FUEL_OXYGEN = "fire:fuel:oxygen"
+FUEL_BURN_DURATION = "fire:fuel:burnDuration"
+FUEL_COMBUSTIBLE = "fire:fuel:combustible"
+FUEL_DENSITY_FIELD = "fire:fuel:densityField"
+FUEL_ISOVALUE = "fire:fuel:isovalue"
+FUEL_VOXEL_SIZE = "fire:fuel:voxelSize"
+PRIMVAR_FUEL_DENSITY = "primvars:fire:fuelDensity"
+PRIMVAR_OXYGEN = "primvars:fire:oxygen"
+
+# FireIgnition
+IGNITION_TARGET = "fire:target"
+IGNITION_POINTS = "fire:points"
+IGNITION_TIME = "fire:time"
+
+# FireWind
+WIND_TYPE = "fire:wind:type"
+WIND_DIRECTION = "fire:wind:direction"
+WIND_SPEED = "fire:wind:speed"
+WIND_RADIUS = "fire:wind:radius"
+WIND_FREQUENCY = "fire:wind:frequency"
+WIND_FILE = "fire:wind:file"
+WIND_FIELD_NAME = "fire:wind:fieldName"
+WIND_TYPES = ("uniform", "vortex", "radial", "turbulence", "field")
+
+# FireSimulation
+SIM_FUELS = "fire:fuels"
+SIM_IGNITIONS = "fire:ignitions"
+SIM_WINDS = "fire:winds"
+SIM_START = "fire:startTime"
+SIM_END = "fire:endTime"
+SIM_SEED = "fire:seed"
+SPREAD_SPEED = "fire:spread:speed"
+SPREAD_WIND_FACTOR = "fire:spread:windFactor"
+SPREAD_SLOPE_FACTOR = "fire:spread:slopeFactor"
+FLAMES_ENABLED = "fire:flames:enabled"
+FLAMES_DENSITY = "fire:flames:density"
+FLAMES_SEGMENTS = "fire:flames:segments"
+FLAMES_LIFETIME = "fire:flames:lifetime"
+FLAMES_PEAK_LENGTH = "fire:flames:peakLength"
+FLAMES_DETACH_RATE = "fire:flames:detachRate"
+FLUID_ENABLED = "fire:fluid:enabled"
+FLUID_RESOLUTION = "fire:fluid:resolution"
+FLUID_BOUNDARY = "fire:fluid:boundary"
+FLUID_BOUNDARIES = ("fixed", "periodic")
+FLUID_VISCOSITY = "fire:fluid:viscosity"
+FLUID_BUOYANCY = "fire:fluid:buoyancy"
+FLUID_COOLING = "fire:fluid:cooling"
+FLUID_AMBIENT = "fire:fluid:ambientTemperature"
+FLUID_HEAT_RATE = "fire:fluid:heatRate"
+FLUID_SMOKE_RATE = "fire:fluid:smokeRate"
+FLUID_DOMAIN_MIN = "fire:fluid:domainMin"
+FLUID_DOMAIN_MAX = "fire:fluid:domainMax"
+LOOK_ISOVALUE = "fire:look:isovalue"
+LOOK_LAYER_COLORS = "fire:look:layerColors"
+LOOK_LAYER_THRESHOLDS = "fire:look:layerThresholds"
+LOOK_INTENSITY = "fire:look:intensity"
+LOOK_EXPOSURE = "fire:look:exposure"
+
+# outputs (SCHEMA.md, "What usdfire simulate writes")
+OUT_FRONTS = "Fronts"
+OUT_FLAMES = "Flames"
+OUT_SMOKE = "Smoke"
+OUT_BURN = "Burn"
+OUT_PARTICLES = "Particles"
+OUT_FRONT_POINTS = "FrontPoints"
+PRIMVAR_IGNITION_TIME = "primvars:fire:ignitionTime"
+PRIMVAR_AGE = "primvars:fire:age"
+PRIMVAR_DETACHED = "primvars:fire:detached"
