@@ -1,0 +1,280 @@
+"""Flames over a simulation: planting, lifetimes, detachment, skeletons, output.
+
+:func:`simulate` runs every surface fuel of ``inputs`` over ``inputs.clock``
+and writes one ``<sim>/Flames`` BasisCurves sample per frame (SCHEMA.md):
+one curve of n + 1 points per live flame, root first, ``widths`` tapering
+from the root to 0 at the tip, uniform primvars ``fire:age`` (seconds since
+birth), ``fire:detached`` (bool) and ``fire:id`` (int, stable over frames, in
+birth order; handy for motion blur and for following one flame).
+
+Two ways a fuel gets flames:
+
+* **spreading fire** — ``surface_results[fuel.path].arrival_time`` exists and
+  ``fire:spread:speed > 0``: flames are born on the burning region by the
+  Poisson process of :mod:`usdfire.flames.planting` at
+  ``fire:flames:density / fire:flames:lifetime`` per stage unit² per second
+  (× local fuel density), so a steadily burning area A carries on average
+  ``density·A`` live flames. Lifetime and peak length vary ±20% per flame; a
+  flame's life is cut to the time its root has left to burn, so it reaches
+  length 0 by the time the root burns out (no flame on burnt-out parts). Each
+  flame detaches at ``fire:flames:detachRate`` per second; a detached base
+  drifts s_0 ← s_0 + Δt·V(s_0, t) (forward Euler per sub-step) and the flame
+  shrinks to 0 by its end of life.
+* **candle** — no spread (``fire:spread:speed = 0``, or no surface result for
+  the fuel): one flame per ``FireIgnition`` seed, rooted at the seed's surface
+  point, born at ``fire:time``; it grows over the first half of
+  ``fire:flames:lifetime``, burns at exactly ``fire:flames:peakLength`` (no
+  random variation) and dies over the last half-lifetime, its whole life being
+  ``fire:fuel:burnDuration``. Candle flames do not detach. Their flicker comes
+  from the wind (a ``turbulence`` FireWind).
+
+The flame wind is V = Σ b_i V_i + buoyancy·up (:func:`usdfire.flames.wind.flame_wind`);
+the buoyant rise speed defaults to sqrt(|g|·peakLength) (Froude scaling).
+
+Time: sub-steps of at most min(1/fps, lifetime/8) seconds; the spread
+population is pre-rolled from ``start − 1.2·lifetime`` so a fire already
+burning at the first frame already carries its flames. Same seed (``fire:seed``)
+→ identical output.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usdfire.flames import lifecycle, planting, skeleton, wind as windmod
+from usdfire.model import FuelMesh, OutputSink, SimInputs
+
+#: output prim (relative to the simulation prim)
+FLAMES_PATH = "Flames"
+#: largest sub-step as a fraction of the flame lifetime
+SUBSTEP_OF_LIFETIME = 1.0 / 8.0
+
+
+@dataclass
+class FlameFrame:
+    """Every live flame at one written frame."""
+
+    time_code: float
+    seconds: float
+    points: np.ndarray     #: (N, n+1, 3) skeleton particles, root first, stage units
+    ages: np.ndarray       #: (N,) seconds since birth
+    lengths: np.ndarray    #: (N,) skeleton arc length, stage units
+    detached: np.ndarray   #: (N,) bool
+    ids: np.ndarray        #: (N,) int64 stable flame id (birth order)
+    fuel: np.ndarray       #: (N,) int64 index into ``inputs.fuels``
+
+
+@dataclass
+class FlamesResult:
+    segments: int                     #: n (particles per skeleton = n + 1)
+    buoyancy: float                   #: rise speed used, stage units/s
+    frames: list[FlameFrame] = field(default_factory=list)
+
+
+@dataclass
+class Population:
+    """Structure-of-arrays state of every flame born so far and not yet dead."""
+
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    fuel: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    face: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    bary: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    birth: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    life: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    peak: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    plateau: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    detach_age: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    base: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   #: detached base
+    free: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  #: base is drifting
+    next_id: int = 0
+
+    _FIELDS = ("ids", "fuel", "face", "bary", "birth", "life", "peak", "plateau",
+               "detach_age", "base", "free")
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def add(self, fuel: int, roots: planting.Roots, life, peak, plateau, detach_age,
+            base: np.ndarray) -> None:
+        n = len(roots)
+        if n == 0:
+            return
+        new = dict(ids=np.arange(self.next_id, self.next_id + n, dtype=np.int64),
+                   fuel=np.full(n, fuel, np.int64), face=roots.face, bary=roots.bary,
+                   birth=roots.birth, life=np.broadcast_to(life, n), peak=np.broadcast_to(peak, n),
+                   plateau=np.broadcast_to(plateau, n), detach_age=np.broadcast_to(detach_age, n),
+                   base=base, free=np.zeros(n, bool))
+        for k in self._FIELDS:
+            setattr(self, k, np.concatenate([getattr(self, k), np.asarray(new[k])]))
+        self.next_id += n
+
+    def keep(self, mask: np.ndarray) -> None:
+        for k in self._FIELDS:
+            setattr(self, k, getattr(self, k)[mask])
+
+    @property
+    def death(self) -> np.ndarray:
+        return self.birth + self.life + self.plateau
+
+
+def _check_settings(inputs: SimInputs) -> None:
+    s = inputs.settings
+
+    def bad(attr, value, why):
+        raise ValueError(f"{s.path}: {attr} = {value!r} {why}")
+
+    if not (s.flames_density >= 0 and np.isfinite(s.flames_density)):
+        bad("fire:flames:density", s.flames_density, "must be >= 0")
+    if not (1 <= int(s.flames_segments) <= 64):
+        bad("fire:flames:segments", s.flames_segments, "must be in [1, 64]")
+    if not (s.flames_lifetime > 0 and np.isfinite(s.flames_lifetime)):
+        bad("fire:flames:lifetime", s.flames_lifetime, "must be > 0")
+    if not (s.flames_peak_length > 0 and np.isfinite(s.flames_peak_length)):
+        bad("fire:flames:peakLength", s.flames_peak_length, "must be > 0")
+    if not (s.flames_detach_rate >= 0 and np.isfinite(s.flames_detach_rate)):
+        bad("fire:flames:detachRate", s.flames_detach_rate, "must be >= 0")
+
+
+def _split(inputs: SimInputs, surface_results) -> tuple[list[tuple[int, FuelMesh, np.ndarray]],
+                                                         list[tuple[int, FuelMesh]]]:
+    """Fuels with a spreading fire (index, fuel, arrival) and candle fuels (index, fuel)."""
+    spread, candle = [], []
+    for i, fuel in enumerate(inputs.fuels):
+        res = None if surface_results is None else surface_results.get(fuel.path)
+        if res is not None and inputs.settings.spread_speed > 0:
+            arrival = np.asarray(res.arrival_time, dtype=np.float64)
+            spread.append((i, getattr(res, "fuel", fuel) or fuel, arrival))
+        else:
+            candle.append((i, fuel))
+    known = {f.path for f in inputs.fuels} | {v.path for v in inputs.volumes}
+    for ig in inputs.ignitions:
+        if ig.target not in known:
+            raise ValueError(f"{ig.path}: fire:target = {ig.target!r} is not a fuel of the simulation")
+    return spread, candle
+
+
+def _plant_candles(pop: Population, inputs: SimInputs, candle) -> None:
+    s = inputs.settings
+    for i, fuel in candle:
+        roots, _ = planting.candle_roots(fuel, inputs.ignitions_of(fuel.path))
+        life = min(s.flames_lifetime, fuel.burn_duration)
+        plateau = max(fuel.burn_duration - s.flames_lifetime, 0.0)
+        pop.add(i, roots, life, s.flames_peak_length, plateau, np.inf,
+                planting.surface_points(fuel, roots.face, roots.bary))
+
+
+def _births(pop: Population, inputs: SimInputs, spread, t0: float, t1: float,
+            rng: np.random.Generator) -> None:
+    s = inputs.settings
+    rate = s.flames_density / s.flames_lifetime
+    for i, fuel, arrival in spread:
+        roots = planting.plant_births(fuel, arrival, t0, t1, rate, rng)
+        n = len(roots)
+        if n == 0:
+            continue
+        life, peak = lifecycle.vary(rng, n, s.flames_lifetime, s.flames_peak_length)
+        remaining = (planting.interpolate(arrival, fuel, roots.face, roots.bary)
+                     + fuel.burn_duration - roots.birth)
+        life = np.minimum(life, remaining)           # die (length 0) when the root burns out
+        detach = lifecycle.detach_ages(rng, n, s.flames_detach_rate)
+        pop.add(i, roots, life, peak, 0.0, detach,
+                planting.surface_points(fuel, roots.face, roots.bary))
+
+
+def _root_positions(pop: Population, fuels: list[FuelMesh]) -> np.ndarray:
+    out = np.empty((len(pop), 3))
+    for i in np.unique(pop.fuel):
+        m = pop.fuel == i
+        out[m] = planting.surface_points(fuels[i], pop.face[m], pop.bary[m])
+    return out
+
+
+def _advance(pop: Population, inputs: SimInputs, fuels, wind, t: float, t1: float) -> None:
+    """Move detached bases over (t, t1] and drop the flames dead by t1."""
+    if len(pop):
+        t_det = pop.birth + pop.detach_age
+        going = (t_det <= t1) & (t_det < pop.death)
+        new = going & ~pop.free
+        if np.any(new):                    # leave the root at the detach time
+            pop.base[new] = _root_positions(pop, fuels)[new]
+            pop.free[new] = True
+        if np.any(going):
+            dt = t1 - np.maximum(t, t_det[going])
+            pop.base[going] = skeleton.drift(pop.base[going], wind, t, dt)
+    pop.keep(pop.death > t1)
+
+
+def _frame(pop: Population, inputs: SimInputs, fuels, wind, t: float, code: float,
+           n: int, up: np.ndarray) -> FlameFrame:
+    age = t - pop.birth
+    live = (age >= 0.0) & (age < pop.life + pop.plateau)
+    idx = np.flatnonzero(live)
+    age = age[idx]
+    lengths = lifecycle.flame_length(age, pop.life[idx], pop.peak[idx], pop.plateau[idx],
+                                     pop.detach_age[idx])
+    detached = age > pop.detach_age[idx]
+    roots = _root_positions(pop, fuels)[idx] if idx.size else np.zeros((0, 3))
+    roots[detached] = pop.base[idx][detached]
+    pts = skeleton.build_skeletons(roots, lengths, n, wind, t, up)
+    return FlameFrame(float(code), float(t), pts, age, lengths, detached,
+                      pop.ids[idx].copy(), pop.fuel[idx].copy())
+
+
+def write_frame(sink: OutputSink, frame: FlameFrame, segments: int) -> None:
+    """One ``<sim>/Flames`` time sample (an empty sample when no flame lives)."""
+    n_f = frame.points.shape[0]
+    sink.curves(FLAMES_PATH, frame.time_code, frame.points.reshape(-1, 3),
+                np.full(n_f, segments + 1, dtype=np.int32), wrap="nonperiodic",
+                widths=skeleton.taper_widths(frame.lengths, segments),
+                uniform_primvars={"fire:age": frame.ages.astype(np.float64),
+                                  "fire:detached": frame.detached.astype(bool),
+                                  "fire:id": frame.ids.astype(np.int64)})
+
+
+def simulate(inputs: SimInputs, surface_results: dict[str, object] | None, sink: OutputSink,
+             buoyancy: float | None = None) -> FlamesResult:
+    """Run the flames over ``inputs.clock`` and write ``<sim>/Flames`` each frame.
+
+    ``surface_results`` maps a fuel path to an object with ``arrival_time``
+    ((V,) seconds, inf = never) and optionally ``fuel``; None = no spread
+    (candles only). ``buoyancy`` overrides the rise speed (stage units/s).
+    """
+    s = inputs.settings
+    n = int(s.flames_segments)
+    if not s.flames_enabled:
+        return FlamesResult(n, 0.0)
+    _check_settings(inputs)
+    up = windmod.up_direction(inputs.gravity)
+    b = windmod.default_buoyancy(inputs.gravity, s.flames_peak_length) if buoyancy is None \
+        else float(buoyancy)
+    result = FlamesResult(n, b)
+
+    def wind(x, t):
+        return windmod.flame_wind(inputs, x, t, b)
+
+    spread, candle = _split(inputs, surface_results)
+    fuels = list(inputs.fuels)
+    for i, fuel, _ in spread:
+        fuels[i] = fuel
+    rng = np.random.default_rng([int(s.seed) & 0xFFFFFFFF, 0x666C616D])   # "flam"
+    pop = Population()
+    _plant_candles(pop, inputs, candle)
+
+    clock = inputs.clock
+    secs = clock.seconds
+    dt_max = min(1.0 / clock.fps, SUBSTEP_OF_LIFETIME * s.flames_lifetime)
+    t = float(secs[0]) - ((1.0 + lifecycle.VARIATION) * s.flames_lifetime if spread else 0.0)
+    for code, t_f in zip(clock.codes, secs):
+        span = float(t_f) - t
+        steps = int(np.ceil(span / dt_max - 1e-9)) if span > 0 else 0
+        for k in range(steps):
+            t1 = t + span * (k + 1) / steps if k < steps - 1 else float(t_f)
+            t0 = t + span * k / steps
+            _births(pop, inputs, spread, t0, t1, rng)
+            _advance(pop, inputs, fuels, wind, t0, t1)
+        t = float(t_f)
+        frame = _frame(pop, inputs, fuels, wind, t, code, n, up)
+        result.frames.append(frame)
+        write_frame(sink, frame, n)
+    return result

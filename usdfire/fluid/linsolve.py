@@ -1,0 +1,99 @@
+"""The discrete Laplacian on the MAC grid and a conjugate-gradient solver.
+
+``neg_laplacian(g, x, lattice)`` returns ``A x = h² (−∇²x)`` (no 1/h²; a
+7-point stencil ``Σ_neighbours (x − x_n)``), symmetric positive
+(semi-)definite, with the boundary rules of :mod:`usdfire.fluid.stencil`:
+
+* cell-centred fields, fixed walls: zero normal gradient (a missing neighbour
+  contributes nothing) — singular with the constants as null space, like the
+  periodic case;
+* a velocity component on its own axis, fixed walls: the wall faces are
+  Dirichlet 0 (the caller keeps those rows as identity), other axes
+  zero-gradient (free slip).
+
+:func:`cg` is plain conjugate gradients in float32 on the device. It stops when
+``‖r‖₂ ≤ tol · ‖b‖₂`` (checked every ``check_every`` iterations, one host
+read each) or after ``max_iter``; for singular (pure Neumann / periodic)
+systems ``remove_mean`` keeps iterates and right-hand side orthogonal to the
+constants.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from usdfire.backend import Float, dr
+from usdfire.fluid import stencil as st
+from usdfire.fluid.grid import FluidGrid
+
+
+def neg_laplacian(g: FluidGrid, x: Float, lattice: int | None) -> Float:
+    """``Σ_neighbours (x − x_n)`` on a lattice (expression; ``x`` must be evaluated)."""
+    i, j, k = st.coords(g)
+    ijk = [i, j, k]
+    acc = Float(0.0)
+    for a in range(3):
+        n = g.shape[a]
+        for o in (-1, 1):
+            q = list(ijk)
+            q[a] = ijk[a] + o
+            xn = st.fetch(g, x, lattice, *q)
+            if g.periodic or a == lattice:
+                acc += x - xn
+            else:
+                # zero normal gradient: a neighbour beyond the wall is the sample itself
+                inside = (ijk[a] + o >= 0) & (ijk[a] + o < n)
+                acc += dr.select(inside, x - xn, 0.0)
+    return acc
+
+
+@dataclass
+class SolveStats:
+    iterations: int
+    residual: float      #: final ‖r‖ / ‖b‖ (0 when b = 0)
+
+
+def _dot(a: Float, b: Float) -> Float:
+    return dr.sum(a * b)
+
+
+def cg(apply: Callable[[Float], Float], b: Float, x0: Float | None = None, *, tol: float = 1e-5,
+       max_iter: int = 1000, remove_mean: bool = False, check_every: int = 8) -> tuple[Float, SolveStats]:
+    """Solve ``apply(x) = b`` for SPD (or consistent PSD) ``apply`` by conjugate gradients."""
+    n = dr.width(b)
+    if remove_mean:
+        b = b - dr.mean(b)
+    b = Float(b)
+    dr.eval(b)
+    bnorm2 = float(_dot(b, b)[0])
+    x = Float(0.0) if x0 is None else Float(x0)
+    if x0 is None:
+        x = dr.zeros(Float, n)
+    if bnorm2 == 0.0:
+        return dr.zeros(Float, n), SolveStats(0, 0.0)
+    r = b - apply(x)
+    if remove_mean:
+        r = r - dr.mean(r)
+    p = Float(r)
+    dr.eval(r, p)
+    rr = _dot(r, r)
+    target = (tol * tol) * bnorm2
+    it = 0
+    res2 = float(rr[0])
+    while res2 > target and it < max_iter:
+        for _ in range(check_every):
+            Ap = apply(p)
+            dr.eval(Ap)
+            pAp = _dot(p, Ap)
+            alpha = dr.select(pAp > 0, rr / pAp, 0.0)
+            x = dr.fma(alpha, p, x)
+            r = dr.fma(-alpha, Ap, r)
+            dr.eval(x, r)
+            rr_new = _dot(r, r)
+            beta = dr.select(rr > 0, rr_new / rr, 0.0)
+            p = dr.fma(beta, p, r)
+            rr = rr_new
+            dr.eval(p, rr)
+            it += 1
+        res2 = float(rr[0])
+    return x, SolveStats(it, (max(res2, 0.0) / bnorm2) ** 0.5)

@@ -1,0 +1,191 @@
+"""Index arithmetic, boundary-aware fetches and trilinear sampling on the MAC grid.
+
+Everything here builds Dr.Jit expressions (nothing is evaluated); the step
+functions in the other modules call these and launch one kernel each.
+
+Coordinates are *grid units*: ``X = (world - lo) / h``, so cell ``(i, j, k)``
+spans ``[i, i+1] x [j, j+1] x [k, k+1]``. A "lattice" is ``None`` for
+cell-centred samples (offset 0.5 on every axis) or the component ``c`` of a
+face velocity (offset 0 on axis ``c``, 0.5 on the others); see
+:mod:`usdfire.fluid.grid`.
+
+Boundary rules of a fetch at integer sample coordinates (possibly one step
+outside the stored range):
+
+* periodic: wrap;
+* fixed, a cell axis: clamp (zero normal gradient);
+* fixed, the face axis of a velocity component: indices ``<= 0`` stay where
+  they are for 0 (the stored wall face, kept at 0), index ``n`` (the upper
+  wall) and ``-1`` read 0 — the normal velocity vanishes on the walls.
+"""
+from __future__ import annotations
+
+from usdfire.backend import Array3f, Bool, Float, Int, UInt, dr
+from usdfire.fluid.grid import FluidGrid
+
+
+def offsets(lattice: int | None) -> tuple[float, float, float]:
+    """Position of sample (0,0,0) of a lattice inside cell (0,0,0), grid units."""
+    return tuple(0.0 if a == lattice else 0.5 for a in range(3))  # type: ignore[return-value]
+
+
+def coords(g: FluidGrid) -> tuple[Int, Int, Int]:
+    """Integer (i, j, k) of every sample, in storage order."""
+    nx, ny, nz = g.shape
+    idx = dr.arange(UInt, g.n)
+    k = idx % nz
+    t = idx // nz
+    return Int(t // ny), Int(t % ny), Int(k)
+
+
+def linear(g: FluidGrid, i: Int, j: Int, k: Int) -> UInt:
+    """Storage index of in-range integer coordinates."""
+    _, ny, nz = g.shape
+    return UInt((i * ny + j) * nz + k)
+
+
+def lattice_positions(g: FluidGrid, lattice: int | None) -> Array3f:
+    """Grid-unit positions of every sample of a lattice."""
+    i, j, k = coords(g)
+    o = offsets(lattice)
+    return Array3f(Float(i) + o[0], Float(j) + o[1], Float(k) + o[2])
+
+
+def _fix_index(g: FluidGrid, a: int, i: Int, lattice: int | None) -> tuple[Int, Bool | None]:
+    """Apply the boundary rule of axis ``a`` to integer coordinate ``i``."""
+    n = g.shape[a]
+    if g.periodic:
+        return dr.select(i < 0, i + n, dr.select(i >= n, i - n, i)), None
+    if a == lattice:
+        valid = (i >= 0) & (i < n)
+        return dr.clip(i, 0, n - 1), valid
+    return dr.clip(i, 0, n - 1), None
+
+
+def fetch(g: FluidGrid, field: Float, lattice: int | None, i: Int, j: Int, k: Int) -> Float:
+    """``field[i, j, k]`` with the boundary rules above (one step out of range allowed)."""
+    ii, vi = _fix_index(g, 0, i, lattice)
+    jj, vj = _fix_index(g, 1, j, lattice)
+    kk, vk = _fix_index(g, 2, k, lattice)
+    valid = None
+    for v in (vi, vj, vk):
+        if v is not None:
+            valid = v if valid is None else (valid & v)
+    idx = linear(g, ii, jj, kk)
+    if valid is None:
+        return dr.gather(Float, field, idx)
+    return dr.gather(Float, field, idx, valid)
+
+
+def _axis_weights(g: FluidGrid, a: int, x: Float, lattice: int | None):
+    """Lower/upper integer coordinate, the fraction, and validity of the upper one."""
+    n = g.shape[a]
+    s = x - offsets(lattice)[a]
+    if g.periodic:
+        s = s - n * dr.floor(s / n)
+        i0 = dr.minimum(Int(dr.floor(s)), n - 1)
+        f = dr.clip(s - Float(i0), 0.0, 1.0)
+        i1 = dr.select(i0 + 1 >= n, 0, i0 + 1)
+        return i0, i1, f, None
+    if a == lattice:
+        s = dr.clip(s, 0.0, float(n))
+        i0 = dr.minimum(Int(dr.floor(s)), n - 1)
+        f = s - Float(i0)
+        i1 = i0 + 1
+        return i0, dr.minimum(i1, n - 1), f, i1 < n
+    s = dr.clip(s, 0.0, float(n - 1))
+    i0 = Int(dr.floor(s))
+    f = s - Float(i0)
+    return i0, dr.minimum(i0 + 1, n - 1), f, None
+
+
+def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
+           bounds: bool = False):
+    """Trilinear interpolation of a lattice field at grid-unit positions ``X``.
+
+    Outside the box (fixed walls) the position is clamped onto the sample
+    range, i.e. values are extended with zero gradient; the normal velocity on
+    the wall faces is 0. With ``bounds=True`` also returns the min and max of
+    the 8 corner values (for clamped MacCormack).
+    """
+    ax = [_axis_weights(g, a, X[a], lattice) for a in range(3)]
+    _, ny, nz = g.shape
+    val = Float(0.0)
+    lo = hi = None
+    for ci in range(2):
+        i = ax[0][ci]
+        wi = ax[0][2] if ci else 1.0 - ax[0][2]
+        mi = ax[0][3] if ci else None
+        for cj in range(2):
+            j = ax[1][cj]
+            wj = ax[1][2] if cj else 1.0 - ax[1][2]
+            mj = ax[1][3] if cj else None
+            for ck in range(2):
+                k = ax[2][ck]
+                wk = ax[2][2] if ck else 1.0 - ax[2][2]
+                mk = ax[2][3] if ck else None
+                masks = [m for m in (mi, mj, mk) if m is not None]
+                idx = UInt((i * ny + j) * nz + k)
+                if masks:
+                    m = masks[0]
+                    for mm in masks[1:]:
+                        m = m & mm
+                    v = dr.gather(Float, field, idx, m)
+                else:
+                    v = dr.gather(Float, field, idx)
+                val = dr.fma(wi * wj * wk, v, val)
+                if bounds:
+                    lo = v if lo is None else dr.minimum(lo, v)
+                    hi = v if hi is None else dr.maximum(hi, v)
+    if bounds:
+        return val, lo, hi
+    return val
+
+
+def velocity_at(g: FluidGrid, vel: tuple[Float, Float, Float], X: Array3f) -> Array3f:
+    """Velocity (stage units / s) at arbitrary grid-unit positions (3 trilinear samples)."""
+    return Array3f(*(sample(g, vel[c], c, X) for c in range(3)))
+
+
+def velocity_on_lattice(g: FluidGrid, vel: tuple[Float, Float, Float],
+                        lattice: int | None) -> Array3f:
+    """Velocity at every sample of a lattice by the MAC averages (6 or 9 fetches).
+
+    Cell centres: mean of the two faces on each axis. Faces of component c:
+    the stored value for c, the mean of the 4 surrounding faces for the others.
+    """
+    i, j, k = coords(g)
+    ijk = [i, j, k]
+    out = []
+    for d in range(3):
+        if lattice == d:
+            out.append(Float(vel[d]))
+            continue
+        if lattice is None:
+            up = list(ijk)
+            up[d] = ijk[d] + 1
+            out.append(0.5 * (fetch(g, vel[d], d, *ijk) + fetch(g, vel[d], d, *up)))
+            continue
+        c = lattice
+        acc = Float(0.0)
+        for oc in (-1, 0):
+            for od in (0, 1):
+                q = list(ijk)
+                q[c] = ijk[c] + oc
+                q[d] = ijk[d] + od
+                acc += fetch(g, vel[d], d, *q)
+        out.append(0.25 * acc)
+    return Array3f(*out)
+
+
+def wall_mask(g: FluidGrid, c: int) -> Bool | None:
+    """True on the stored wall faces of component ``c`` (fixed boundary), else None."""
+    if g.periodic:
+        return None
+    return coords(g)[c] == 0
+
+
+def zero_walls(g: FluidGrid, u: Float, c: int) -> Float:
+    """Normal velocity 0 on the walls (expression)."""
+    m = wall_mask(g, c)
+    return u if m is None else dr.select(m, 0.0, u)

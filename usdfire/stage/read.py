@@ -1,0 +1,309 @@
+"""Stage -> solver inputs: the one path from USD to plain dataclasses of numpy arrays.
+
+``read(path)`` validates the stage (:mod:`usdfire.stage.validate`), then
+builds :class:`usdfire.model.SimInputs`: world-space triangle meshes (polygons
+fan-triangulated, transforms applied, per-vertex primvars read), ignitions
+projected onto their target's surface, wind basis fields with b_i(t) from time
+samples, and the simulation settings with units converted (metersPerUnit,
+timeCodesPerSecond, upAxis -> gravity). Nothing past this module sees ``pxr``.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, UsdVol
+
+import usdfire  # noqa: F401  (schema registered before any stage is opened)
+from usdfire import tokens as T
+from usdfire.model import (FuelMesh, FuelVolume, Ignition, Look, Settings, SimInputs, StageInfo,
+                           WindBasis)
+from usdfire.stage.validate import Problem, StageError, check, errors, participants, simulation_prims
+
+
+def open_stage(path: str | Path) -> Usd.Stage:
+    """Open a stage read-only in spirit (usdfire never saves it); clear error if it cannot."""
+    path = Path(path)
+    if not path.is_file():
+        raise StageError([Problem(str(path), "", "stage file not found")])
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as exc:  # pxr raises Tf.ErrorException
+        raise StageError([Problem(str(path), "", f"cannot open stage: {exc}")]) from exc
+    if stage is None:
+        raise StageError([Problem(str(path), "", "cannot open stage")])
+    return stage
+
+
+def stage_info(stage: Usd.Stage) -> StageInfo:
+    root = stage.GetRootLayer()
+    return StageInfo(
+        path=root.realPath or "",
+        default_prim=stage.GetDefaultPrim().GetName() if stage.GetDefaultPrim() else "",
+        up_axis=str(UsdGeom.GetStageUpAxis(stage)),
+        meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+        time_codes_per_second=float(stage.GetTimeCodesPerSecond()),
+        start_time_code=float(stage.GetStartTimeCode()),
+        end_time_code=float(stage.GetEndTimeCode()),
+    )
+
+
+def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Fan-triangulate polygons: (F,) counts and flat indices -> (T, 3) vertex indices."""
+    return triangulate_with_source(counts, indices)[0]
+
+
+def triangulate_with_source(counts, indices) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`triangulate`, plus the source polygon of each triangle."""
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    ntri = np.maximum(counts - 2, 0)
+    poly = np.repeat(np.arange(len(counts)), ntri)
+    # k-th triangle of a polygon: (v0, v_{k+1}, v_{k+2})
+    k = np.arange(ntri.sum()) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+    s = starts[poly]
+    tris = np.stack([indices[s], indices[s + k + 1], indices[s + k + 2]], axis=1)
+    return tris, poly
+
+
+def _world_matrix(prim: Usd.Prim, time: Usd.TimeCode) -> np.ndarray:
+    """4x4 local-to-world in column-vector convention (USD stores row vectors)."""
+    m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time) if prim.IsA(UsdGeom.Xformable) \
+        else UsdGeom.XformCache(time).GetLocalToWorldTransform(prim)
+    return np.array(m, dtype=np.float64).T
+
+
+def _transform_points(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    return pts @ m[:3, :3].T + m[:3, 3]
+
+
+def _vertex_primvar(prim: Usd.Prim, name: str, n: int, fallback: float) -> np.ndarray:
+    attr = prim.GetAttribute(name)
+    if not attr or not attr.HasAuthoredValue():
+        return np.full(n, float(fallback))
+    vals = np.asarray(attr.Get(), dtype=np.float64)
+    if UsdGeom.Primvar(attr).GetInterpolation() == "constant":
+        return np.full(n, float(vals.reshape(-1)[0]))
+    return vals
+
+
+def _get(prim: Usd.Prim, name: str, time=Usd.TimeCode.Default()):
+    attr = prim.GetAttribute(name)
+    return attr.Get(time) if attr else None
+
+
+def read_mesh(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> FuelMesh:
+    """A Mesh prim with FireFuelAPI -> world-space :class:`FuelMesh` (stage units)."""
+    mesh = UsdGeom.Mesh(prim)
+    pts = np.asarray(mesh.GetPointsAttr().Get(time), dtype=np.float64)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time))
+    idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time))
+    tris, poly = triangulate_with_source(counts, idx)
+    m = _world_matrix(prim, time)
+    left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+    if left != (np.linalg.det(m[:3, :3]) < 0):   # keep outward normals counter-clockwise
+        tris = tris[:, ::-1].copy()
+    n = len(pts)
+    return FuelMesh(
+        path=str(prim.GetPath()), name=prim.GetName(),
+        points=_transform_points(m, pts), faces=tris,
+        density=_vertex_primvar(prim, T.PRIMVAR_FUEL_DENSITY, n, _get(prim, T.FUEL_DENSITY)),
+        oxygen=_vertex_primvar(prim, T.PRIMVAR_OXYGEN, n, _get(prim, T.FUEL_OXYGEN)),
+        burn_duration=float(_get(prim, T.FUEL_BURN_DURATION)),
+        combustible=bool(_get(prim, T.FUEL_COMBUSTIBLE)),
+        face_polygon=poly,
+    )
+
+
+def _resolve_field_file(field: Usd.Prim, time: Usd.TimeCode) -> str:
+    asset = UsdVol.OpenVDBAsset(field).GetFilePathAttr().Get(time)
+    if asset is None:
+        return ""
+    return asset.resolvedPath or ""
+
+
+def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> FuelVolume:
+    """A Volume prim with FireFuelAPI -> :class:`FuelVolume` (density grid from its VDB field)."""
+    from usdfire.stage import vdb
+
+    path = str(prim.GetPath())
+    field_name = _get(prim, T.FUEL_DENSITY_FIELD) or "density"
+    targets = prim.GetRelationship(f"field:{field_name}").GetTargets()
+    field = prim.GetStage().GetPrimAtPath(targets[0])
+    file_path = _resolve_field_file(field, time)
+    if not file_path:
+        raise StageError([Problem(str(field.GetPath()), "filePath",
+                                  f"the VDB of field {field_name!r} of {path} does not resolve")])
+    grid_name = UsdVol.OpenVDBAsset(field).GetFieldNameAttr().Get() or field_name
+    grids = vdb.read_vdb(file_path)
+    if grid_name not in grids:
+        raise StageError([Problem(str(field.GetPath()), "fieldName",
+                                  f"grid {grid_name!r} not in {file_path} (has {sorted(grids)})")])
+    g = grids[grid_name]
+    m = _world_matrix(prim, time) @ g.index_to_world
+    return FuelVolume(path=path, name=prim.GetName(), density=g.data.astype(np.float32),
+                      index_to_world=m, isovalue=float(_get(prim, T.FUEL_ISOVALUE)),
+                      burn_duration=float(_get(prim, T.FUEL_BURN_DURATION)),
+                      fuel_density=float(_get(prim, T.FUEL_DENSITY)),
+                      oxygen=float(_get(prim, T.FUEL_OXYGEN)),
+                      combustible=bool(_get(prim, T.FUEL_COMBUSTIBLE)),
+                      field_path=str(field.GetPath()), file_path=file_path)
+
+
+def voxelize_mesh(fuel: FuelMesh, voxel_size: float) -> FuelVolume:
+    """A closed surface fuel -> a voxel fuel (density 1 inside, 0 outside) with trimesh."""
+    import trimesh
+
+    tm = trimesh.Trimesh(fuel.points, fuel.faces, process=False)
+    vox = tm.voxelized(pitch=voxel_size).fill()
+    dense = np.pad(vox.matrix.astype(np.float32), 2)
+    m = np.array(vox.transform, dtype=np.float64)
+    m[:3, 3] -= 2 * voxel_size
+    return FuelVolume(path=fuel.path, name=fuel.name, density=dense, index_to_world=m, isovalue=0.5,
+                      burn_duration=fuel.burn_duration, fuel_density=float(np.mean(fuel.density)),
+                      oxygen=float(np.mean(fuel.oxygen)), combustible=fuel.combustible)
+
+
+def _closest_on_mesh(fuel: FuelMesh, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    tm = trimesh.Trimesh(fuel.points, fuel.faces, process=False)
+    closest, _dist, tri = trimesh.proximity.closest_point(tm, pts)
+    return np.asarray(closest, dtype=np.float64), np.asarray(tri, dtype=np.int64)
+
+
+def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code: float,
+                  fps: float) -> Ignition:
+    """Seeds to world space, then projected onto their target (meshes; volumes keep them)."""
+    target = str(prim.GetRelationship(T.IGNITION_TARGET).GetTargets()[0])
+    local = np.asarray(_get(prim, T.IGNITION_POINTS), dtype=np.float64).reshape(-1, 3)
+    world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
+    t = _get(prim, T.IGNITION_TIME)
+    t = default_time_code if t is None else float(t)
+    if target in fuels:
+        surf, faces = _closest_on_mesh(fuels[target], world)
+    else:
+        surf, faces = world.copy(), np.full(len(world), -1, dtype=np.int64)
+    return Ignition(path=str(prim.GetPath()), target=target, points=world, surface_points=surf,
+                    faces=faces, time=t / fps)
+
+
+def read_wind(prim: Usd.Prim, info: StageInfo, seed: int) -> WindBasis:
+    """A FireWind prim -> :class:`WindBasis` in world space, stage units/s, seconds."""
+    m = _world_matrix(prim, Usd.TimeCode.Default())
+    d = np.asarray(_get(prim, T.WIND_DIRECTION), dtype=np.float64) @ m[:3, :3].T
+    d = d / np.linalg.norm(d)
+    attr = prim.GetAttribute(T.WIND_SPEED)
+    times = attr.GetTimeSamples()
+    if times:
+        speed_t = np.asarray(times, dtype=np.float64) / info.time_codes_per_second
+        speed_v = np.asarray([attr.Get(t) for t in times], dtype=np.float64)
+    else:
+        speed_t, speed_v = np.zeros(1), np.asarray([attr.Get()], dtype=np.float64)
+    mpu = info.meters_per_unit
+    kind = _get(prim, T.WIND_TYPE)
+    grid = grid_m = None
+    file_path = ""
+    if kind == "field":
+        from usdfire.stage import vdb
+
+        file_path = _get(prim, T.WIND_FILE).resolvedPath
+        name = _get(prim, T.WIND_FIELD_NAME)
+        grids = vdb.read_vdb(file_path)
+        if name not in grids or grids[name].data.ndim != 4:
+            raise StageError([Problem(str(prim.GetPath()), T.WIND_FIELD_NAME,
+                                      f"no vec3 grid {name!r} in {file_path} (has {sorted(grids)})")])
+        grid = grids[name].data / mpu
+        grid_m = grids[name].index_to_world
+    return WindBasis(path=str(prim.GetPath()), type=kind, origin=m[:3, 3].copy(), direction=d,
+                     speed_times=speed_t, speed_values=speed_v / mpu,
+                     radius=float(_get(prim, T.WIND_RADIUS)),
+                     frequency=float(_get(prim, T.WIND_FREQUENCY)) * mpu,
+                     seed=seed, grid=grid, grid_index_to_world=grid_m, field_file=file_path)
+
+
+def read_settings(sim: Usd.Prim | None, info: StageInfo) -> Settings:
+    """FireSimulation attributes (or schema fallbacks when there is none), units converted."""
+    if sim is None:
+        defn = Usd.SchemaRegistry().FindConcretePrimDefinition(T.FIRE_SIMULATION)
+        get = defn.GetAttributeFallbackValue
+        path = ""
+    else:
+        get = lambda name: _get(sim, name)  # noqa: E731
+        path = str(sim.GetPath())
+    mpu = info.meters_per_unit
+    start = get(T.SIM_START)
+    end = get(T.SIM_END)
+    lo, hi = get(T.FLUID_DOMAIN_MIN), get(T.FLUID_DOMAIN_MAX)
+    look = Look(isovalue=float(get(T.LOOK_ISOVALUE)),
+                layer_colors=np.asarray(get(T.LOOK_LAYER_COLORS), dtype=np.float64).reshape(-1, 3),
+                layer_thresholds=np.asarray(get(T.LOOK_LAYER_THRESHOLDS), dtype=np.float64),
+                intensity=float(get(T.LOOK_INTENSITY)),
+                exposure=float(get(T.LOOK_EXPOSURE)))
+    return Settings(
+        path=path,
+        start_time_code=info.start_time_code if start is None else float(start),
+        end_time_code=info.end_time_code if end is None else float(end),
+        time_codes_per_second=info.time_codes_per_second,
+        seed=int(get(T.SIM_SEED)),
+        spread_speed=float(get(T.SPREAD_SPEED)) / mpu,
+        spread_wind_factor=float(get(T.SPREAD_WIND_FACTOR)),
+        spread_slope_factor=float(get(T.SPREAD_SLOPE_FACTOR)),
+        flames_enabled=bool(get(T.FLAMES_ENABLED)),
+        flames_density=float(get(T.FLAMES_DENSITY)) * mpu * mpu,
+        flames_segments=int(get(T.FLAMES_SEGMENTS)),
+        flames_lifetime=float(get(T.FLAMES_LIFETIME)),
+        flames_peak_length=float(get(T.FLAMES_PEAK_LENGTH)) / mpu,
+        flames_detach_rate=float(get(T.FLAMES_DETACH_RATE)),
+        fluid_enabled=bool(get(T.FLUID_ENABLED)),
+        fluid_resolution=tuple(int(r) for r in get(T.FLUID_RESOLUTION)),
+        fluid_boundary=str(get(T.FLUID_BOUNDARY)),
+        fluid_viscosity=float(get(T.FLUID_VISCOSITY)) / (mpu * mpu),
+        fluid_buoyancy=float(get(T.FLUID_BUOYANCY)) / mpu,
+        fluid_cooling=float(get(T.FLUID_COOLING)),
+        fluid_ambient_temperature=float(get(T.FLUID_AMBIENT)),
+        fluid_heat_rate=float(get(T.FLUID_HEAT_RATE)),
+        fluid_smoke_rate=float(get(T.FLUID_SMOKE_RATE)),
+        fluid_domain_min=None if lo is None else np.asarray(lo, dtype=np.float64),
+        fluid_domain_max=None if hi is None else np.asarray(hi, dtype=np.float64),
+        look=look,
+    )
+
+
+def find_simulation(stage: Usd.Stage, sim_path: str | None = None) -> Usd.Prim | None:
+    if sim_path:
+        return stage.GetPrimAtPath(sim_path)
+    sims = simulation_prims(stage)
+    return sims[0] if sims else None
+
+
+def read(source: str | Path | Usd.Stage, sim_path: str | None = None) -> SimInputs:
+    """Validate a stage and turn it into :class:`SimInputs`. Raises :class:`StageError`."""
+    stage = source if isinstance(source, Usd.Stage) else open_stage(source)
+    problems = errors(check(stage, sim_path))
+    if problems:
+        raise StageError(problems)
+    info = stage_info(stage)
+    sim = find_simulation(stage, sim_path)
+    settings = read_settings(sim, info)
+    fuel_prims, ignition_prims, wind_prims = participants(stage, sim)
+    fuels: list[FuelMesh] = []
+    volumes: list[FuelVolume] = []
+    for prim in fuel_prims:
+        if prim.IsA(UsdGeom.Mesh):
+            mesh = read_mesh(prim)
+            voxel = float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0)
+            if voxel > 0:
+                volumes.append(voxelize_mesh(mesh, voxel))
+            else:
+                fuels.append(mesh)
+        else:
+            volumes.append(read_volume(prim))
+    by_path = {f.path: f for f in fuels}
+    ignitions = [read_ignition(p, by_path, settings.start_time_code, info.time_codes_per_second)
+                 for p in ignition_prims]
+    winds = [read_wind(p, info, settings.seed + i) for i, p in enumerate(wind_prims)]
+    return SimInputs(stage=info, settings=settings, fuels=fuels, volumes=volumes,
+                     ignitions=ignitions, winds=winds)

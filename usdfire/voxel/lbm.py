@@ -1,0 +1,313 @@
+"""D3Q19 BGK lattice Boltzmann wind, stream + collide fused in one Dr.Jit kernel.
+
+Scheme (lattice units: spacing 1, time step 1, c_s² = 1/3):
+
+* **pull** streaming with two lattices: the new population at x in direction q
+  is the post-collision value that left x − e_q one step earlier; the kernel
+  then collides at x and writes the post-collision populations to the second
+  lattice. Stored values are post-collision.
+* BGK collision with relaxation time ``tau`` (ν = (τ − ½)/3, τ > ½) and Guo's
+  forcing: u = (Σ f e + F/2)/ρ and the source term (1 − 1/2τ) w_q
+  [3(e_q − u) + 9 (e_q·u) e_q]·F. Keep |u| ≲ 0.1.
+* **half-way bounce-back** for solid cells and wall faces: if x − e_q is a wall,
+  f_q(x) = f*_{q̄}(x) + 6 w_q ρ₀ (e_q·u_w) (ρ₀ = 1; u_w = 0 for solids). The wall
+  sits half a cell beyond the last fluid cell.
+* domain faces (``"-x", "+x", "-y", ...``), one mode each: ``periodic``,
+  ``wall`` (bounce-back, optionally moving with ``wall_velocity``), ``inlet``
+  (populations entering from the face are the equilibrium at ρ = 1, u = inlet
+  velocity) and ``outflow`` (zero gradient: the pull source is clamped into the
+  domain).
+
+Cells are flattened in numpy C order, ``flat = (i·ny + j)·nz + k``, so numpy
+``(nx, ny, nz)`` arrays map one to one. The lattice stores 19 float32 arrays of
+N cells; one step reads 19 and writes 19 populations (152 B per cell update)
+plus a 4-byte link mask and, with forcing, a 4-byte force scale.
+
+Solid cells hold the rest equilibrium (f_q = w_q), so a cell that burns away and
+becomes fluid starts as still air.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usdfire.backend import Array3f, Float, UInt32, dr
+
+#: D3Q19 velocities: rest, 6 faces, 12 edges; opposite pairs are adjacent.
+E = np.array([
+    [0, 0, 0],
+    [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1],
+    [1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0],
+    [1, 0, 1], [-1, 0, -1], [1, 0, -1], [-1, 0, 1],
+    [0, 1, 1], [0, -1, -1], [0, 1, -1], [0, -1, 1],
+], dtype=np.int64)
+W = np.array([1 / 3] + [1 / 18] * 6 + [1 / 36] * 12)
+OPP = np.array([0] + [q + 1 if q % 2 == 1 else q - 1 for q in range(1, 19)])
+Q = 19
+FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
+MODES = ("periodic", "wall", "inlet", "outflow")
+SOLID_BIT = 1 << 19
+import os as _os
+_NOFREEZE = bool(_os.environ.get("USDFIRE_NOFREEZE"))
+
+
+def equilibrium(rho: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Second-order equilibrium, numpy: rho (...,), u (..., 3) -> (19, ...)."""
+    eu = np.einsum("qa,...a->q...", E.astype(float), u)
+    uu = np.sum(u * u, axis=-1)
+    return W.reshape((Q,) + (1,) * np.ndim(rho)) * rho * (1 + 3 * eu + 4.5 * eu ** 2 - 1.5 * uu)
+
+
+def _face_of(axis: int, sign: int) -> str:
+    return ("-" if sign < 0 else "+") + "xyz"[axis]
+
+
+def link_mask(solid: np.ndarray, faces: dict[str, str]) -> np.ndarray:
+    """Per-cell uint32: bit q set when the pull source x − e_q is a wall; bit 19: x solid.
+
+    A source is a wall when it is a solid cell or lies beyond a ``wall`` face.
+    Sources beyond ``periodic`` faces wrap; beyond ``inlet``/``outflow`` faces
+    they are handled in the kernel (not walls). (nx, ny, nz) bool -> uint32.
+    """
+    solid = np.asarray(solid, dtype=bool)
+    shape = solid.shape
+    mask = np.zeros(shape, dtype=np.uint32)
+    idx = np.indices(shape)
+    for q in range(1, Q):
+        src = [idx[a] - E[q, a] for a in range(3)]
+        wall = np.zeros(shape, dtype=bool)
+        for a in range(3):
+            lo, hi = src[a] < 0, src[a] >= shape[a]
+            mode_lo, mode_hi = faces[_face_of(a, -1)], faces[_face_of(a, +1)]
+            if mode_lo == "wall":
+                wall |= lo
+            if mode_hi == "wall":
+                wall |= hi
+            if mode_lo == "periodic":
+                src[a] = np.where(lo, src[a] + shape[a], src[a])
+            if mode_hi == "periodic":
+                src[a] = np.where(hi, src[a] - shape[a], src[a])
+            src[a] = np.clip(src[a], 0, shape[a] - 1)
+        wall |= solid[src[0], src[1], src[2]]
+        mask |= (wall.astype(np.uint32) << np.uint32(q))
+    mask |= solid.astype(np.uint32) * np.uint32(SOLID_BIT)
+    return mask
+
+
+@dataclass
+class LatticeConfig:
+    """Static lattice set-up (changing any of it re-traces the kernel).
+
+    ``faces`` maps each of ``FACES`` to one of ``MODES`` (default all periodic).
+    ``wall_velocity`` maps wall faces to a lattice velocity (moving lid).
+    ``forcing``: apply a body force F(x) = force_scale(x) · force_vector.
+    """
+
+    shape: tuple[int, int, int]
+    tau: float = 0.6
+    faces: dict[str, str] = field(default_factory=lambda: {f: "periodic" for f in FACES})
+    wall_velocity: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    forcing: bool = False
+
+    def __post_init__(self) -> None:
+        self.shape = tuple(int(s) for s in self.shape)
+        if len(self.shape) != 3 or min(self.shape) < 1:
+            raise ValueError(f"LBM shape must be three positive sizes, got {self.shape}")
+        if not self.tau > 0.5:
+            raise ValueError(f"LBM tau must be > 0.5 (nu = (tau - 1/2)/3 > 0), got {self.tau}")
+        for f in FACES:
+            self.faces.setdefault(f, "periodic")
+        for f, m in self.faces.items():
+            if f not in FACES or m not in MODES:
+                raise ValueError(f"LBM face {f!r} = {m!r}: faces are {FACES}, modes {MODES}")
+        for a in range(3):
+            lo, hi = self.faces[_face_of(a, -1)], self.faces[_face_of(a, 1)]
+            if (lo == "periodic") != (hi == "periodic"):
+                raise ValueError(f"LBM faces -{'xyz'[a]}/+{'xyz'[a]}: periodic must be on both "
+                                 f"sides, got {lo!r}/{hi!r}")
+
+    @property
+    def nu(self) -> float:
+        """Kinematic viscosity in lattice units, (τ − ½)/3."""
+        return (self.tau - 0.5) / 3.0
+
+
+def _make_step(cfg: LatticeConfig):
+    """Build the fused stream-collide function for one static configuration."""
+    nx, ny, nz = cfg.shape
+    n = nx * ny * nz
+    inv_tau = 1.0 / cfg.tau
+    src_coef = 1.0 - 0.5 / cfg.tau
+    faces = cfg.faces
+    wallv = {f: np.asarray(v, float) for f, v in cfg.wall_velocity.items()}
+    dims = (nx, ny, nz)
+
+    def step(f, links, u_in, fscale, fvec):
+        idx = dr.arange(UInt32, n)
+        k = idx % nz
+        j = (idx // nz) % ny
+        i = idx // (ny * nz)
+        coord = (i, j, k)
+        pulled = []
+        for q in range(Q):
+            if q == 0:
+                pulled.append(Float(f[0]))
+                continue
+            e = E[q]
+            src = list(coord)
+            inlet = None
+            moving = None
+            for a in range(3):
+                if e[a] == 0:
+                    continue
+                side = -1 if e[a] > 0 else 1          # the face the source lies beyond
+                shifted = coord[a] - UInt32(1) if e[a] > 0 else coord[a] + UInt32(1)
+                at_edge = (coord[a] == 0) if e[a] > 0 else (coord[a] == dims[a] - 1)
+                mode = faces[_face_of(a, side)]
+                if mode == "periodic":
+                    wrap = dims[a] - 1 if e[a] > 0 else 0
+                    src[a] = dr.select(at_edge, UInt32(wrap), shifted)
+                else:
+                    # clamp (outflow copies from inside; wall/inlet override below)
+                    src[a] = dr.select(at_edge, coord[a], shifted)
+                    if mode == "inlet":
+                        inlet = at_edge if inlet is None else (inlet | at_edge)
+                    elif mode == "wall" and _face_of(a, side) in wallv:
+                        corr = 6.0 * W[q] * float(E[q] @ wallv[_face_of(a, side)])
+                        if corr != 0.0:
+                            term = dr.select(at_edge, Float(corr), Float(0.0))
+                            moving = term if moving is None else moving + term
+            sidx = (src[0] * ny + src[1]) * nz + src[2]
+            val = dr.gather(Float, f[q], sidx)
+            if inlet is not None:
+                ux, uy, uz = u_in
+                eu = float(e[0]) * ux + float(e[1]) * uy + float(e[2]) * uz
+                uu = ux * ux + uy * uy + uz * uz
+                feq_in = W[q] * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu)
+                val = dr.select(inlet, feq_in, val)
+            bb = (links & UInt32(1 << q)) != UInt32(0)
+            back = f[OPP[q]]
+            if moving is not None:
+                back = back + moving
+            val = dr.select(bb, back, val)
+            pulled.append(val)
+
+        rho = pulled[0]
+        for q in range(1, Q):
+            rho = rho + pulled[q]
+        mx = Float(0.0)
+        my = Float(0.0)
+        mz = Float(0.0)
+        for q in range(1, Q):
+            e = E[q]
+            if e[0]:
+                mx = mx + pulled[q] if e[0] > 0 else mx - pulled[q]
+            if e[1]:
+                my = my + pulled[q] if e[1] > 0 else my - pulled[q]
+            if e[2]:
+                mz = mz + pulled[q] if e[2] > 0 else mz - pulled[q]
+        if cfg.forcing:
+            fx, fy, fz = fscale * fvec[0], fscale * fvec[1], fscale * fvec[2]
+            mx, my, mz = mx + 0.5 * fx, my + 0.5 * fy, mz + 0.5 * fz
+        inv_rho = dr.rcp(rho)
+        ux, uy, uz = mx * inv_rho, my * inv_rho, mz * inv_rho
+        uu15 = 1.5 * (ux * ux + uy * uy + uz * uz)
+        solid = (links & UInt32(SOLID_BIT)) != UInt32(0)
+        out = []
+        for q in range(Q):
+            e = E[q]
+            eu = Float(0.0)
+            for a, ua in enumerate((ux, uy, uz)):
+                if e[a]:
+                    eu = eu + ua if e[a] > 0 else eu - ua
+            feq = W[q] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - uu15)
+            new = pulled[q] + (feq - pulled[q]) * inv_tau
+            if cfg.forcing:
+                eF = Float(0.0)
+                uF = ux * fx + uy * fy + uz * fz
+                for a, fa in enumerate((fx, fy, fz)):
+                    if e[a]:
+                        eF = eF + fa if e[a] > 0 else eF - fa
+                new = new + (src_coef * W[q]) * (3.0 * (eF - uF) + 9.0 * eu * eF)
+            out.append(dr.select(solid, Float(W[q]), new))
+        return out
+
+    return step
+
+
+class Lattice:
+    """A D3Q19 lattice with two population buffers and a frozen fused kernel.
+
+    >>> lat = Lattice(LatticeConfig((32, 32, 1), tau=0.6))
+    >>> lat.step(100); rho, u = lat.macroscopic()
+
+    Velocities and forces are in lattice units (cells per step, cells/step²).
+    """
+
+    def __init__(self, cfg: LatticeConfig, solid: np.ndarray | None = None,
+                 rho0: np.ndarray | None = None, u0: np.ndarray | None = None) -> None:
+        self.cfg = cfg
+        self.n = int(np.prod(cfg.shape))
+        self.inlet_velocity = np.zeros(3)
+        self.force_vector = np.zeros(3)
+        self._fscale = dr.full(Float, 1.0, self.n) if cfg.forcing else Float(0.0)
+        self.solid = np.zeros(cfg.shape, bool) if solid is None else np.asarray(solid, bool).copy()
+        self._links = UInt32(link_mask(self.solid, cfg.faces).ravel())
+        rho0 = np.ones(cfg.shape) if rho0 is None else rho0
+        u0 = np.zeros(cfg.shape + (3,)) if u0 is None else u0
+        feq = equilibrium(np.asarray(rho0, float), np.asarray(u0, float))
+        feq[:, self.solid] = W[:, None]
+        self.f = [Float(feq[q].ravel().astype(np.float32)) for q in range(Q)]
+        dr.eval(self.f)
+        self._step = _make_step(cfg) if _NOFREEZE else dr.freeze(_make_step(cfg))
+        self.steps_done = 0
+
+    # -- state changes ----------------------------------------------------
+    def set_solid(self, solid: np.ndarray) -> None:
+        """Replace the solid mask; cells turning fluid start at rest (ρ = 1, u = 0)."""
+        solid = np.asarray(solid, bool)
+        if solid.shape != self.cfg.shape:
+            raise ValueError(f"solid mask shape {solid.shape} != lattice {self.cfg.shape}")
+        if np.array_equal(solid, self.solid):
+            return
+        self.solid = solid.copy()
+        self._links = UInt32(link_mask(self.solid, self.cfg.faces).ravel())
+
+    def set_force_scale(self, scale: np.ndarray) -> None:
+        """Per-cell force multiplier s(x): F(x) = s(x) · force_vector (needs ``forcing``)."""
+        if not self.cfg.forcing:
+            raise ValueError("LatticeConfig.forcing is False: no body force to scale")
+        self._fscale = Float(np.asarray(scale, np.float32).ravel())
+
+    # -- stepping -----------------------------------------------------------
+    def step(self, count: int = 1) -> None:
+        """Advance ``count`` lattice time steps (one fused kernel launch each)."""
+        u_in = [dr.opaque(Float, float(c)) for c in self.inlet_velocity]
+        fvec = [dr.opaque(Float, float(c)) for c in self.force_vector]
+        for _ in range(int(count)):
+            self.f = self._step(self.f, self._links, u_in, self._fscale, fvec)
+            dr.eval(self.f)
+        self.steps_done += int(count)
+
+    # -- read-back ----------------------------------------------------------
+    def macroscopic(self) -> tuple[np.ndarray, np.ndarray]:
+        """Density (nx,ny,nz) and velocity (nx,ny,nz,3) from the stored populations.
+
+        The stored populations are post-collision: collision keeps ρ and, with
+        Guo's source, turns the momentum into Σ f* e = ρu + F/2, so the velocity
+        used in the last step is u = (Σ f* e − F/2)/ρ.
+        """
+        f = np.stack([np.asarray(x, dtype=np.float64) for x in self.f])
+        rho = f.sum(axis=0)
+        mom = np.einsum("qa,qn->na", E.astype(float), f)
+        if self.cfg.forcing:
+            F = np.asarray(self._fscale, dtype=np.float64).reshape(-1, 1) * self.force_vector[None, :]
+            if F.shape[0] == 1:
+                F = np.broadcast_to(F, mom.shape)
+            mom = mom - 0.5 * F
+        u = mom / rho[:, None]
+        rho = rho.reshape(self.cfg.shape)
+        u = u.reshape(self.cfg.shape + (3,))
+        u[self.solid] = 0.0
+        return rho, u
