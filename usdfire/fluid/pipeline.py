@@ -1,0 +1,126 @@
+"""Run the smoke/heat solver over a simulation's frame range and write one Volume per frame.
+
+``simulate(inputs, sink, emitters)`` is what :mod:`usdfire.sim` calls when
+``fire:fluid:enabled`` is true. ``emitters(t_seconds)`` returns what the fire
+injects at that instant — ``(positions (N,3) world, heat (N,) K·unit³/s,
+smoke (N,) density·unit³/s, velocity (N,3) unit/s)`` — and is called at the
+start of every sub-step. Per frame of ``inputs.clock`` the sink receives
+``sink.volume("Smoke", time_code, {"density", "temperature", "vel"})``,
+cell-centred :class:`usdfire.model.Grid` s whose ``origin`` is the centre of
+voxel (0,0,0), so the volume sits where the fire is.
+
+Sub-stepping: the scheme is stable for any dt, but accuracy wants the gas to
+cross at most ``cfl`` cells per sub-step, so each frame is split into
+``clamp(ceil(max|u| · dt_frame / (cfl · h)), 1, max_substeps)`` equal steps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from usdfire.fluid.grid import FluidGrid, grid_from_settings
+from usdfire.fluid.solver import FluidParams, FluidSolver
+from usdfire.fluid.sources import Emitters
+from usdfire.model import OutputSink, SimInputs
+
+EmitterFn = Callable[[float], tuple]
+
+#: output prim path (relative to the simulation prim), per SCHEMA.md
+SMOKE_PATH = "Smoke"
+
+
+@dataclass
+class FluidResult:
+    """What the fluid run produced (the grids themselves went to the sink)."""
+
+    grid: FluidGrid
+    time_codes: list[float] = field(default_factory=list)
+    frame_stats: list[dict] = field(default_factory=list)  #: per frame: substeps, pressure iterations/residual, max speed, totals
+    density: np.ndarray | None = None        #: final (nx, ny, nz) smoke density
+    temperature: np.ndarray | None = None    #: final (nx, ny, nz) K
+    velocity: np.ndarray | None = None       #: final (nx, ny, nz, 3) stage units / s
+
+
+def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:
+    """World (min, max) over every surface and volume fuel, or None when there are none."""
+    pts = [f.points for f in inputs.fuels if f.points.size]
+    for v in inputs.volumes:
+        n = np.asarray(v.density.shape)
+        corners = np.array([[i, j, k, 1.0] for i in (-0.5, n[0] - 0.5) for j in (-0.5, n[1] - 0.5)
+                            for k in (-0.5, n[2] - 0.5)])
+        pts.append((corners @ v.index_to_world.T)[:, :3])
+    if not pts:
+        return None
+    allp = np.concatenate(pts, axis=0)
+    return allp.min(axis=0), allp.max(axis=0)
+
+
+def params_from_inputs(inputs: SimInputs, **overrides) -> FluidParams:
+    """FluidParams from ``FireSimulation`` settings; errors name the prim and attribute."""
+    s = inputs.settings
+    for attr, name in (("fluid_viscosity", "fire:fluid:viscosity"), ("fluid_buoyancy", "fire:fluid:buoyancy"),
+                       ("fluid_cooling", "fire:fluid:cooling")):
+        v = getattr(s, attr)
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"{s.path}: {name} = {v!r} must be finite and >= 0")
+    p = FluidParams(viscosity=float(s.fluid_viscosity), buoyancy=float(s.fluid_buoyancy),
+                    cooling=float(s.fluid_cooling), gravity=tuple(np.asarray(inputs.gravity, dtype=float)))
+    p = replace(p, **overrides)
+    p.validate(s.path)
+    return p
+
+
+def frame_grids(solver: FluidSolver) -> dict:
+    """The three output grids of the current state (numpy copies)."""
+    g, amb = solver.grid, solver.params.ambient
+    return {
+        "density": g.to_grid(solver.density_array(), units="smoke density"),
+        "temperature": g.to_grid(solver.temperature_array(), units="K", background=amb),
+        "vel": g.to_grid(solver.cell_velocity(), units="stage units / s"),
+    }
+
+
+def simulate(inputs: SimInputs, sink: OutputSink, emitters: EmitterFn, *,
+             params: FluidParams | None = None, grid: FluidGrid | None = None,
+             cfl: float = 2.0, max_substeps: int = 8, path: str = SMOKE_PATH) -> FluidResult | None:
+    """Simulate smoke and heat over ``inputs.clock``; None when ``fire:fluid:enabled`` is false."""
+    s = inputs.settings
+    if not s.fluid_enabled:
+        return None
+    if not (cfl > 0 and max_substeps >= 1):
+        raise ValueError(f"{s.path}: fluid cfl {cfl} must be > 0 and max_substeps {max_substeps} >= 1")
+    params = params or params_from_inputs(inputs)
+    grid = grid or grid_from_settings(s, fuel_bounds(inputs), up=params.up)
+    solver = FluidSolver(grid, params)
+    clock = inputs.clock
+    secs = clock.seconds
+    result = FluidResult(grid=grid)
+    solver.time = float(secs[0])
+    for f, code in enumerate(clock.codes):
+        stats = {"substeps": 0, "pressure_iterations": 0, "pressure_residual": 0.0}
+        if f > 0:
+            t0, t1 = float(secs[f - 1]), float(secs[f])
+            dt_frame = t1 - t0
+            n_sub = int(np.clip(np.ceil(solver.max_speed() * dt_frame / (cfl * grid.h)), 1, max_substeps))
+            dt = dt_frame / n_sub
+            for k in range(n_sub):
+                t = t0 + k * dt
+                e = Emitters.from_tuple(emitters(t))
+                st = solver.step(dt, e)
+                stats["pressure_iterations"] += st.pressure_iterations
+                stats["pressure_residual"] = max(stats["pressure_residual"], st.pressure_residual)
+            stats["substeps"] = n_sub
+            solver.time = t1
+        grids = frame_grids(solver)
+        stats["max_speed"] = float(np.abs(grids["vel"].data).max())
+        stats["smoke_total"] = float(grids["density"].data.sum() * grid.h ** 3)
+        stats["max_temperature"] = float(grids["temperature"].data.max())
+        sink.volume(path, float(code), grids)
+        result.time_codes.append(float(code))
+        result.frame_stats.append(stats)
+    result.density = solver.density_array()
+    result.temperature = solver.temperature_array()
+    result.velocity = solver.cell_velocity()
+    return result
