@@ -142,6 +142,8 @@ def _make_step(cfg: LatticeConfig):
     faces = cfg.faces
     wallv = {f: np.asarray(v, float) for f, v in cfg.wall_velocity.items()}
     dims = (nx, ny, nz)
+    w = [float(x) for x in W]      # Python floats: a numpy scalar times a Dr.Jit array
+    opp = [int(x) for x in OPP]    # would pull the array back to the host
 
     def step(f, links, u_in, fscale, fvec):
         idx = dr.arange(UInt32, n)
@@ -174,7 +176,7 @@ def _make_step(cfg: LatticeConfig):
                     if mode == "inlet":
                         inlet = at_edge if inlet is None else (inlet | at_edge)
                     elif mode == "wall" and _face_of(a, side) in wallv:
-                        corr = 6.0 * W[q] * float(E[q] @ wallv[_face_of(a, side)])
+                        corr = 6.0 * w[q] * float(E[q] @ wallv[_face_of(a, side)])
                         if corr != 0.0:
                             term = dr.select(at_edge, Float(corr), Float(0.0))
                             moving = term if moving is None else moving + term
@@ -184,10 +186,10 @@ def _make_step(cfg: LatticeConfig):
                 ux, uy, uz = u_in
                 eu = float(e[0]) * ux + float(e[1]) * uy + float(e[2]) * uz
                 uu = ux * ux + uy * uy + uz * uz
-                feq_in = W[q] * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu)
+                feq_in = w[q] * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu)
                 val = dr.select(inlet, feq_in, val)
             bb = (links & UInt32(1 << q)) != UInt32(0)
-            back = f[OPP[q]]
+            back = f[opp[q]]
             if moving is not None:
                 back = back + moving
             val = dr.select(bb, back, val)
@@ -221,7 +223,7 @@ def _make_step(cfg: LatticeConfig):
             for a, ua in enumerate((ux, uy, uz)):
                 if e[a]:
                     eu = eu + ua if e[a] > 0 else eu - ua
-            feq = W[q] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - uu15)
+            feq = w[q] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - uu15)
             new = pulled[q] + (feq - pulled[q]) * inv_tau
             if cfg.forcing:
                 eF = Float(0.0)
@@ -229,8 +231,8 @@ def _make_step(cfg: LatticeConfig):
                 for a, fa in enumerate((fx, fy, fz)):
                     if e[a]:
                         eF = eF + fa if e[a] > 0 else eF - fa
-                new = new + (src_coef * W[q]) * (3.0 * (eF - uF) + 9.0 * eu * eF)
-            out.append(dr.select(solid, Float(W[q]), new))
+                new = new + (src_coef * w[q]) * (3.0 * (eF - uF) + 9.0 * eu * eF)
+            out.append(dr.select(solid, Float(w[q]), new))
         return out
 
     return step
@@ -251,7 +253,7 @@ class Lattice:
         self.n = int(np.prod(cfg.shape))
         self.inlet_velocity = np.zeros(3)
         self.force_vector = np.zeros(3)
-        self._fscale = dr.full(Float, 1.0, self.n) if cfg.forcing else Float(0.0)
+        self._fscale = dr.opaque(Float, 1.0, self.n) if cfg.forcing else dr.opaque(Float, 0.0)
         self.solid = np.zeros(cfg.shape, bool) if solid is None else np.asarray(solid, bool).copy()
         self._links = UInt32(link_mask(self.solid, cfg.faces).ravel())
         rho0 = np.ones(cfg.shape) if rho0 is None else rho0

@@ -1,0 +1,142 @@
+"""Builds the burning-sphere example with the authoring API.
+
+    python examples/sphere/make_scene.py      # writes asset.usda and scene.usda here
+
+``asset.usda`` stands for a studio's existing asset: a quad-dominant sphere on a
+ground plane, a camera and lights, nothing about fire. ``scene.usda`` sublayers
+it and adds only the fire setup: FireFuelAPI on the sphere (with a per-vertex
+fuel-density override: a damp band that burns slowly), two ignition seeds, a
+breeze and gentle turbulence, and the FireSimulation settings.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))
+
+from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
+
+RADIUS = 0.5
+
+
+def uv_sphere(radius: float, n_lon: int = 48, n_lat: int = 24):
+    """Quads between latitude rings, triangle fans at the poles (like a DCC's UV sphere)."""
+    lat = np.linspace(0, np.pi, n_lat + 1)[1:-1]
+    lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    rings = np.stack([np.outer(np.sin(lat), np.cos(lon)), np.repeat(np.cos(lat)[:, None], n_lon, 1),
+                      np.outer(np.sin(lat), np.sin(lon))], axis=-1).reshape(-1, 3)
+    pts = np.vstack([[0, 1, 0], rings, [0, -1, 0]]) * radius
+    top, bottom = 0, len(pts) - 1
+    ring = lambda r, j: 1 + r * n_lon + (j % n_lon)  # noqa: E731
+    counts, idx = [], []
+    for j in range(n_lon):
+        counts.append(3); idx += [top, ring(0, j + 1), ring(0, j)]
+    for r in range(n_lat - 2):
+        for j in range(n_lon):
+            counts.append(4); idx += [ring(r, j), ring(r, j + 1), ring(r + 1, j + 1), ring(r + 1, j)]
+    for j in range(n_lon):
+        counts.append(3); idx += [bottom, ring(n_lat - 2, j), ring(n_lat - 2, j + 1)]
+    return pts, counts, idx
+
+
+def _material(stage, path, color):
+    mat = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.8)
+    mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    return mat
+
+
+def make_asset(path: Path) -> None:
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(24)
+    stage.SetFramesPerSecond(24)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(96)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+
+    pts, counts, idx = uv_sphere(RADIUS)
+    sphere = UsdGeom.Mesh.Define(stage, "/World/Sphere")
+    sphere.CreatePointsAttr(pts.tolist())
+    sphere.CreateFaceVertexCountsAttr(counts)
+    sphere.CreateFaceVertexIndicesAttr(idx)
+    sphere.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    sphere.CreateExtentAttr([(-RADIUS,) * 3, (RADIUS,) * 3])
+    sphere.AddTranslateOp().Set(Gf.Vec3d(0, RADIUS, 0))
+    UsdShade.MaterialBindingAPI.Apply(sphere.GetPrim()).Bind(
+        _material(stage, "/World/Looks/Wood", (0.55, 0.36, 0.2)))
+
+    ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
+    g = 3.0
+    ground.CreatePointsAttr([(-g, 0, -g), (g, 0, -g), (g, 0, g), (-g, 0, g)])
+    ground.CreateFaceVertexCountsAttr([4])
+    ground.CreateFaceVertexIndicesAttr([0, 3, 2, 1])
+    ground.CreateExtentAttr([(-g, 0, -g), (g, 0, g)])
+    ground.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    UsdShade.MaterialBindingAPI.Apply(ground.GetPrim()).Bind(
+        _material(stage, "/World/Looks/Stone", (0.35, 0.35, 0.38)))
+
+    cam = UsdGeom.Camera.Define(stage, "/World/Camera")
+    cam.CreateFocalLengthAttr(35.0)
+    cam.CreateHorizontalApertureAttr(36.0)
+    cam.CreateVerticalApertureAttr(20.25)
+    cam.CreateClippingRangeAttr(Gf.Vec2f(0.05, 100))
+    eye, target = Gf.Vec3d(0.0, 1.1, 3.4), Gf.Vec3d(0, 0.65, 0)
+    view = Gf.Matrix4d().SetLookAt(eye, target, Gf.Vec3d(0, 1, 0))
+    cam.AddTransformOp().Set(view.GetInverse())
+
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    sun.CreateIntensityAttr(0.6)
+    sun.CreateColorAttr(Gf.Vec3f(0.8, 0.85, 1.0))
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 30, 0))
+    sky = UsdLux.DomeLight.Define(stage, "/World/Sky")
+    sky.CreateIntensityAttr(0.05)
+    sky.CreateColorAttr(Gf.Vec3f(0.4, 0.45, 0.6))
+    stage.GetRootLayer().Save()
+
+
+def make_scene(path: Path, asset: Path) -> None:
+    layer = Sdf.Layer.CreateNew(str(path))
+    layer.subLayerPaths.append(f"./{asset.name}")
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(layer)
+    asset_root = Sdf.Layer.FindOrOpen(str(asset)).pseudoRoot
+    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond",
+                "startTimeCode", "endTimeCode", "defaultPrim"):
+        layer.pseudoRoot.SetInfo(key, asset_root.GetInfo(key))
+    sphere = stage.GetPrimAtPath("/World/Sphere")
+    pts = np.asarray(UsdGeom.Mesh(sphere).GetPointsAttr().Get())
+    # a damp band around the equator on the far side (z < 0): fuel density 0.3
+    damp = np.where((np.abs(pts[:, 1]) < 0.08) & (pts[:, 2] < 0), 0.3, 1.0)
+    apply_fuel(sphere, density=1.0, oxygen=1.0, burn_duration=2.5, vertex_density=damp)
+    add_ignition(stage, "/World/Fire/Ignition", target="/World/Sphere",
+                 points=[(0.45, 0.25, 0.25), (-0.4, 0.3, -0.3)], time=1)
+    add_wind(stage, "/World/Fire/Breeze", type="uniform", direction=(1, 0, 0),
+             speed={1: 0.2, 96: 0.6})
+    add_wind(stage, "/World/Fire/Gusts", type="turbulence", speed=0.35, frequency=2.0)
+    add_simulation(stage, "/World/Fire", seed=7, start_time=1, end_time=96,
+                   spread_speed=0.15, spread_wind_factor=1.0, spread_slope_factor=1.0,
+                   flames_density=600, flames_segments=8, flames_lifetime=0.8,
+                   flames_peak_length=0.22, flames_detach_rate=0.3)
+    layer.Save()
+
+
+def main() -> None:
+    asset, scene = HERE / "asset.usda", HERE / "scene.usda"
+    make_asset(asset)
+    make_scene(scene, asset)
+    print(f"wrote {asset} and {scene}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,258 @@
+"""The layered-flame integrator (Mitsuba 3, Python): flames + emissive volumes
+composited over directly lit surfaces."""
+from __future__ import annotations
+
+import numpy as np
+
+from usdfire.backend import MITSUBA_VARIANT
+import mitsuba as mi
+import drjit as dr
+
+if not mi.variant():
+    mi.set_variant(MITSUBA_VARIANT)
+
+
+class LayeredFlamesIntegrator(mi.SamplingIntegrator):
+    r"""
+    .. _integrator-layered_flames:
+
+    Layered flames (:monosp:`layered_flames`)
+    -----------------------------------------
+
+    .. pluginparameters::
+
+     * - step
+       - |float|
+       - Ray-march step, stage units. 0 (default) = half the baked voxel size.
+     * - max_steps
+       - |int|
+       - Largest number of march steps per ray (default: 768, ≥ 1). Longer
+         paths through the flame volume take larger steps.
+     * - layer_emission
+       - |string|
+       - Comma-separated emission gain per layer, innermost first
+         (default ``"1.6, 1.0, 0.6"``; ≥ 0). Missing entries repeat the last.
+     * - layer_opacity
+       - |string|
+       - Comma-separated extinction per layer, innermost first, per unit of
+         the reference length ℓ (default ``"0.5, 0.3, 0.15"``; ≥ 0).
+     * - cooling
+       - |float|
+       - Colour cooling with height along a flame, in [0, 1] (default 0.8).
+     * - tip_color
+       - |string|
+       - RGB the colour tends to at the flame tip (default ``"1.0, 0.28, 0.06"``).
+     * - hide_emitters
+       - |bool|
+       - Hide directly visible emitters (default: no).
+
+    **What it computes.** Each camera ray is intersected with the scene's
+    surfaces (distance t_s). The part of the ray inside the flame volume (the
+    box of every skeleton's bounding volume, see :mod:`render.field`) and inside
+    every :class:`render.volumes.EmissiveVolume`, cut at t_s, is marched with
+    jittered steps. At a sample with flame field I and field-weighted
+    normalised height u ∈ [0, 1] (0 at the flame roots, 1 at the tips), the
+    *layer* is the innermost k with I ≥ θ_k (``fire:look:layerThresholds``
+    sorted innermost = highest first). Layer k is a homogeneous emitting,
+    absorbing medium with
+
+    * emitted radiance per unit length  ε = A · g_k · C_k ⊙ cool(u) / ℓ
+    * extinction                        σ = o_k / ℓ
+
+    where A is ``fire:look:intensity``, C_k ``fire:look:layerColors``, g_k
+    ``layer_emission``, o_k ``layer_opacity`` and ℓ the median flame width of
+    the frame (so a flame looks the same at any scale). cool(u) =
+    lerp(1, tip_color, cooling · u^1.5) models temperature falling with
+    distance from the base (white-yellow core, orange body, red tips).
+    Emissive volumes add their own σ_t and emission at the same sample.
+    With transmittance T, one step of length Δ adds T ε (1 − e^{−σΔ}) / σ and
+    multiplies T by e^{−σΔ} (Beer–Lambert). For piecewise-constant layers this
+    is exactly a function of the path lengths inside each layer, as in
+    Beaudoin et al. 2001. Finally the surface radiance (emission + one
+    emitter sample of direct lighting through the BSDF, which includes the
+    flame light points added by :func:`render.scene.flame_lights`; the
+    environment on a miss) is added times T. Volumes do not scatter
+    (single scattering is not implemented).
+
+    Data for a frame is attached with :meth:`set_frame` after construction.
+    """
+
+    def __init__(self, props: mi.Properties = None):
+        props = props if props is not None else mi.Properties()
+        super().__init__(props)
+
+        def fl(name, default):
+            return float(props.get(name, default)) if name in props else float(default)
+
+        def vec(name, default):
+            s = props.get(name, default) if name in props else default
+            try:
+                vals = [float(x) for x in str(s).replace(";", ",").split(",") if x.strip()]
+            except ValueError:
+                raise ValueError(f"layered_flames: parameter '{name}' must be numbers, got {s!r}")
+            if not vals or any((not np.isfinite(v)) or v < 0 for v in vals):
+                raise ValueError(f"layered_flames: parameter '{name}' must be >= 0, got {s!r}")
+            return vals
+
+        self.step = fl("step", 0.0)
+        if self.step < 0 or not np.isfinite(self.step):
+            raise ValueError(f"layered_flames: 'step' must be >= 0, got {self.step}")
+        self.max_steps = int(props.get("max_steps", 768)) if "max_steps" in props else 768
+        if self.max_steps < 1:
+            raise ValueError(f"layered_flames: 'max_steps' must be >= 1, got {self.max_steps}")
+        self.layer_emission = vec("layer_emission", "1.6, 1.0, 0.6")
+        self.layer_opacity = vec("layer_opacity", "0.5, 0.3, 0.15")
+        self.cooling = fl("cooling", 0.8)
+        if not 0.0 <= self.cooling <= 1.0:
+            raise ValueError(f"layered_flames: 'cooling' must be in [0, 1], got {self.cooling}")
+        tip = vec("tip_color", "1.0, 0.28, 0.06")
+        if len(tip) != 3:
+            raise ValueError(f"layered_flames: 'tip_color' needs 3 values, got {tip}")
+        self.tip_color = tip
+        self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
+        self.field = None
+        self.volumes: list = []
+        self.look = None
+        self.ref_length = 1.0
+
+    # ------------------------------------------------------------------ data
+    def set_frame(self, field, look, volumes=(), ref_length: float | None = None) -> None:
+        """Attach one frame: a :class:`render.field.BakedField` (or None), the
+        :class:`render.scene.RenderLook`, a list of EmissiveVolume and the
+        reference length ℓ (stage units; default: the median flame width, else
+        8 voxels)."""
+        self.field = None if (field is None or field.empty) else field
+        self.look = look
+        self.volumes = []
+        for v in volumes:
+            sig = np.asarray(v.sigma_t, dtype=np.float32)
+            em = np.asarray(v.emission, dtype=np.float32)
+            nz = sig.transpose(2, 1, 0)[..., None]
+            tex_s = mi.Texture3f(mi.TensorXf(np.ascontiguousarray(nz)))
+            tex_e = mi.Texture3f(mi.TensorXf(np.ascontiguousarray(em.transpose(2, 1, 0, 3))))
+            self.volumes.append((np.asarray(v.bbox_min, float), np.asarray(v.bbox_max, float),
+                                 tex_s, tex_e))
+        if ref_length is None:
+            ref_length = 8.0 * field.voxel if self.field is not None else 1.0
+        if not ref_length > 0:
+            raise ValueError(f"layered_flames: reference length must be > 0, got {ref_length}")
+        self.ref_length = float(ref_length)
+
+    def _layer(self, vals, k):
+        return vals[min(k, len(vals) - 1)]
+
+    def _bounds(self):
+        los, his = [], []
+        if self.field is not None:
+            los.append(self.field.bbox_min); his.append(self.field.bbox_max)
+        for lo, hi, _, _ in self.volumes:
+            los.append(lo); his.append(hi)
+        if not los:
+            return None
+        return np.min(los, axis=0), np.max(his, axis=0)
+
+    # ------------------------------------------------------------------ surfaces
+    def _surface(self, scene, sampler, ray, active):
+        si = scene.ray_intersect(ray, active)
+        L = mi.Spectrum(0.0)
+        if not self.hide_emitters:
+            L += si.emitter(scene).eval(si, active)
+        bsdf = si.bsdf(ray)
+        ctx = mi.BSDFContext()
+        on = active & si.is_valid()
+        ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), True, on)
+        wo = si.to_local(ds.d)
+        f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
+        L += dr.select(on, f * em_w, 0.0)
+        return si, L
+
+    # ------------------------------------------------------------------ march
+    @dr.syntax
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        ray = mi.Ray3f(ray)
+        active = mi.Bool(active)
+        si, Ls = self._surface(scene, sampler, ray, active)
+        t_surf = dr.select(si.is_valid(), si.t, dr.inf)
+        bounds = self._bounds()
+        if bounds is None or self.look is None:
+            return Ls, active, []
+        bb = mi.BoundingBox3f(mi.ScalarPoint3f(bounds[0].tolist()), mi.ScalarPoint3f(bounds[1].tolist()))
+        hit, t0, t1 = bb.ray_intersect(ray)
+        t0 = dr.maximum(t0, 0.0)
+        t1 = dr.minimum(t1, t_surf)
+        march = active & hit & (t1 > t0)
+        step = self.step if self.step > 0 else (0.5 * self.field.voxel if self.field is not None
+                                               else 0.5 * float(np.min(bounds[1] - bounds[0])) / 64)
+        n = dr.minimum(dr.ceil((t1 - t0) / step), float(self.max_steps))
+        n = dr.select(march, dr.maximum(n, 1.0), 0.0)
+        dt = dr.select(march, (t1 - t0) / dr.maximum(n, 1.0), 0.0)
+        jitter = sampler.next_1d(active)
+
+        look = self.look
+        th = [float(x) for x in look.layer_thresholds]
+        cols = [np.asarray(c, float) for c in look.layer_colors]
+        inv_l = 1.0 / self.ref_length
+        A = float(look.intensity)
+        emit = [mi.Color3f(*(A * self._layer(self.layer_emission, k) * cols[k] * inv_l).tolist())
+                for k in range(len(th))]
+        sig = [self._layer(self.layer_opacity, k) * inv_l for k in range(len(th))]
+        tip = mi.Color3f(*self.tip_color)
+        cooling = self.cooling
+        fld = self.field
+        if fld is not None:
+            f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
+            f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
+            tex = fld.texture
+        vols = self.volumes
+
+        L = mi.Spectrum(0.0)
+        T = mi.Float(1.0)
+        i = mi.Float(0.0)
+        while dr.hint(march & (i < n), label="layered_flames_march", max_iterations=-1):
+            t = t0 + (i + jitter) * dt
+            p = ray(t)
+            sigma = mi.Float(0.0)
+            eps = mi.Color3f(0.0)
+            if dr.hint(fld is not None, mode="scalar"):
+                uvw = (p - f_lo) * f_inv
+                inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
+                val = tex.eval(mi.Point3f(uvw), inside)
+                I = dr.select(inside, val[0], 0.0)
+                u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
+                c = dr.lerp(mi.Color3f(1.0), tip, cooling * u * dr.sqrt(u))
+                e_l = mi.Color3f(0.0)
+                s_l = mi.Float(0.0)
+                done = mi.Bool(False)
+                for k in range(len(th)):            # unrolled: innermost first
+                    here = ~done & (I >= th[k])
+                    e_l = dr.select(here, emit[k], e_l)
+                    s_l = dr.select(here, sig[k], s_l)
+                    done |= here
+                eps += e_l * c
+                sigma += s_l
+            for lo, hi, ts, te in vols:             # unrolled over volumes
+                vlo = mi.ScalarPoint3f(lo.tolist())
+                vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
+                q = (p - vlo) * vinv
+                vin = dr.all((q >= 0.0) & (q <= 1.0))
+                sv = ts.eval(mi.Point3f(q), vin)
+                ev = te.eval(mi.Point3f(q), vin)
+                sigma += dr.select(vin, sv[0], 0.0)
+                eps += dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
+            att = dr.exp(-sigma * dt)
+            w = dr.select(sigma * dt > 1e-6, (1.0 - att) / dr.maximum(sigma, 1e-20), dt)
+            L += T * eps * w
+            T *= att
+            i += 1.0
+            i = dr.select(T < 1e-3, n, i)
+        return L + T * Ls, active, []
+
+    def aov_names(self):
+        return []
+
+    def to_string(self):
+        return (f"LayeredFlamesIntegrator[step={self.step}, max_steps={self.max_steps}, "
+                f"cooling={self.cooling}]")
+
+
+mi.register_integrator("layered_flames", lambda props: LayeredFlamesIntegrator(props))

@@ -1,0 +1,473 @@
+"""Composed USD stage → Mitsuba 3 scene dictionary, at one time code.
+
+What is translated (world transforms applied, at ``time``):
+
+* **Camera**: a ``UsdGeom.Camera`` (the ``camera`` argument, else the first
+  camera on the stage) → ``perspective`` sensor. fov_x = 2 atan(H / 2f) with
+  H = horizontalAperture, f = focalLength (both in mm, so units cancel);
+  near/far from ``clippingRange``. USD cameras look down −Z with +Y up and +X
+  to the right; Mitsuba's look down +Z with +X to the *left*, hence
+  to_world = M_usd · diag(−1, 1, −1). No camera: a default view framing the
+  stage bounds.
+* **Meshes** (``UsdGeom.Mesh``, fan-triangulated, ``leftHanded`` flipped) as
+  ``mi.Mesh`` with a per-vertex colour attribute ``vertex_color`` shaded by a
+  two-sided diffuse BSDF. Base colour: the bound ``UsdPreviewSurface``'s
+  ``inputs:diffuseColor`` value, else ``primvars:displayColor`` (constant,
+  uniform averaged, vertex), else 0.18 grey. ``Sphere`` and ``Cube`` gprims
+  become Mitsuba ``sphere``/``cube`` shapes.
+* **Char**: with ``primvars:fire:ignitionTime`` (vertex, time codes; +inf =
+  never) and ``fire:fuel:burnDuration`` (seconds, default 4), the burnt
+  fraction b = clamp((t − t_ign) / (burnDuration · fps), 0, 1) blends the
+  vertex colour from its base colour to ``CHAR_COLOR``.
+* **Lights** (``UsdLux``, radiance = intensity · 2^exposure · color):
+  DistantLight → ``directional`` (irradiance, along the prim's −Z);
+  SphereLight → ``sphere`` area light of that radius (``point`` with that
+  intensity if radius 0 or ``treatAsPoint``); RectLight → ``rectangle`` area
+  light emitting along −Z; DomeLight → ``constant`` environment.
+* **Flames**: the ``Flames`` BasisCurves of each ``FireSimulation`` prim
+  (fallback: any BasisCurves whose path ends in ``/Flames``), with the sim
+  prim's ``fire:look:*`` attributes (see :class:`RenderLook`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import usdfire  # noqa: F401  (registers the usdFire schema plug-in when available)
+from usdfire.backend import MITSUBA_VARIANT
+import mitsuba as mi
+
+from render.field import FlameSkeletons
+
+from pxr import Gf, Usd, UsdGeom, UsdLux, UsdShade  # noqa: E402
+
+CHAR_COLOR = np.array([0.025, 0.02, 0.018])
+DEFAULT_GREY = np.array([0.18, 0.18, 0.18])
+
+
+def ensure_variant(variant: str | None = None) -> str:
+    """Set the Mitsuba variant (default: ``usdfire.backend.MITSUBA_VARIANT``)."""
+    want = variant or MITSUBA_VARIANT
+    if mi.variant() != want:
+        mi.set_variant(want)
+    return want
+
+
+@dataclass
+class RenderLook:
+    """Flame look (``fire:look:*`` on the FireSimulation prim), innermost layer first.
+
+    isovalue v > 0 (outer flame surface I = v); layer_thresholds (K,) field
+    values, strictly decreasing from innermost to outermost when sorted
+    innermost first; layer_colors (K, 3) linear RGB ≥ 0; intensity ≥ 0.
+    """
+
+    isovalue: float = 4.0
+    layer_colors: np.ndarray = field(default_factory=lambda: np.array(
+        [[1.0, 0.85, 0.55], [1.0, 0.45, 0.08], [0.7, 0.12, 0.02]]))
+    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([16.0, 8.0, 4.0]))
+    intensity: float = 1.0
+    source: str = "defaults"
+
+    def validate(self) -> None:
+        src = self.source
+        if not (np.isfinite(self.isovalue) and self.isovalue > 0):
+            raise ValueError(f"{src}: fire:look:isovalue must be > 0, got {self.isovalue}")
+        th = np.asarray(self.layer_thresholds, dtype=np.float64)
+        col = np.asarray(self.layer_colors, dtype=np.float64)
+        if th.ndim != 1 or th.size == 0 or np.any(~np.isfinite(th)) or np.any(th <= 0):
+            raise ValueError(f"{src}: fire:look:layerThresholds must be positive, got {th.tolist()}")
+        if col.shape != (th.size, 3) or np.any(col < 0):
+            raise ValueError(f"{src}: fire:look:layerColors must be {th.size} colours >= 0, "
+                             f"got shape {col.shape}")
+        if not (np.isfinite(self.intensity) and self.intensity >= 0):
+            raise ValueError(f"{src}: fire:look:intensity must be >= 0, got {self.intensity}")
+
+
+def look_from_prim(prim: Usd.Prim | None) -> RenderLook:
+    """Read ``fire:look:*``; thresholds are sorted innermost (highest) first, colours
+    follow the schema's "innermost first" order."""
+    lk = RenderLook()
+    if prim is None:
+        return lk
+    lk.source = str(prim.GetPath())
+
+    def get(name):
+        a = prim.GetAttribute(name)
+        return a.Get() if a and a.HasAuthoredValue() else None
+
+    v = get("fire:look:isovalue")
+    if v is not None:
+        lk.isovalue = float(v)
+    c = get("fire:look:layerColors")
+    t = get("fire:look:layerThresholds")
+    if t is not None:
+        t = np.asarray(t, dtype=np.float64)
+        if c is None:
+            c = np.resize(lk.layer_colors, (t.size, 3))
+        c = np.asarray(c, dtype=np.float64).reshape(-1, 3)
+        if c.shape[0] != t.size:
+            raise ValueError(f"{prim.GetPath()}: fire:look:layerColors has {c.shape[0]} colours "
+                             f"but fire:look:layerThresholds has {t.size} values")
+        lk.layer_thresholds = np.sort(t)[::-1].copy()   # innermost (highest) first
+        lk.layer_colors = c
+    elif c is not None:
+        c = np.asarray(c, dtype=np.float64).reshape(-1, 3)
+        if c.shape[0] != lk.layer_thresholds.size:
+            raise ValueError(f"{prim.GetPath()}: fire:look:layerColors has {c.shape[0]} colours, "
+                             f"expected {lk.layer_thresholds.size} (no layerThresholds authored)")
+        lk.layer_colors = c
+    i = get("fire:look:intensity")
+    if i is not None:
+        lk.intensity = float(i)
+    lk.validate()
+    return lk
+
+
+# --------------------------------------------------------------------------- helpers
+def _mat(m: Gf.Matrix4d) -> np.ndarray:
+    """USD row-vector matrix → numpy column-vector 4×4."""
+    return np.array(m, dtype=np.float64).T
+
+
+def _xf(points: np.ndarray, M: np.ndarray) -> np.ndarray:
+    return points @ M[:3, :3].T + M[:3, 3]
+
+
+def _to_world(M: np.ndarray) -> "mi.ScalarTransform4f":
+    return mi.ScalarTransform4f(M.tolist())
+
+
+def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Fan-triangulate polygons (vectorised): (F, 3) int64 vertex indices."""
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    if np.any(counts < 3):
+        counts_ok = counts >= 3
+    else:
+        counts_ok = None
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    ntri = np.maximum(counts - 2, 0)
+    if counts_ok is not None:
+        ntri = np.where(counts_ok, ntri, 0)
+    poly = np.repeat(np.arange(counts.size), ntri)
+    local = np.arange(ntri.sum()) - np.repeat(np.concatenate([[0], np.cumsum(ntri)[:-1]]), ntri)
+    s = start[poly]
+    return np.stack([indices[s], indices[s + local + 1], indices[s + local + 2]], axis=1)
+
+
+def _light_radiance(prim: Usd.Prim, time) -> np.ndarray:
+    L = UsdLux.LightAPI(prim)
+    inten = L.GetIntensityAttr().Get(time)
+    expo = L.GetExposureAttr().Get(time)
+    col = L.GetColorAttr().Get(time)
+    inten = 1.0 if inten is None else float(inten)
+    expo = 0.0 if expo is None else float(expo)
+    col = np.ones(3) if col is None else np.array(col, dtype=np.float64)
+    if inten < 0 or not np.isfinite(inten):
+        raise ValueError(f"{prim.GetPath()}: inputs:intensity must be >= 0, got {inten}")
+    return inten * 2.0 ** expo * col
+
+
+def _rgb(c) -> dict:
+    return {"type": "rgb", "value": [float(x) for x in c]}
+
+
+def _base_color(prim: Usd.Prim, time, nverts: int) -> np.ndarray:
+    """(V, 3) per-vertex base colour (material diffuseColor > displayColor > grey)."""
+    mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    if mat:
+        src = mat.ComputeSurfaceSource()
+        shader = src[0] if isinstance(src, tuple) else src
+        if shader and shader.GetIdAttr().Get() == "UsdPreviewSurface":
+            inp = shader.GetInput("diffuseColor")
+            val = inp.Get(time) if inp else None
+            if val is not None:
+                return np.tile(np.array(val, dtype=np.float64), (nverts, 1))
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
+    if pv and pv.HasValue():
+        val = pv.Get(time)
+        if val is not None and len(val):
+            arr = np.array(val, dtype=np.float64).reshape(-1, 3)
+            if pv.GetInterpolation() == UsdGeom.Tokens.vertex and len(arr) == nverts:
+                return arr
+            return np.tile(arr.mean(axis=0), (nverts, 1))
+    return np.tile(DEFAULT_GREY, (nverts, 1))
+
+
+def char_fraction(ignition_codes: np.ndarray, time_code: float, burn_duration_s: float,
+                  fps: float) -> np.ndarray:
+    """Burnt fraction per vertex in [0, 1]: 0 before ignition, 1 after burnDuration."""
+    ig = np.asarray(ignition_codes, dtype=np.float64)
+    dur = max(burn_duration_s * fps, 1e-9)
+    with np.errstate(invalid="ignore"):
+        b = (time_code - ig) / dur
+    b = np.where(np.isfinite(ig), b, 0.0)
+    return np.clip(b, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------- the scene
+@dataclass
+class FrameScene:
+    """What :func:`build_scene` returns: the Mitsuba dict plus the fire data."""
+
+    scene_dict: dict
+    flames: FlameSkeletons
+    look: RenderLook
+    bounds: tuple[np.ndarray, np.ndarray]          #: world bbox of the geometry
+    camera_path: str = ""
+
+
+def _camera(stage: Usd.Stage, time, camera: str | None, res, bounds):
+    w, h = res
+    if camera:
+        prim = stage.GetPrimAtPath(camera)
+        if not prim or not prim.IsA(UsdGeom.Camera):
+            raise ValueError(f"{camera}: not a UsdGeom.Camera on the stage")
+    else:
+        prim = next((p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)), None)
+    film = {"type": "hdrfilm", "width": int(w), "height": int(h), "rfilter": {"type": "gaussian"},
+            "pixel_format": "rgb"}
+    if prim is None:
+        lo, hi = bounds
+        c = 0.5 * (lo + hi)
+        rad = max(float(np.linalg.norm(hi - lo)) * 0.5, 1e-3)
+        up = [0, 1, 0] if UsdGeom.GetStageUpAxis(stage) == "Y" else [0, 0, 1]
+        fwd = np.array([0, 0, 1.0]) if up[1] else np.array([0, -1.0, 0])
+        eye = c + fwd * rad * 2.6 + np.array(up) * rad * 0.5
+        return {"type": "perspective", "fov": 40.0, "fov_axis": "x",
+                "near_clip": rad * 0.01, "far_clip": rad * 100,
+                "to_world": mi.ScalarTransform4f().look_at(origin=eye.tolist(), target=c.tolist(), up=up),
+                "film": film}, ""
+    cam = UsdGeom.Camera(prim).GetCamera(time)
+    f = float(cam.focalLength)
+    H = float(cam.horizontalAperture)
+    if f <= 0 or H <= 0:
+        raise ValueError(f"{prim.GetPath()}: focalLength {f} and horizontalAperture {H} must be > 0")
+    fov = math.degrees(2.0 * math.atan(0.5 * H / f))
+    rng = cam.clippingRange
+    M = _mat(cam.transform) @ np.diag([-1.0, 1.0, -1.0, 1.0])
+    return {"type": "perspective", "fov": fov, "fov_axis": "x",
+            "near_clip": float(max(rng.min, 1e-5)), "far_clip": float(rng.max),
+            "to_world": _to_world(M), "film": film}, str(prim.GetPath())
+
+
+def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
+    mesh = UsdGeom.Mesh(prim)
+    pts = mesh.GetPointsAttr().Get(time)
+    counts = mesh.GetFaceVertexCountsAttr().Get(time)
+    idx = mesh.GetFaceVertexIndicesAttr().Get(time)
+    if pts is None or counts is None or idx is None or len(pts) == 0:
+        return None, np.zeros((0, 3))
+    P = np.array(pts, dtype=np.float64)
+    tris = triangulate(np.array(counts), np.array(idx))
+    if tris.size == 0:
+        return None, np.zeros((0, 3))
+    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+        tris = tris[:, [0, 2, 1]]
+    M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time))
+    Pw = _xf(P, M)
+    color = _base_color(prim, time, len(P))
+    ig = UsdGeom.PrimvarsAPI(prim).GetPrimvar("fire:ignitionTime")
+    if ig and ig.HasValue():
+        vals = np.array(ig.Get(time), dtype=np.float64)
+        if vals.shape != (len(P),):
+            raise ValueError(f"{prim.GetPath()}: primvars:fire:ignitionTime has {vals.size} "
+                             f"values for {len(P)} points (vertex interpolation expected)")
+        dur_attr = prim.GetAttribute("fire:fuel:burnDuration")
+        dur = float(dur_attr.Get()) if dur_attr and dur_attr.HasValue() else 4.0
+        if not dur > 0:
+            raise ValueError(f"{prim.GetPath()}: fire:fuel:burnDuration must be > 0, got {dur}")
+        b = char_fraction(vals, float(time), dur, fps)[:, None]
+        color = color * (1.0 - b) + CHAR_COLOR * b
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict({"type": "twosided", "bsdf": {
+        "type": "diffuse", "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}}})
+    m = mi.Mesh(str(prim.GetPath()), len(Pw), len(tris), props, False, False)
+    params = mi.traverse(m)
+    params["vertex_positions"] = mi.Float(Pw.astype(np.float32).ravel())
+    params["faces"] = mi.UInt32(tris.astype(np.uint32).ravel())
+    params.update()
+    m.add_attribute("vertex_color", 3, mi.Float(np.clip(color, 0, 1).astype(np.float32).ravel()))
+    return m, Pw
+
+
+def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None]:
+    """All flame skeletons (world space) at ``time`` and the sim prim they belong to."""
+    sims = [p for p in stage.Traverse() if p.GetTypeName() == "FireSimulation"]
+    curves = []
+    for s in sims:
+        c = s.GetChild("Flames")
+        if c and c.IsA(UsdGeom.BasisCurves):
+            curves.append((c, s))
+    if not curves:
+        curves = [(p, p.GetParent()) for p in stage.Traverse()
+                  if p.IsA(UsdGeom.BasisCurves) and str(p.GetPath()).endswith("/Flames")]
+    pts_all, cnt_all, wid_all, age_all, det_all = [], [], [], [], []
+    for c, _ in curves:
+        bc = UsdGeom.BasisCurves(c)
+        pts = bc.GetPointsAttr().Get(time)
+        cnt = bc.GetCurveVertexCountsAttr().Get(time)
+        if pts is None or cnt is None or len(cnt) == 0:
+            continue
+        P = np.array(pts, dtype=np.float64).reshape(-1, 3)
+        C = np.array(cnt, dtype=np.int64)
+        if C.sum() != len(P):
+            raise ValueError(f"{c.GetPath()}: curveVertexCounts sums to {C.sum()} but points has "
+                             f"{len(P)} entries at time {time}")
+        M = _mat(UsdGeom.Xformable(c).ComputeLocalToWorldTransform(time))
+        P = _xf(P, M)
+        off = np.concatenate([[0], np.cumsum(C)[:-1]])
+        w = bc.GetWidthsAttr().Get(time)
+        if w is not None and len(w):
+            w = np.array(w, dtype=np.float64)
+            if w.size == len(P):
+                wc = np.add.reduceat(w, off) / np.maximum(C, 1) if len(P) else w
+            elif w.size == len(C):
+                wc = w
+            else:
+                wc = np.full(len(C), float(w.mean()))
+            if np.any(wc < 0):
+                raise ValueError(f"{c.GetPath()}: widths must be >= 0")
+        else:
+            wc = np.zeros(len(C))
+        pv = UsdGeom.PrimvarsAPI(c)
+
+        def uni(name, default):
+            p = pv.GetPrimvar(name)
+            v = p.Get(time) if p and p.HasValue() else None
+            if v is None or len(v) != len(C):
+                return np.full(len(C), default)
+            return np.array(v)
+
+        pts_all.append(P); cnt_all.append(C); wid_all.append(wc)
+        age_all.append(uni("fire:age", 0.0).astype(np.float64))
+        det_all.append(uni("fire:detached", False).astype(bool))
+    sim = curves[0][1] if curves else (sims[0] if sims else None)
+    if not pts_all:
+        return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64)), sim
+    return FlameSkeletons(np.concatenate(pts_all), np.concatenate(cnt_all),
+                          widths=np.concatenate(wid_all), age=np.concatenate(age_all),
+                          detached=np.concatenate(det_all)), sim
+
+
+def flame_lights(flames: FlameSkeletons, look: RenderLook, scale: float = 1.0,
+                 max_lights: int = 128, seed: int = 0) -> list[dict]:
+    """Point emitters that let flames light the scene.
+
+    Each skeleton gets light at 40 % of its arc length (the bright body of a
+    flame), intensity ∝ its length d: I = scale · look.intensity · d · c_mid
+    (W/sr, c_mid the middle layer colour). With more than ``max_lights``
+    flames a random subset is kept and scaled so the total power is unchanged.
+    """
+    n = len(flames)
+    if n == 0 or scale <= 0 or look.intensity <= 0:
+        return []
+    d = flames.lengths
+    off = flames.offsets
+    ok = np.nonzero((flames.counts >= 2) & (d > 0))[0]
+    if ok.size == 0:
+        return []
+    P = flames.points
+    # point at 40 % arc length of each curve (vectorised over curves)
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    cs = np.concatenate([[0.0], np.cumsum(seg)])
+    target = cs[off[ok]] + 0.4 * d[ok]
+    j = np.searchsorted(cs, target, side="right") - 1
+    j = np.clip(j, off[ok], off[ok] + flames.counts[ok] - 2)
+    t = np.clip((target - cs[j]) / np.maximum(cs[j + 1] - cs[j], 1e-12), 0, 1)
+    pos = P[j] + t[:, None] * (P[j + 1] - P[j])
+    power = scale * look.intensity * d[ok]
+    if ok.size > max_lights:
+        rng = np.random.default_rng(seed)
+        pick = rng.choice(ok.size, max_lights, replace=False)
+        power = power[pick] * (power.sum() / power[pick].sum())
+        pos = pos[pick]
+    mid = look.layer_colors[min(1, len(look.layer_colors) - 1)]
+    return [{"type": "point", "position": p.tolist(), "intensity": _rgb(mid * w)}
+            for p, w in zip(pos, power)]
+
+
+def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (640, 360),
+                camera: str | None = None, flame_light_scale: float = 1.0,
+                max_flame_lights: int = 128) -> FrameScene:
+    """Translate the composed ``stage`` at time code ``time`` (see the module doc)."""
+    ensure_variant()
+    fps = float(stage.GetTimeCodesPerSecond() or 24.0)
+    tc = Usd.TimeCode(time)
+    d: dict = {"type": "scene"}
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    n = 0
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Imageable):
+            continue
+        img = UsdGeom.Imageable(prim)
+        if img.ComputeVisibility(tc) == UsdGeom.Tokens.invisible:
+            continue
+        if img.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+            continue
+        key = f"s{n:04d}"
+        if prim.IsA(UsdGeom.Mesh):
+            m, Pw = _mesh_shape(prim, tc, fps)
+            if m is not None:
+                d[key] = m
+                lo = np.minimum(lo, Pw.min(0)); hi = np.maximum(hi, Pw.max(0))
+                n += 1
+        elif prim.IsA(UsdGeom.Sphere) or prim.IsA(UsdGeom.Cube):
+            M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+            if prim.IsA(UsdGeom.Sphere):
+                r = float(UsdGeom.Sphere(prim).GetRadiusAttr().Get(tc))
+                S = np.diag([r, r, r, 1.0]); typ = "sphere"
+            else:
+                s = float(UsdGeom.Cube(prim).GetSizeAttr().Get(tc)) * 0.5
+                S = np.diag([s, s, s, 1.0]); typ = "cube"
+            col = _base_color(prim, tc, 1)[0]
+            d[key] = {"type": typ, "to_world": _to_world(M @ S),
+                      "bsdf": {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": _rgb(col)}}}
+            c = _xf(np.array([[-1, -1, -1], [1, 1, 1.0]]), M @ S)
+            lo = np.minimum(lo, c.min(0)); hi = np.maximum(hi, c.max(0))
+            n += 1
+        elif prim.IsA(UsdLux.DistantLight):
+            M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+            dirn = M[:3, :3] @ np.array([0, 0, -1.0])
+            d[key] = {"type": "directional", "direction": (dirn / np.linalg.norm(dirn)).tolist(),
+                      "irradiance": _rgb(_light_radiance(prim, tc))}
+            n += 1
+        elif prim.IsA(UsdLux.SphereLight):
+            M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+            L = _light_radiance(prim, tc)
+            sl = UsdLux.SphereLight(prim)
+            r = float(sl.GetRadiusAttr().Get(tc) or 0.0)
+            point = bool(sl.GetTreatAsPointAttr().Get(tc)) or r <= 0
+            if point:
+                d[key] = {"type": "point", "position": M[:3, 3].tolist(), "intensity": _rgb(L)}
+            else:
+                d[key] = {"type": "sphere", "center": M[:3, 3].tolist(), "radius": r,
+                          "emitter": {"type": "area", "radiance": _rgb(L)}}
+            n += 1
+        elif prim.IsA(UsdLux.RectLight):
+            M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+            rl = UsdLux.RectLight(prim)
+            w = float(rl.GetWidthAttr().Get(tc)); h = float(rl.GetHeightAttr().Get(tc))
+            S = np.diag([0.5 * w, -0.5 * h, -1.0, 1.0])   # rotate 180° about X: normal → −Z
+            d[key] = {"type": "rectangle", "to_world": _to_world(M @ S),
+                      "emitter": {"type": "area", "radiance": _rgb(_light_radiance(prim, tc))}}
+            n += 1
+        elif prim.IsA(UsdLux.DomeLight):
+            d[key] = {"type": "constant", "radiance": _rgb(_light_radiance(prim, tc))}
+            n += 1
+    flames, sim = read_flames(stage, tc)
+    look = look_from_prim(sim)
+    if len(flames):
+        lo = np.minimum(lo, flames.points.min(0)); hi = np.maximum(hi, flames.points.max(0))
+    if not np.all(np.isfinite(lo)):
+        lo, hi = -np.ones(3), np.ones(3)
+    for i, L in enumerate(flame_lights(flames, look, flame_light_scale, max_flame_lights)):
+        d[f"flame_light_{i:04d}"] = L
+    sensor, cam_path = _camera(stage, tc, camera, resolution, (lo, hi))
+    sensor["sampler"] = {"type": "independent", "sample_count": 4}
+    d["sensor"] = sensor
+    return FrameScene(d, flames, look, (lo, hi), cam_path)

@@ -1,0 +1,138 @@
+"""Invariants of the stable-fluids steps (VALIDATION.md, "Stable fluids").
+
+Grids are small (<= 24^3) so the file runs in seconds. Tolerances:
+float32 storage gives ~1e-7 relative rounding per operation, so exact
+identities are checked to 1e-6 and solver results to their stated residual.
+"""
+import numpy as np
+import pytest
+
+from usdfire.backend import Float, dr
+from usdfire.fluid import stencil as st
+from usdfire.fluid.advect import advect_scalar, advect_velocity
+from usdfire.fluid.diffuse import diffuse_field
+from usdfire.fluid.grid import FluidGrid
+from usdfire.fluid.project import divergence, project
+
+BCS = ("fixed", "periodic")
+
+
+def _random_vel(g, seed=0):
+    rng = np.random.default_rng(seed)
+    vel = tuple(st.zero_walls(g, Float(rng.standard_normal(g.n).astype(np.float32)), c) for c in range(3))
+    dr.eval(*vel)
+    return vel
+
+
+def _np(a, g):
+    return np.array(a).reshape(g.shape)
+
+
+@pytest.mark.parametrize("bc", BCS)
+def test_projection_divergence_at_tolerance(bc):
+    # max|div u| h / max|u| after projection: the CG stops at ||r||/||b|| <= 1e-5, and
+    # the max-norm of the residual is bounded by its 2-norm, so 1e-4 leaves float32 headroom.
+    g = FluidGrid((20, 16, 12), 0.1, (0.0, 0.0, 0.0), bc)
+    vel = _random_vel(g)
+    d0 = np.abs(np.array(divergence(g, vel))).max() * g.h
+    u, q, stats = project(g, vel, tol=1e-5)
+    assert stats.residual <= 1e-5
+    umax = max(np.abs(np.array(c)).max() for c in u)
+    d = np.abs(np.array(divergence(g, u))).max() * g.h / umax
+    assert d0 > 1.0          # the random field was far from divergence-free
+    assert d < 1e-4
+
+
+@pytest.mark.parametrize("bc", BCS)
+def test_projection_is_idempotent_and_removes_gradients(bc):
+    g = FluidGrid((16, 12, 10), 0.2, (0.0, 0.0, 0.0), bc)
+    u, _, _ = project(g, _random_vel(g, 1), tol=1e-6)
+    u2, _, _ = project(g, u, tol=1e-6)
+    scale = max(np.abs(np.array(c)).max() for c in u)
+    for a, b in zip(u, u2):  # projecting a divergence-free field changes it only at solver tolerance
+        assert np.abs(np.array(a) - np.array(b)).max() < 1e-4 * scale
+    # a pure gradient field (of a smooth potential) projects to ~0
+    rng = np.random.default_rng(3)
+    phi = Float(rng.standard_normal(g.n).astype(np.float32))
+    zero = tuple(dr.zeros(Float, g.n) for _ in range(3))
+    from usdfire.fluid.project import subtract_gradient
+    grad = subtract_gradient(g, zero, phi)          # = -grad(phi), zero normal flux on walls
+    if bc == "fixed":
+        pytest.skip("a cell gradient with walls zeroed is not a pure gradient field")
+    gp, _, _ = project(g, grad, tol=1e-6)
+    gscale = max(np.abs(np.array(c)).max() for c in grad)
+    assert max(np.abs(np.array(c)).max() for c in gp) < 1e-4 * gscale
+
+
+@pytest.mark.parametrize("scheme", ["semi-lagrangian", "maccormack"])
+@pytest.mark.parametrize("bc", BCS)
+def test_zero_dt_and_zero_velocity_are_identity(scheme, bc):
+    g = FluidGrid((12, 10, 8), 0.1, (0.0, 0.0, 0.0), bc)
+    rng = np.random.default_rng(2)
+    q = Float(rng.uniform(0, 1, g.n).astype(np.float32))
+    vel = _random_vel(g)
+    assert np.array_equal(np.array(advect_scalar(g, q, vel, 0.0, scheme)), np.array(q))
+    zero = tuple(dr.zeros(Float, g.n) for _ in range(3))
+    out = np.array(advect_scalar(g, q, zero, 0.7, scheme))
+    np.testing.assert_allclose(out, np.array(q), atol=1e-6)
+    for a, b in zip(advect_velocity(g, vel, 0.0, scheme), vel):
+        assert np.array_equal(np.array(a), np.array(b))
+
+
+@pytest.mark.parametrize("scheme", ["semi-lagrangian", "maccormack"])
+def test_periodic_shift_wraps(scheme):
+    # uniform velocity moving 3 cells per step in +x, 2 in -y: the exact solution is np.roll,
+    # and the trace lands on sample points, so interpolation is exact (float32 rounding only).
+    g = FluidGrid((16, 12, 8), 0.5, (-4.0, 0.0, 1.0), "periodic")
+    rng = np.random.default_rng(5)
+    q = rng.uniform(0, 1, g.shape).astype(np.float32)
+    dt = 0.25
+    vel = (dr.full(Float, 3 * g.h / dt, g.n), dr.full(Float, -2 * g.h / dt, g.n), dr.zeros(Float, g.n))
+    out = Float(q.ravel())
+    for _ in range(7):  # 21 cells in x: wraps past the boundary (16 cells)
+        out = advect_scalar(g, out, vel, dt, scheme)
+    expect = np.roll(np.roll(q, 21, axis=0), -14, axis=1)
+    np.testing.assert_allclose(_np(out, g), expect, atol=1e-5)
+
+
+@pytest.mark.parametrize("bc", BCS)
+@pytest.mark.parametrize("lattice", [None, 0, 2])
+def test_diffusion_keeps_constant_field(bc, lattice):
+    g = FluidGrid((12, 10, 8), 0.1, (0.0, 0.0, 0.0), bc)
+    c = dr.full(Float, 3.25, g.n)
+    if lattice is not None:
+        c = st.zero_walls(g, c, lattice)
+        if bc == "fixed":
+            pytest.skip("a velocity component with fixed walls is not constant (walls are 0)")
+    out, _ = diffuse_field(g, c, lattice, nu=0.5, dt=10.0)
+    np.testing.assert_allclose(np.array(out), 3.25, rtol=1e-6)
+
+
+def test_diffusion_of_a_fourier_mode_matches_the_discrete_closed_form():
+    # periodic 7-point Laplacian: sin(k x) is an eigenvector of A = h²(−∇²) with eigenvalue
+    # 2 − 2cos(k h); backward Euler divides the mode by 1 + (ν dt/h²)(2 − 2cos(k h)).
+    g = FluidGrid((32, 4, 4), 2 * np.pi / 32, (0.0, 0.0, 0.0), "periodic")
+    x = g.cell_centres()[..., 0]
+    k, nu, dt = 3.0, 0.2, 0.5
+    w = np.sin(k * x).astype(np.float32)
+    out, stats = diffuse_field(g, Float(w.ravel()), None, nu, dt, tol=1e-7)
+    factor = 1.0 / (1.0 + nu * dt / g.h ** 2 * (2 - 2 * np.cos(k * g.h)))
+    np.testing.assert_allclose(_np(out, g), factor * w, atol=2e-6)
+
+
+def test_huge_dt_stays_finite():
+    # Stam's claim: every step is unconditionally stable — a dt 10^6 times the CFL limit
+    # must give finite, bounded fields.
+    from usdfire.fluid.solver import FluidParams, FluidSolver
+    from usdfire.fluid.sources import Emitters
+    for scheme in ("semi-lagrangian", "maccormack"):
+        g = FluidGrid((12, 16, 12), 0.1, (0.0, 0.0, 0.0), "fixed")
+        s = FluidSolver(g, FluidParams(viscosity=0.01, buoyancy=0.5, cooling=0.5, scheme=scheme))
+        s.set_velocity(*(_np(v, g) * 5 for v in _random_vel(g, 9)))
+        e = Emitters.from_tuple((np.array([[0.6, 0.3, 0.6]]), [50.0], [1.0], [[0.0, 2.0, 0.0]]))
+        for dt in (1e3, 1e5):
+            s.step(dt, e)
+        for a in (*s.face_velocity(), s.density_array(), s.temperature_array()):
+            assert np.all(np.isfinite(a))
+        assert s.temperature_array().min() >= s.params.ambient - 1e-3
+        assert s.density_array().min() >= -1e-6

@@ -1,0 +1,95 @@
+"""Orchestrates one simulation over the frame range: stage in, output layer out.
+
+    inputs = usdfire.stage.read.read("scene.usda")
+    simulate_to_layer("scene.usda", "fire.usda")
+
+Order of the solvers (one-way coupling, each reads what the previous wrote):
+
+1. ``surface``: fronts on every surface fuel -> ``Fronts/<fuel>``, ignitionTime;
+2. ``flames``: skeletons planted on the burning regions -> ``Flames``;
+3. ``voxel``: Voxel-on-Fire on every volume fuel -> ``Burn/<fuel>``, ``Particles``;
+4. ``fluid``: stable-fluids smoke/heat driven by the flames -> ``Smoke``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from usdfire.model import OutputSink, SimInputs
+
+
+@dataclass
+class RunReport:
+    """What a run did, for the CLI and the provenance comment."""
+
+    seconds: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def lines(self) -> list[str]:
+        out = [f"{k}: {v:.2f} s" for k, v in self.seconds.items()]
+        out += [f"{k}: {v}" for k, v in self.counts.items()]
+        return out
+
+
+def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport:
+    """Run every enabled solver on ``inputs``, pushing results into ``sink``."""
+    report = RunReport()
+    s = inputs.settings
+
+    surface_results = {}
+    if inputs.fuels:
+        from usdfire.surface.pipeline import simulate as simulate_surface
+
+        t0 = time.perf_counter()
+        surface_results = simulate_surface(inputs, sink)
+        report.seconds["surface fronts"] = time.perf_counter() - t0
+        report.counts["surface fuels"] = len(surface_results)
+
+    flames = None
+    if s.flames_enabled and (inputs.fuels or inputs.ignitions):
+        from usdfire.flames.pipeline import simulate as simulate_flames
+
+        t0 = time.perf_counter()
+        flames = simulate_flames(inputs, surface_results or None, sink)
+        report.seconds["flames"] = time.perf_counter() - t0
+
+    voxel = None
+    if inputs.volumes:
+        from usdfire.voxel.pipeline import simulate as simulate_voxel
+
+        t0 = time.perf_counter()
+        voxel = simulate_voxel(inputs, sink)
+        report.seconds["voxel fire"] = time.perf_counter() - t0
+        report.counts["voxel fuels"] = len(inputs.volumes)
+
+    if s.fluid_enabled:
+        from usdfire.fluid.pipeline import simulate as simulate_fluid
+        from usdfire.sources import fire_emitters
+
+        t0 = time.perf_counter()
+        simulate_fluid(inputs, sink, fire_emitters(inputs, surface_results, flames, voxel))
+        report.seconds["stable fluids"] = time.perf_counter() - t0
+    return report
+
+
+def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str | None = None,
+                      progress: bool = True, command: str = "") -> tuple[Path, RunReport]:
+    """Read ``stage_path``, simulate, and atomically write the output layer ``output``."""
+    from usdfire.stage.layers import OutputLayer
+    from usdfire.stage.read import read
+    from usdfire.stage.write import UsdSink
+
+    inputs = read(stage_path, sim_path)
+    s = inputs.settings
+    provenance = {"seed": s.seed, "frames": f"{s.start_time_code:g}-{s.end_time_code:g}",
+                  "simulation": s.path or "(schema defaults)"}
+    with OutputLayer(output, stage_path, inputs.stage, provenance) as out:
+        out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
+                           max(inputs.stage.end_time_code, s.end_time_code))
+        sink = UsdSink(out, s.path or "/World/Fire")
+        report = run(inputs, sink, progress=progress)
+        out.provenance.update({k: v for k, v in report.seconds.items()})
+        path = out.commit()
+    return path, report
+

@@ -1,0 +1,153 @@
+"""The face walk: move points on a triangle mesh along surface directions.
+
+Each point lives on a face (face id + world position in that face's plane) and
+moves ``p(t+dt) = p(t) + v dt`` inside its face. When it reaches an edge it
+crosses into the neighbour face and its direction is re-projected there with
+Beaudoin et al.'s rule
+
+    v' = eta (N x v) x N'      (eta rescales to the original |v|),
+
+then it continues with the distance it has left, possibly through several
+faces in one step. All points are walked together: each iteration of the loop
+advances every point that still has distance left to its next edge (numpy over
+the active subset; no Python object per point).
+
+Special cases: an open border stops the point on the border (status
+``BORDER``); degenerate (zero-area) faces are stepped over through the edge the
+point lies on; if the paper's rule gives a vector that does not enter the next
+face (sharp folds, where it is ill-conditioned) the direction is unfolded about
+the edge instead (the edge-parallel component kept, the rest turned into the
+next face), which is the geodesic continuation.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from usdfire.surface.topology import MeshTopology
+
+OK, BORDER, STUCK = 0, 1, 2
+_NEXT = np.array([1, 2, 0])
+_PREV = np.array([2, 0, 1])
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-300), n[..., 0]
+
+
+def project_to_face(topo: MeshTopology, face: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unit tangent of ``v`` (N, 3) in the planes of ``face`` (N,); 0 where it vanishes."""
+    nrm = topo.normal[face]
+    t = v - np.sum(v * nrm, axis=1, keepdims=True) * nrm
+    return _unit(t)[0]
+
+
+def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np.ndarray,
+                         d: np.ndarray, edge_vec: np.ndarray) -> np.ndarray:
+    """Direction (unit) in face ``g`` of a point leaving face ``f`` with unit direction ``d``.
+
+    ``k`` is the local index of the crossed edge in ``g``; ``edge_vec`` its direction.
+    Paper rule v' = (N x v) x N', normalised; unfolding where that fails to enter ``g``.
+    """
+    nf, ng = topo.normal[f], topo.normal[g]
+    dp, ln = _unit(np.cross(np.cross(nf, d), ng))
+    inward = _unit(topo.grad[g, k])[0]                 # points from the edge into g
+    enters = (ln > 1e-6) & (np.sum(dp * inward, axis=1) > 1e-9)
+    if not np.all(enters):
+        bad = ~enters
+        e, _ = _unit(edge_vec[bad])
+        along = np.sum(d[bad] * e, axis=1)
+        perp = np.sqrt(np.clip(1.0 - along ** 2, 0.0, 1.0))
+        dp[bad] = along[:, None] * e + perp[:, None] * inward[bad]
+        dp[bad] = _unit(dp[bad])[0]
+    return dp
+
+
+def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.ndarray,
+         distance: np.ndarray, max_crossings: int = 64):
+    """Walk points ``distance`` (N,) stage units along unit tangent ``direction`` (N, 3).
+
+    Returns ``(face, pos, direction, status, travelled)``: new faces (N,), positions
+    (N, 3), directions (re-projected after every crossing), status (OK, BORDER, STUCK)
+    and the distance actually travelled (less than asked at a border).
+    """
+    face = np.array(face, dtype=np.int64, copy=True)
+    pos = np.array(pos, dtype=np.float64, copy=True)
+    d = np.array(direction, dtype=np.float64, copy=True)
+    rem = np.array(distance, dtype=np.float64, copy=True)
+    n = face.shape[0]
+    status = np.zeros(n, dtype=np.int8)
+    entry = np.full(n, -1, dtype=np.int64)
+    active = np.nonzero(rem > 0)[0]
+    for _ in range(max_crossings):
+        if active.size == 0:
+            break
+        f = face[active]
+        x = pos[active]
+        dv = d[active]
+        r = rem[active]
+        g = topo.grad[f]                                        # (n, 3, 3)
+        ref = topo.corners[f][:, [1, 2, 0], :]
+        lam = np.einsum("nij,nij->ni", g, x[:, None, :] - ref)
+        rate = np.einsum("nij,nj->ni", g, dv)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(rate < -1e-15, np.maximum(lam, 0.0) / -rate, np.inf)
+        ent = entry[active]
+        has_ent = ent >= 0
+        t[np.nonzero(has_ent)[0], ent[has_ent]] = np.inf
+        j = np.argmin(t, axis=1)
+        tj = t[np.arange(active.size), j]
+        inside = tj >= r
+        # points that finish inside their face
+        fin = active[inside]
+        pos[fin] = x[inside] + dv[inside] * r[inside, None]
+        rem[fin] = 0.0
+        # points that reach an edge
+        cr = ~inside
+        idx = active[cr]
+        if idx.size == 0:
+            active = idx
+            break
+        fj, jj, tt = f[cr], j[cr], tj[cr]
+        xe = x[cr] + dv[cr] * tt[:, None]
+        rem[idx] = r[cr] - tt
+        pos[idx] = xe
+        nb = topo.adj[fj, jj]
+        k = topo.adj_edge[fj, jj]
+        # step over degenerate faces: leave through the other edge the point lies on
+        for _hop in range(4):
+            deg = (nb >= 0) & topo.degenerate[np.maximum(nb, 0)]
+            if not deg.any():
+                break
+            di = np.nonzero(deg)[0]
+            gd, kd, xd = nb[di], k[di], xe[di]
+            best_k = np.full(di.size, -1)
+            best_dist = np.full(di.size, np.inf)
+            for off in (1, 2):
+                kk = (kd + off) % 3
+                a = topo.corners[gd, _NEXT[kk]]
+                b = topo.corners[gd, _PREV[kk]]
+                ab = b - a
+                s = np.clip(np.sum((xd - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-300), 0, 1)
+                dist = np.linalg.norm(a + s[:, None] * ab - xd, axis=1)
+                better = dist < best_dist
+                best_k = np.where(better, kk, best_k)
+                best_dist = np.where(better, dist, best_dist)
+            nb[di] = topo.adj[gd, best_k]
+            k[di] = topo.adj_edge[gd, best_k]
+        stop = (nb < 0) | topo.degenerate[np.maximum(nb, 0)]
+        status[idx[stop]] = BORDER
+        rem[idx[stop]] = 0.0
+        go = ~stop
+        gi = idx[go]
+        if gi.size:
+            ng, kg = nb[go], k[go]
+            edge_vec = topo.corners[ng, _PREV[kg]] - topo.corners[ng, _NEXT[kg]]
+            d[gi] = cross_edge_direction(topo, fj[go], ng, kg, dv[cr][go], edge_vec)
+            face[gi] = ng
+            entry[gi] = kg
+        active = gi[rem[gi] > 0]
+    if active.size:
+        status[active] = STUCK
+    travelled = np.asarray(distance, dtype=np.float64) - rem
+    return face, pos, d, status, travelled
