@@ -62,8 +62,15 @@ def test_no_roots_on_zero_density_burnt_out_or_non_combustible_parts():
     fuel = fuel_from(mesh, burn=1.0, density=dens)
     arrival = np.where(mesh.vertices[:, 1] < 0.5 - 1e-9, 0.0, 10.0)   # top half ignites late
     roots = plant_births(fuel, arrival, 2.0, 3.0, 5000.0, np.random.default_rng(2))
-    # at t in (2, 3] the bottom half (arrival 0, burn 1) is burnt out, the top not lit
-    assert len(roots) == 0
+    # at t in (2, 3] the bottom half (arrival 0, burn 1) is burnt out and the top
+    # (arrival 10) not lit: only the row of faces straddling y = 0.5, where the
+    # interpolated arrival passes through (1, 3], may burn, and only where d > 0
+    p = surface_points(fuel, roots.face, roots.bary)
+    assert np.all((p[:, 1] >= 0.5 - 1 / 20 - 1e-12) & (p[:, 1] <= 0.5 + 1 / 20 + 1e-12))
+    a = interpolate(arrival, fuel, roots.face, roots.bary)
+    assert np.all((a > 1.0) & (a <= 3.0))
+    assert np.all(interpolate(dens, fuel, roots.face, roots.bary) > 0)
+    assert np.all(p[:, 0] < 0.5 + 1 / 20)
     roots = plant_births(fuel, arrival, 0.0, 0.5, 5000.0, np.random.default_rng(2))
     assert len(roots) > 50
     p = surface_points(fuel, roots.face, roots.bary)

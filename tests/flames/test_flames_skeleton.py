@@ -44,7 +44,7 @@ def test_vortex_curls_right_handed_about_its_axis(sign):
     # No buoyancy, vortex about +-z through the origin with core radius 2: the
     # chain from (1,0,0) follows the circle r = 1 counter-clockwise seen from
     # the tip of the axis (right-hand rule). Each step of length h turns by
-    # atan(h/r) and pushes r out by sqrt(1+h^2)-1 (forward Euler on a circle).
+    # atan(h/r) and moves perpendicular to the radius, so r_i^2 = r_{i-1}^2 + h^2.
     inp = inputs([], winds=[wind("vortex", (0, 0, sign), speed=1.0, radius=2.0)], up="Z")
     n, l = 16, 1.6
     sk = build_skeletons(np.array([[1.0, 0.0, 0.3]]), np.array([l]), n,
@@ -53,7 +53,7 @@ def test_vortex_curls_right_handed_about_its_axis(sign):
     assert np.all(sign * np.diff(ang) > 0)
     h = l / n
     r = np.hypot(sk[:, 0], sk[:, 1])
-    r_exact = np.sqrt(1 + h * h) ** np.arange(n + 1)
+    r_exact = np.sqrt(1 + h * h * np.arange(n + 1))
     assert np.allclose(r, r_exact, rtol=1e-12)
     assert np.allclose(sk[:, 2], 0.3)
     expected_turn = np.sum(np.arctan(h / r_exact[:-1]))
