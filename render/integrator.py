@@ -167,7 +167,6 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         return si, L
 
     # ------------------------------------------------------------------ march
-    @dr.syntax
     def sample(self, scene, sampler, ray, medium=None, active=True):
         ray = mi.Ray3f(ray)
         active = mi.Bool(active)
@@ -176,6 +175,12 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         bounds = self._bounds()
         if bounds is None or self.look is None:
             return Ls, active, []
+        L, T = self._march(sampler, ray, active, t_surf, bounds)
+        return L + T * Ls, active, []
+
+    @dr.syntax
+    def _march(self, sampler, ray, active, t_surf, bounds):
+        """Emission-absorption march over [t0, min(t1, t_surf)]: returns (L, T)."""
         bb = mi.BoundingBox3f(mi.ScalarPoint3f(bounds[0].tolist()), mi.ScalarPoint3f(bounds[1].tolist()))
         hit, t0, t1 = bb.ray_intersect(ray)
         t0 = dr.maximum(t0, 0.0)
@@ -199,7 +204,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         tip = mi.Color3f(*self.tip_color)
         cooling = self.cooling
         fld = self.field
-        if fld is not None:
+        f_lo = f_inv = tex = None
+        if dr.hint(fld is not None, mode="scalar"):
             f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
             f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
             tex = fld.texture
@@ -245,7 +251,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             T *= att
             i += 1.0
             i = dr.select(T < 1e-3, n, i)
-        return L + T * Ls, active, []
+        return L, T
 
     def aov_names(self):
         return []

@@ -280,7 +280,7 @@ def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
         dur = float(dur_attr.Get()) if dur_attr and dur_attr.HasValue() else 4.0
         if not dur > 0:
             raise ValueError(f"{prim.GetPath()}: fire:fuel:burnDuration must be > 0, got {dur}")
-        b = char_fraction(vals, float(time), dur, fps)[:, None]
+        b = char_fraction(vals, float(time.GetValue()), dur, fps)[:, None]
         color = color * (1.0 - b) + CHAR_COLOR * b
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "twosided", "bsdf": {
