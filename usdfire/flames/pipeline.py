@@ -63,6 +63,9 @@ class FlameFrame:
     detached: np.ndarray   #: (N,) bool
     ids: np.ndarray        #: (N,) int64 stable flame id (birth order)
     fuel: np.ndarray       #: (N,) int64 index into ``inputs.fuels``
+    lifetimes: np.ndarray  #: (N,) T of each flame's length curve, seconds
+    plateaus: np.ndarray   #: (N,) P (held at the peak; candles), seconds; total life T + P
+    peaks: np.ndarray      #: (N,) peak length, stage units
 
 
 @dataclass
@@ -218,7 +221,8 @@ def _frame(pop: Population, inputs: SimInputs, fuels, wind, t: float, code: floa
     roots[detached] = pop.base[idx][detached]
     pts = skeleton.build_skeletons(roots, lengths, n, wind, t, up)
     return FlameFrame(float(code), float(t), pts, age, lengths, detached,
-                      pop.ids[idx].copy(), pop.fuel[idx].copy())
+                      pop.ids[idx].copy(), pop.fuel[idx].copy(), pop.life[idx].copy(),
+                      pop.plateau[idx].copy(), pop.peak[idx].copy())
 
 
 def write_frame(sink: OutputSink, frame: FlameFrame, segments: int) -> None:
