@@ -21,7 +21,9 @@ Scheme (lattice units: spacing 1, time step 1, c_s² = 1/3):
 Cells are flattened in numpy C order, ``flat = (i·ny + j)·nz + k``, so numpy
 ``(nx, ny, nz)`` arrays map one to one. The lattice stores 19 float32 arrays of
 N cells; one step reads 19 and writes 19 populations (152 B per cell update)
-plus a 4-byte link mask and, with forcing, a 4-byte force scale.
+plus a 4-byte link mask and, with forcing, a 4-byte force scale. Populations
+are stored shifted by their weights (g_q = f_q − w_q), which keeps float32
+round-off of the near-equilibrium deviations small (Skordos' trick).
 
 Solid cells hold the rest equilibrium (f_q = w_q), so a cell that burns away and
 becomes fluid starts as still air.
@@ -112,6 +114,7 @@ class LatticeConfig:
 
     def __post_init__(self) -> None:
         self.shape = tuple(int(s) for s in self.shape)
+        self.tau = float(self.tau)
         if len(self.shape) != 3 or min(self.shape) < 1:
             raise ValueError(f"LBM shape must be three positive sizes, got {self.shape}")
         if not self.tau > 0.5:
@@ -186,7 +189,7 @@ def _make_step(cfg: LatticeConfig):
                 ux, uy, uz = u_in
                 eu = float(e[0]) * ux + float(e[1]) * uy + float(e[2]) * uz
                 uu = ux * ux + uy * uy + uz * uz
-                feq_in = w[q] * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu)
+                feq_in = w[q] * (3.0 * eu + 4.5 * eu * eu - 1.5 * uu)   # f_eq − w
                 val = dr.select(inlet, feq_in, val)
             bb = (links & UInt32(1 << q)) != UInt32(0)
             back = f[opp[q]]
@@ -195,9 +198,10 @@ def _make_step(cfg: LatticeConfig):
             val = dr.select(bb, back, val)
             pulled.append(val)
 
-        rho = pulled[0]
+        drho = pulled[0]
         for q in range(1, Q):
-            rho = rho + pulled[q]
+            drho = drho + pulled[q]
+        rho = 1.0 + drho
         mx = Float(0.0)
         my = Float(0.0)
         mz = Float(0.0)
@@ -223,7 +227,7 @@ def _make_step(cfg: LatticeConfig):
             for a, ua in enumerate((ux, uy, uz)):
                 if e[a]:
                     eu = eu + ua if e[a] > 0 else eu - ua
-            feq = w[q] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - uu15)
+            feq = w[q] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu15))   # f_eq − w
             new = pulled[q] + (feq - pulled[q]) * inv_tau
             if cfg.forcing:
                 eF = Float(0.0)
@@ -232,7 +236,7 @@ def _make_step(cfg: LatticeConfig):
                     if e[a]:
                         eF = eF + fa if e[a] > 0 else eF - fa
                 new = new + (src_coef * w[q]) * (3.0 * (eF - uF) + 9.0 * eu * eF)
-            out.append(dr.select(solid, Float(w[q]), new))
+            out.append(dr.select(solid, Float(0.0), new))
         return out
 
     return step
@@ -260,7 +264,8 @@ class Lattice:
         u0 = np.zeros(cfg.shape + (3,)) if u0 is None else u0
         feq = equilibrium(np.asarray(rho0, float), np.asarray(u0, float))
         feq[:, self.solid] = W[:, None]
-        self.f = [Float(feq[q].ravel().astype(np.float32)) for q in range(Q)]
+        # stored shifted, g_q = f_q − w_q: float32 then resolves small deviations
+        self.f = [Float((feq[q] - W[q]).ravel().astype(np.float32)) for q in range(Q)]
         dr.eval(self.f)
         self._step = _make_step(cfg) if _NOFREEZE else dr.freeze(_make_step(cfg))
         self.steps_done = 0
@@ -300,7 +305,7 @@ class Lattice:
         Guo's source, turns the momentum into Σ f* e = ρu + F/2, so the velocity
         used in the last step is u = (Σ f* e − F/2)/ρ.
         """
-        f = np.stack([np.asarray(x, dtype=np.float64) for x in self.f])
+        f = np.stack([np.asarray(x, dtype=np.float64) for x in self.f]) + W[:, None]
         rho = f.sum(axis=0)
         mom = np.einsum("qa,qn->na", E.astype(float), f)
         if self.cfg.forcing:
