@@ -70,3 +70,27 @@ def test_drift_moves_a_base_by_dt_times_the_wind():
     base = np.zeros((3, 3))
     out = drift(base, lambda x, t: flame_wind(inp, x, t, 1.0), 0.0, np.array([0.1, 0.2, 0.0]))
     assert np.allclose(out, [[0, 0.05, 0.1], [0, 0.1, 0.2], [0, 0, 0]])
+
+
+def test_drjit_kernel_equals_numpy_reference_for_every_wind_type():
+    # Same formulas in float64 lanes: agreement to round-off (1e-12 absolute on
+    # skeletons of length ~0.2 after 8 steps; cos implementations differ by ulps).
+    from usdfire.flames.kernels import skeletons_dr
+
+    rng = np.random.default_rng(7)
+    g = rng.normal(size=(8, 7, 6, 3))
+    m = np.eye(4)
+    m[:3, :3] *= 0.3
+    m[:3, 3] = -1.0
+    winds = [wind("uniform", (1, 0, 0), 0.5), wind("vortex", (0, 1, 1), 0.3, radius=2.0),
+             wind("turbulence", speed=0.4, frequency=2.0, radius=3.0, seed=2),
+             wind("radial", speed=0.1, origin=(0.2, 0, 0)),
+             wind("field", speed=0.7, grid=g, grid_index_to_world=m)]
+    inp = inputs([], winds=winds, up="Y")
+    up = up_direction(inp.gravity)
+    roots = rng.uniform(-1.5, 1.5, (3000, 3))
+    lengths = rng.uniform(0, 0.3, 3000)
+    for t in (0.0, 0.7):
+        ref = build_skeletons(roots, lengths, 8, lambda x, tt: flame_wind(inp, x, tt, 1.1), t, up)
+        assert np.max(np.abs(skeletons_dr(inp, roots, lengths, 8, t, 1.1, up) - ref)) < 1e-12
+    assert skeletons_dr(inp, roots[:0], lengths[:0], 8, 0.0, 1.1, up).shape == (0, 9, 3)

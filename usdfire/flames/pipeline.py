@@ -31,6 +31,11 @@ Two ways a fuel gets flames:
 The flame wind is V = Σ b_i V_i + buoyancy·up (:func:`usdfire.flames.wind.flame_wind`);
 the buoyant rise speed defaults to sqrt(|g|·peakLength) (Froude scaling).
 
+Skeletons are built by the fused Dr.Jit kernel
+:func:`usdfire.flames.kernels.skeletons_dr` (float64, equal to the numpy
+reference :func:`usdfire.flames.skeleton.build_skeletons` to round-off);
+detached bases drift in numpy (few points).
+
 Time: sub-steps of at most min(1/fps, lifetime/8) seconds; the spread
 population is pre-rolled from ``start − 1.2·lifetime`` so a fire already
 burning at the first frame already carries its flames. Same seed (``fire:seed``)
@@ -42,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usdfire.flames import lifecycle, planting, skeleton, wind as windmod
+from usdfire.flames import kernels, lifecycle, planting, skeleton, wind as windmod
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 
 #: output prim (relative to the simulation prim)
@@ -208,7 +213,7 @@ def _advance(pop: Population, inputs: SimInputs, fuels, wind, t: float, t1: floa
     pop.keep(pop.death > t1)
 
 
-def _frame(pop: Population, inputs: SimInputs, fuels, wind, t: float, code: float,
+def _frame(pop: Population, inputs: SimInputs, fuels, buoyancy: float, t: float, code: float,
            n: int, up: np.ndarray) -> FlameFrame:
     age = t - pop.birth
     live = (age >= 0.0) & (age < pop.life + pop.plateau)
@@ -219,7 +224,7 @@ def _frame(pop: Population, inputs: SimInputs, fuels, wind, t: float, code: floa
     detached = age > pop.detach_age[idx]
     roots = _root_positions(pop, fuels)[idx] if idx.size else np.zeros((0, 3))
     roots[detached] = pop.base[idx][detached]
-    pts = skeleton.build_skeletons(roots, lengths, n, wind, t, up)
+    pts = kernels.skeletons_dr(inputs, roots, lengths, n, t, buoyancy, up)
     return FlameFrame(float(code), float(t), pts, age, lengths, detached,
                       pop.ids[idx].copy(), pop.fuel[idx].copy(), pop.life[idx].copy(),
                       pop.plateau[idx].copy(), pop.peak[idx].copy())
@@ -278,7 +283,7 @@ def simulate(inputs: SimInputs, surface_results: dict[str, object] | None, sink:
             _births(pop, inputs, spread, t0, t1, rng)
             _advance(pop, inputs, fuels, wind, t0, t1)
         t = float(t_f)
-        frame = _frame(pop, inputs, fuels, wind, t, code, n, up)
+        frame = _frame(pop, inputs, fuels, b, t, code, n, up)
         result.frames.append(frame)
         write_frame(sink, frame, n)
     return result
