@@ -262,8 +262,10 @@ def participants(stage: Usd.Stage, sim: Usd.Prim | None):
 
 def check(stage: Usd.Stage, sim_path: str | None = None) -> list[Problem]:
     """Every problem that would stop (errors) or surprise (warnings) a simulation."""
-    out = [p for p in usd_validation_problems(stage) if "Metadata" not in p.message
-           and "defaultPrim" not in p.message]
+    # missing stage metadata is common on input assets and has safe defaults: warn only
+    out = [Problem(p.path, p.attribute, p.message, "warning")
+           if ("Metadata" in p.message or "defaultPrim" in p.message) else p
+           for p in usd_validation_problems(stage)]
     sims = simulation_prims(stage)
     sim = None
     if sim_path:
