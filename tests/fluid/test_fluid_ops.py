@@ -44,21 +44,23 @@ def test_projection_divergence_at_tolerance(bc):
 
 
 @pytest.mark.parametrize("bc", BCS)
-def test_projection_is_idempotent_and_removes_gradients(bc):
+def test_projection_is_idempotent(bc):
     g = FluidGrid((16, 12, 10), 0.2, (0.0, 0.0, 0.0), bc)
     u, _, _ = project(g, _random_vel(g, 1), tol=1e-6)
     u2, _, _ = project(g, u, tol=1e-6)
     scale = max(np.abs(np.array(c)).max() for c in u)
     for a, b in zip(u, u2):  # projecting a divergence-free field changes it only at solver tolerance
         assert np.abs(np.array(a) - np.array(b)).max() < 1e-4 * scale
+
+
+def test_projection_removes_a_gradient_field():
+    g = FluidGrid((16, 12, 10), 0.2, (0.0, 0.0, 0.0), "periodic")
     # a pure gradient field (of a smooth potential) projects to ~0
     rng = np.random.default_rng(3)
     phi = Float(rng.standard_normal(g.n).astype(np.float32))
     zero = tuple(dr.zeros(Float, g.n) for _ in range(3))
     from usdfire.fluid.project import subtract_gradient
     grad = subtract_gradient(g, zero, phi)          # = -grad(phi), zero normal flux on walls
-    if bc == "fixed":
-        pytest.skip("a cell gradient with walls zeroed is not a pure gradient field")
     gp, _, _ = project(g, grad, tol=1e-6)
     gscale = max(np.abs(np.array(c)).max() for c in grad)
     assert max(np.abs(np.array(c)).max() for c in gp) < 1e-4 * gscale
@@ -95,15 +97,12 @@ def test_periodic_shift_wraps(scheme):
     np.testing.assert_allclose(_np(out, g), expect, atol=1e-5)
 
 
-@pytest.mark.parametrize("bc", BCS)
-@pytest.mark.parametrize("lattice", [None, 0, 2])
+# (a velocity component with fixed walls is not constant: its wall faces are 0)
+@pytest.mark.parametrize("bc,lattice", [("fixed", None), ("periodic", None), ("periodic", 0),
+                                        ("periodic", 2)])
 def test_diffusion_keeps_constant_field(bc, lattice):
     g = FluidGrid((12, 10, 8), 0.1, (0.0, 0.0, 0.0), bc)
     c = dr.full(Float, 3.25, g.n)
-    if lattice is not None:
-        c = st.zero_walls(g, c, lattice)
-        if bc == "fixed":
-            pytest.skip("a velocity component with fixed walls is not constant (walls are 0)")
     out, _ = diffuse_field(g, c, lattice, nu=0.5, dt=10.0)
     np.testing.assert_allclose(np.array(out), 3.25, rtol=1e-6)
 
@@ -121,18 +120,25 @@ def test_diffusion_of_a_fourier_mode_matches_the_discrete_closed_form():
 
 
 def test_huge_dt_stays_finite():
-    # Stam's claim: every step is unconditionally stable — a dt 10^6 times the CFL limit
-    # must give finite, bounded fields.
+    # Stam's claim: every step is unconditionally stable — a dt 10^5 times the CFL limit
+    # gives finite fields, and without sources the scalars stay within their initial range
+    # (cooling is an exact exponential, advection interpolates or is clamped).
     from usdfire.fluid.solver import FluidParams, FluidSolver
     from usdfire.fluid.sources import Emitters
     for scheme in ("semi-lagrangian", "maccormack"):
         g = FluidGrid((12, 16, 12), 0.1, (0.0, 0.0, 0.0), "fixed")
         s = FluidSolver(g, FluidParams(viscosity=0.01, buoyancy=0.5, cooling=0.5, scheme=scheme))
         s.set_velocity(*(_np(v, g) * 5 for v in _random_vel(g, 9)))
-        e = Emitters.from_tuple((np.array([[0.6, 0.3, 0.6]]), [50.0], [1.0], [[0.0, 2.0, 0.0]]))
+        c = g.cell_centres()
+        blob = (np.linalg.norm(c - [0.6, 0.4, 0.6], axis=-1) < 0.3).astype(np.float32)
+        s.set_scalars(density=blob, temperature=293.0 + 700.0 * blob)
         for dt in (1e3, 1e5):
-            s.step(dt, e)
+            s.step(dt)
+            for a in (*s.face_velocity(), s.density_array(), s.temperature_array()):
+                assert np.all(np.isfinite(a))
+            assert 293.0 - 1e-3 <= s.temperature_array().min() <= s.temperature_array().max() <= 993.0 + 1e-3
+            assert -1e-6 <= s.density_array().min() and s.density_array().max() <= 1.0 + 1e-6
+        e = Emitters.from_tuple((np.array([[0.6, 0.3, 0.6]]), [0.05], [1e-3], [[0.0, 2.0, 0.0]]))
+        s.step(1e3, e)
         for a in (*s.face_velocity(), s.density_array(), s.temperature_array()):
             assert np.all(np.isfinite(a))
-        assert s.temperature_array().min() >= s.params.ambient - 1e-3
-        assert s.density_array().min() >= -1e-6

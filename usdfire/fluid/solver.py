@@ -31,8 +31,8 @@ class FluidParams:
     smoke_dissipation: float = 0.0  #: 1 / s, exponential smoke decay (0 = conserved)
     ambient: float = AMBIENT_K      #: K, > 0
     gravity: tuple = (0.0, -9.81, 0.0)  #: only its direction is used (buoyancy acts along −g)
-    scheme: str = "semi-lagrangian"  #: or "maccormack"
-    trace: str = "euler"            #: or "rk2"
+    scheme: str = "maccormack"      #: or "semi-lagrangian" (Stam's original, cheaper, more dissipative)
+    trace: str = "rk2"              #: or "euler" (first-order backtrace, cheaper)
     pressure_tol: float = 1e-5      #: relative residual of the Poisson solve
     pressure_max_iter: int = 2000
     diffuse_tol: float = 1e-6

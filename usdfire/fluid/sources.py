@@ -65,7 +65,7 @@ def splat(g: FluidGrid, X: Array3f, values: list[Float], lattice: int | None) ->
         s = X[a] - st.offsets(lattice)[a]
         if g.periodic:
             s = s - n * dr.floor(s / n)
-            i0 = dr.minimum(Int(dr.floor(s)), n - 1)
+            i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
             f = dr.clip(s - Float(i0), 0.0, 1.0)
             i1 = dr.select(i0 + 1 >= n, 0, i0 + 1)
         else:
@@ -74,7 +74,7 @@ def splat(g: FluidGrid, X: Array3f, values: list[Float], lattice: int | None) ->
             if hi < lo:  # a single layer of faces: only the wall itself
                 lo = hi = 0.0
             s = dr.clip(s, lo, hi)
-            i0 = Int(dr.floor(s))
+            i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
             f = s - Float(i0)
             i1 = dr.minimum(i0 + 1, n - 1)
         ax.append((i0, i1, f))

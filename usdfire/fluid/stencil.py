@@ -83,18 +83,18 @@ def _axis_weights(g: FluidGrid, a: int, x: Float, lattice: int | None):
     s = x - offsets(lattice)[a]
     if g.periodic:
         s = s - n * dr.floor(s / n)
-        i0 = dr.minimum(Int(dr.floor(s)), n - 1)
+        i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)   # clip: a NaN/Inf position never indexes out of range
         f = dr.clip(s - Float(i0), 0.0, 1.0)
         i1 = dr.select(i0 + 1 >= n, 0, i0 + 1)
         return i0, i1, f, None
     if a == lattice:
         s = dr.clip(s, 0.0, float(n))
-        i0 = dr.minimum(Int(dr.floor(s)), n - 1)
+        i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
         f = s - Float(i0)
         i1 = i0 + 1
         return i0, dr.minimum(i1, n - 1), f, i1 < n
     s = dr.clip(s, 0.0, float(n - 1))
-    i0 = Int(dr.floor(s))
+    i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
     f = s - Float(i0)
     return i0, dr.minimum(i0 + 1, n - 1), f, None
 
