@@ -66,7 +66,7 @@ class RenderLook:
 
     isovalue: float = 4.0
     layer_colors: np.ndarray = field(default_factory=lambda: np.array(
-        [[1.0, 0.85, 0.55], [1.0, 0.45, 0.08], [0.7, 0.12, 0.02]]))
+        [[1.0, 0.9, 0.6], [1.0, 0.5, 0.1], [0.75, 0.14, 0.02]]))
     layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([16.0, 8.0, 4.0]))
     intensity: float = 1.0
     source: str = "defaults"
@@ -218,6 +218,7 @@ class FrameScene:
     look: RenderLook
     bounds: tuple[np.ndarray, np.ndarray]          #: world bbox of the geometry
     camera_path: str = ""
+    prim_keys: dict = field(default_factory=dict)  #: prim path -> key in scene_dict
 
 
 def _camera(stage: Usd.Stage, time, camera: str | None, res, bounds):
@@ -354,13 +355,14 @@ def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None
 
 
 def flame_lights(flames: FlameSkeletons, look: RenderLook, scale: float = 1.0,
-                 max_lights: int = 128, seed: int = 0) -> list[dict]:
+                 max_lights: int = 24) -> list[dict]:
     """Point emitters that let flames light the scene.
 
     Each skeleton gets light at 40 % of its arc length (the bright body of a
     flame), intensity ∝ its length d: I = scale · look.intensity · d · c_mid
-    (W/sr, c_mid the middle layer colour). With more than ``max_lights``
-    flames a random subset is kept and scaled so the total power is unchanged.
+    (W/sr, c_mid the middle layer colour). Lights closer than two flame
+    lengths are merged (power summed) until at most ``max_lights`` remain, which
+    keeps the variance of emitter sampling low.
     """
     n = len(flames)
     if n == 0 or scale <= 0 or look.intensity <= 0:
@@ -380,11 +382,21 @@ def flame_lights(flames: FlameSkeletons, look: RenderLook, scale: float = 1.0,
     t = np.clip((target - cs[j]) / np.maximum(cs[j + 1] - cs[j], 1e-12), 0, 1)
     pos = P[j] + t[:, None] * (P[j + 1] - P[j])
     power = scale * look.intensity * d[ok]
-    if ok.size > max_lights:
-        rng = np.random.default_rng(seed)
-        pick = rng.choice(ok.size, max_lights, replace=False)
-        power = power[pick] * (power.sum() / power[pick].sum())
-        pos = pos[pick]
+    # merge lights on a coarse grid (cell = 2 median flame lengths, grown until
+    # at most max_lights cells): power summed, position power-weighted
+    cell = 2.0 * float(np.median(d[ok]))
+    while True:
+        key = np.floor(pos / cell).astype(np.int64)
+        _, inv = np.unique(key, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        if inv.max() + 1 <= max_lights:
+            break
+        cell *= 1.5
+    m = inv.max() + 1
+    pw = np.bincount(inv, weights=power, minlength=m)
+    pos = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
+    pos = pos / np.maximum(pw, 1e-30)[:, None]
+    power = pw
     mid = look.layer_colors[min(1, len(look.layer_colors) - 1)]
     return [{"type": "point", "position": p.tolist(), "intensity": _rgb(mid * w)}
             for p, w in zip(pos, power)]
@@ -392,7 +404,7 @@ def flame_lights(flames: FlameSkeletons, look: RenderLook, scale: float = 1.0,
 
 def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (640, 360),
                 camera: str | None = None, flame_light_scale: float = 1.0,
-                max_flame_lights: int = 128) -> FrameScene:
+                max_flame_lights: int = 24) -> FrameScene:
     """Translate the composed ``stage`` at time code ``time`` (see the module doc)."""
     ensure_variant()
     fps = float(stage.GetTimeCodesPerSecond() or 24.0)
@@ -401,6 +413,7 @@ def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (64
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     n = 0
+    keys: dict = {}
     for prim in stage.Traverse():
         if not prim.IsA(UsdGeom.Imageable):
             continue
@@ -410,6 +423,7 @@ def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (64
         if img.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
             continue
         key = f"s{n:04d}"
+        keys[str(prim.GetPath())] = key
         if prim.IsA(UsdGeom.Mesh):
             m, Pw = _mesh_shape(prim, tc, fps)
             if m is not None:
@@ -470,4 +484,5 @@ def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (64
     sensor, cam_path = _camera(stage, tc, camera, resolution, (lo, hi))
     sensor["sampler"] = {"type": "independent", "sample_count": 4}
     d["sensor"] = sensor
-    return FrameScene(d, flames, look, (lo, hi), cam_path)
+    return FrameScene(d, flames, look, (lo, hi), cam_path,
+                      {p: k for p, k in keys.items() if k in d})
