@@ -110,7 +110,7 @@ def _icosphere(radius, subdiv=3):
     return np.asarray(m.vertices), np.asarray(m.faces)
 
 
-def burning_sphere_stage(n_flames: int = 40, seed: int = 1, time_code: float = 1.0,
+def burning_sphere_stage(n_flames: int = 60, seed: int = 1, time_code: float = 1.0,
                          flame_length: float = 0.35) -> Usd.Stage:
     """A unit-radius sphere on a floor, burning on its upper side (ignition from
     the top pole, ``primvars:fire:ignitionTime``), with ``n_flames`` skeletons."""
@@ -145,7 +145,7 @@ def burning_sphere_stage(n_flames: int = 40, seed: int = 1, time_code: float = 1
         up /= np.linalg.norm(up)
         lean = np.array([0.0, 0.3, 0.0]) - 0.3 * nrm[k] * 0.0
         sks.append(flame_skeleton(nrm[k] + [0, 1, 0], L, lean=lean, up=up, wiggle=0.15, seed=seed + k))
-        ws.append(L * 0.3)
+        ws.append(L * 0.45)
     add_flames(st, sks, ws)
     add_camera(st, eye=(0.0, 1.6, 4.6), target=(0.0, 1.1, 0.0), focal=35.0)
     return st

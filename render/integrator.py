@@ -42,6 +42,10 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
      * - tip_color
        - |string|
        - RGB the colour tends to at the flame tip (default ``"1.0, 0.28, 0.06"``).
+     * - emitter_samples
+       - |int|
+       - Emitter samples (shadow rays) per surface hit for direct lighting
+         (default: 4, ≥ 1).
      * - hide_emitters
        - |bool|
        - Hide directly visible emitters (default: no).
@@ -109,6 +113,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         if len(tip) != 3:
             raise ValueError(f"layered_flames: 'tip_color' needs 3 values, got {tip}")
         self.tip_color = tip
+        self.emitter_samples = int(props.get("emitter_samples", 4)) if "emitter_samples" in props else 4
+        if self.emitter_samples < 1:
+            raise ValueError(f"layered_flames: 'emitter_samples' must be >= 1, got {self.emitter_samples}")
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
         self.field = None
         self.volumes: list = []
@@ -160,10 +167,12 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         bsdf = si.bsdf(ray)
         ctx = mi.BSDFContext()
         on = active & si.is_valid()
-        ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), True, on)
-        wo = si.to_local(ds.d)
-        f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
-        L += dr.select(on, f * em_w, 0.0)
+        inv_n = 1.0 / self.emitter_samples
+        for _ in range(self.emitter_samples):       # unrolled shadow rays
+            ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), True, on)
+            wo = si.to_local(ds.d)
+            f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
+            L += dr.select(on, f * em_w * inv_n, 0.0)
         return si, L
 
     # ------------------------------------------------------------------ march
