@@ -137,7 +137,6 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
             k[di] = topo.adj_edge[gd, best_k]
         stop = (nb < 0) | topo.degenerate[np.maximum(nb, 0)]
         status[idx[stop]] = BORDER
-        rem[idx[stop]] = 0.0
         go = ~stop
         gi = idx[go]
         if gi.size:

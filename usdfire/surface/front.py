@@ -1,0 +1,583 @@
+"""The explicit fire front on a triangle mesh (Beaudoin, Paquet & Poulin 2001).
+
+A front is a set of closed polylines stored flat: vertex ``i`` has a world
+position ``pos[i]`` on face ``face[i]``, a unit direction ``dirv[i]`` (its last
+outward normal), a ``pinned`` flag (it sits on an open mesh border and no longer
+moves) and the id of its polyline ``loop[i]``; vertices of one polyline are
+contiguous and ordered so that the burnt region is on the left when walking the
+polyline seen from the (consistently wound) face normals -- hence the outward
+normal is ``tangent x N``.
+
+One step (:meth:`FrontSolver.step`), following ../shared/design/FRONTS.md:
+
+1. outward normals from the polyline (central difference, projected to the face);
+2. speed |v| per vertex (:mod:`usdfire.surface.speed`), direction untouched;
+3. the face walk moves every vertex ``s * dt`` (:func:`usdfire.surface.walk.walk`),
+   crossing edges with v' = eta (N x v) x N'; vertices reaching a border pin there;
+4. stamp arrival times on the mesh vertices near each moved vertex: a vertex is
+   reached once it lies behind the nearest front vertex, at
+   ``T = t + ((x_v - p) . n) / s`` (the planar extrapolation, <= t);
+5. kill front vertices that entered a face that burnt earlier (every corner
+   stamped, interpolated arrival more than half an edge's travel before now);
+6. if any vertex died, rebuild the touched polylines from the arrival field (the
+   isoline "arrival = now" by marching triangles, closed along open borders),
+   otherwise resample: insert vertices where neighbours are more than
+   ``SPACING_MAX * h`` apart (walking half way along the chord), drop vertices
+   closer than ``SPACING_MIN * h`` (h = the face's mean edge length).
+
+Merges of fronts, splits, closing at a sphere's antipode and burnt holes that
+must not be re-entered all go through 5-6.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from usdfire.surface.speed import SpeedModel, fuel_term_at
+from usdfire.surface.topology import MeshTopology
+from usdfire.surface.walk import BORDER, project_to_face, walk
+
+SPACING_MAX = 0.4   #: insert a vertex where a segment is longer than this * h
+SPACING_MIN = 0.1   #: remove a vertex where a segment is shorter than this * h
+KILL_MARGIN = 0.5   #: a vertex dies this many edge lengths (h) inside burnt ground
+CFL = 0.3           #: a vertex moves at most CFL * h per sub-step
+SEED_VERTICES = 16  #: vertices of the initial circle around a seed
+SEED_RADIUS = 0.25  #: initial circle radius (largest direction), times the seed face's h
+
+
+def _unit(v):
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-300)
+
+
+class FrontSolver:
+    """Front state on one mesh plus the arrival-time field on its vertices."""
+
+    def __init__(self, topo: MeshTopology, vertex_fuel: np.ndarray, speed: SpeedModel,
+                 t0: float = 0.0):
+        self.topo = topo
+        self.fuel = np.asarray(vertex_fuel, dtype=np.float64)   #: F = rho * O per vertex
+        self.speed_model = speed
+        self.t = float(t0)
+        self.arrival = np.full(topo.n_vertices, np.inf)
+        self.t_floor = np.inf                                 #: earliest ignition so far
+        self.pos = np.zeros((0, 3))
+        self.face = np.zeros(0, dtype=np.int64)
+        self.dirv = np.zeros((0, 3))
+        self.pinned = np.zeros(0, dtype=bool)
+        self.loop = np.zeros(0, dtype=np.int64)
+        self.vertex_steps = 0
+        self.repairs = 0
+        # undirected vertex graph, for filling single unreached vertices inside burnt ground
+        e = topo.edges
+        self._vnbr = sparse.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]],
+                                        np.r_[e[:, 1], e[:, 0]])),
+                                       shape=(topo.n_vertices,) * 2).tocsr()
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def n(self) -> int:
+        return int(self.face.shape[0])
+
+    def _links(self):
+        """prev/next index of every vertex inside its (closed) polyline."""
+        n = self.n
+        if n == 0:
+            z = np.zeros(0, dtype=np.int64)
+            return z, z
+        idx = np.arange(n)
+        brk = np.r_[True, self.loop[1:] != self.loop[:-1]]
+        start = np.maximum.accumulate(np.where(brk, idx, 0))
+        end_mark = np.r_[self.loop[1:] != self.loop[:-1], True]
+        end = np.minimum.accumulate(np.where(end_mark, idx, n)[::-1])[::-1]
+        nxt = np.where(end_mark, start, idx + 1)
+        prv = np.where(brk, end, idx - 1)
+        return prv, nxt
+
+    def _take(self, keep: np.ndarray) -> None:
+        for name in ("pos", "face", "dirv", "pinned", "loop"):
+            setattr(self, name, getattr(self, name)[keep])
+
+    def _renumber(self) -> None:
+        if self.n:
+            _, self.loop = np.unique(self.loop, return_inverse=True)
+
+    def loops(self) -> list[np.ndarray]:
+        """Positions of every polyline (each (k, 3), closed implicitly)."""
+        if self.n == 0:
+            return []
+        cuts = np.nonzero(self.loop[1:] != self.loop[:-1])[0] + 1
+        return np.split(self.pos, cuts)
+
+    def curves(self) -> tuple[np.ndarray, np.ndarray]:
+        """(points (P, 3), counts (C,)) of every closed polyline with >= 3 vertices."""
+        if self.n == 0:
+            return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        counts = np.bincount(self.loop)
+        keep = counts[self.loop] >= 3
+        c = counts[counts >= 3]
+        return self.pos[keep].copy(), c.astype(np.int64)
+
+    # ------------------------------------------------------------------ physics
+    def normals(self) -> np.ndarray:
+        """Outward unit normals in the surface at every front vertex."""
+        prv, nxt = self._links()
+        tau = self.pos[nxt] - self.pos[prv]
+        tf = project_to_face(self.topo, self.face, tau)
+        nrm = _unit(np.cross(tf, self.topo.normal[self.face]))
+        bad = np.linalg.norm(nrm, axis=1) < 0.5
+        nrm[bad] = self.dirv[bad]
+        return nrm
+
+    def speeds(self, nrm: np.ndarray) -> np.ndarray:
+        """|v| (stage units/s) of every front vertex; 0 for pinned ones."""
+        if self.n == 0:
+            return np.zeros(0)
+        fuel = fuel_term_at(self.topo, self.fuel, self.face, self.pos)
+        s = self.speed_model.speed(fuel, self.pos, nrm, self.t)
+        s[self.pinned] = 0.0
+        return s
+
+    def max_dt(self) -> float:
+        """Largest stable sub-step: no vertex moves more than CFL * h of its face."""
+        if self.n == 0:
+            return np.inf
+        s = self.speeds(self.normals())
+        rate = s / self.topo.h[self.face]
+        m = float(rate.max()) if rate.size else 0.0
+        return CFL / m if m > 0 else np.inf
+
+    def ignite(self, face: int, point: np.ndarray, t_ignite: float) -> float:
+        """Start a small circle around ``point`` on ``face``; returns the time it exists at.
+
+        Each of SEED_VERTICES directions walks ``s_k * tau0`` so the largest radius
+        is SEED_RADIUS * h; the circle is the front at ``t_ignite + tau0`` (returned;
+        the caller adds it at that time with :meth:`add_seed`).
+        """
+        topo = self.topo
+        f = int(face)
+        if topo.degenerate[f]:
+            nb = topo.adj[f][topo.adj[f] >= 0]
+            nb = nb[~topo.degenerate[nb]]
+            if nb.size == 0:
+                return np.inf
+            f = int(nb[0])
+        th = 2 * np.pi * np.arange(SEED_VERTICES) / SEED_VERTICES
+        c = topo.corners[f]
+        u = _unit(c[1] - c[0])
+        w = np.cross(topo.normal[f], u)
+        d = np.cos(th)[:, None] * u + np.sin(th)[:, None] * w
+        p = np.asarray(point, dtype=np.float64)
+        p = p - np.dot(p - c[0], topo.normal[f]) * topo.normal[f]
+        ff = np.full(SEED_VERTICES, f)
+        pp = np.broadcast_to(p, (SEED_VERTICES, 3))
+        fuel = fuel_term_at(topo, self.fuel, ff, pp)
+        s = self.speed_model.speed(fuel, pp, d, t_ignite)
+        if not np.any(s > 0):
+            return np.inf
+        tau0 = SEED_RADIUS * topo.h[f] / s.max()
+        self._pending = (ff, pp.copy(), d, s * tau0, f, p, t_ignite, s)
+        return t_ignite + tau0
+
+    def add_seed(self) -> None:
+        """Add the circle prepared by the last :meth:`ignite` (at self.t)."""
+        ff, pp, d, dist, f, p, t_ig, s = self._pending
+        f2, p2, d2, st, _ = walk(self.topo, ff, pp, d, dist)
+        # corners of the seed face inside the circle: planar distance / speed
+        corner_v = self.topo.tri[f]
+        r = np.linalg.norm(self.topo.points[corner_v] - p, axis=1)
+        inside = r < dist.min()
+        smin = max(float(s[s > 0].min()), 1e-300)
+        self.arrival[corner_v[inside]] = np.minimum(self.arrival[corner_v[inside]],
+                                                    t_ig + r[inside] / smin)
+        self.t_floor = min(self.t_floor, t_ig)
+        new_loop = (self.loop.max() + 1) if self.n else 0
+        self.pos = np.vstack([self.pos, p2])
+        self.face = np.r_[self.face, f2]
+        self.dirv = np.vstack([self.dirv, d2])
+        self.pinned = np.r_[self.pinned, st == BORDER]
+        self.loop = np.r_[self.loop, np.full(len(f2), new_loop)]
+
+    def step(self, dt: float) -> None:
+        """Advance the front by ``dt`` seconds (dt <= :meth:`max_dt` for accuracy)."""
+        if self.n == 0 or dt <= 0:
+            self.t += max(dt, 0.0)
+            return
+        nrm = self.normals()
+        s = self.speeds(nrm)
+        mv = np.nonzero(~self.pinned & (s > 0))[0]
+        self.dirv[~self.pinned] = nrm[~self.pinned]
+        if mv.size:
+            want = s[mv] * dt
+            f2, p2, d2, st, done = walk(self.topo, self.face[mv], self.pos[mv], nrm[mv], want)
+            self.face[mv], self.pos[mv], self.dirv[mv] = f2, p2, d2
+            self.pinned[mv[st == BORDER]] = True
+            # a vertex stopped by a border stamps as if it had gone on past it
+            p_eff = p2 + d2 * (want - done)[:, None]
+        self.t += dt
+        self.vertex_steps += self.n
+        if mv.size:
+            self._stamp(mv, s[mv], p_eff)
+        dead = self._dead(s)
+        if dead.any():
+            self.repair(dead)
+        else:
+            self.resample()
+
+    # ----------------------------------------------------------- arrival field
+    def _stamp(self, idx: np.ndarray, s: np.ndarray, p: np.ndarray) -> None:
+        """Stamp unreached mesh vertices that the moved vertices ``idx`` (now at ``p``) passed."""
+        topo = self.topo
+        f = self.face[idx]
+        cand = np.empty((idx.size, 6), dtype=np.int64)
+        cand[:, :3] = topo.tri[f]
+        g = topo.adj[f]
+        k = topo.adj_edge[f]
+        opp = topo.tri[np.maximum(g, 0), np.maximum(k, 0)]
+        cand[:, 3:] = np.where(g >= 0, opp, -1)
+        owner = np.repeat(np.arange(idx.size), 6)
+        v = cand.ravel()
+        ok = v >= 0
+        ok[ok] = ~np.isfinite(self.arrival[v[ok]])
+        v, owner = v[ok], owner[ok]
+        if v.size == 0:
+            return
+        rel = topo.points[v] - p[owner]
+        r = np.einsum("ij,ij->i", rel, rel)
+        order = np.lexsort((r, v))
+        v, owner, rel = v[order], owner[order], rel[order]
+        first = np.r_[True, v[1:] != v[:-1]]
+        v, owner, rel = v[first], owner[first], rel[first]
+        dsg = np.einsum("ij,ij->i", rel, self.dirv[idx[owner]])
+        inside = dsg < 0
+        if not inside.any():
+            return
+        sv = s[owner[inside]]
+        T = self.t + np.divide(dsg[inside], sv, out=np.zeros_like(sv), where=sv > 0)
+        self.arrival[v[inside]] = np.clip(T, self.t_floor, self.t)
+
+    def _dead(self, s: np.ndarray) -> np.ndarray:
+        """Front vertices inside ground that burnt clearly earlier (never pinned ones)."""
+        topo = self.topo
+        Tc = self.arrival[topo.tri[self.face]]
+        full = np.all(np.isfinite(Tc), axis=1) & ~self.pinned
+        dead = np.zeros(self.n, dtype=bool)
+        if not full.any():
+            return dead
+        i = np.nonzero(full)[0]
+        lam = np.clip(topo.barycentric(self.face[i], self.pos[i]), 0.0, None)
+        lam /= np.maximum(lam.sum(axis=1, keepdims=True), 1e-300)
+        Ti = np.sum(lam * Tc[i], axis=1)
+        with np.errstate(divide="ignore"):
+            margin = KILL_MARGIN * topo.h[self.face[i]] / s[i]
+        dead[i] = Ti < self.t - margin
+        return dead
+
+    def fill_holes(self) -> None:
+        """Stamp unreached vertices whose whole one-ring burnt and that no front vertex is near.
+
+        Such a vertex was passed between two sub-steps or where fronts met; its arrival
+        is relaxed from its neighbours' (one Dijkstra step at the calm-air speed s0 * F,
+        at most now). Vertices with no fuel are never filled.
+        """
+        unr = ~np.isfinite(self.arrival) & (self.fuel > 0)
+        if not unr.any():
+            return
+        reached = np.isfinite(self.arrival).astype(np.float64)
+        deg = np.asarray(self._vnbr.sum(axis=1)).ravel()
+        nreach = self._vnbr @ reached
+        cand = np.nonzero(unr & (deg > 0) & (nreach == deg))[0]
+        if cand.size == 0:
+            return
+        live = ~self.pinned
+        if live.any():
+            dist, _ = cKDTree(self.pos[live]).query(self.topo.points[cand])
+            vf = np.maximum(self.topo.vertex_face[cand], 0)
+            cand = cand[dist > self.topo.h[vf]]
+        if cand.size == 0:
+            return
+        # one relaxation step over the edges: min_u T_u + |x_v - x_u| / (s0 F)
+        sub = self._vnbr[cand].tocoo()
+        v, u = cand[sub.row], sub.col
+        fuel = np.maximum(np.maximum(self.fuel[v], self.fuel[u]), 1e-12)
+        s = max(self.speed_model.base, 1e-300) * fuel
+        Tv = self.arrival[u] + np.linalg.norm(self.topo.points[v] - self.topo.points[u], axis=1) / s
+        best = np.full(self.topo.n_vertices, np.inf)
+        np.minimum.at(best, v, Tv)
+        self.arrival[cand] = np.minimum(best[cand], self.t)
+
+    # ------------------------------------------------------------------ repair
+    def repair(self, dead: np.ndarray) -> None:
+        """Rebuild the polylines that lost vertices from the arrival field."""
+        self.repairs += 1
+        topo = self.topo
+        touched = np.zeros(int(self.loop.max()) + 1, dtype=bool)
+        touched[self.loop[dead]] = True
+        tmask_v = touched[self.loop]
+        # faces near touched / untouched polylines (one ring of faces)
+        def marks(sel):
+            m = np.zeros(topo.n_faces, dtype=bool)
+            f = self.face[sel]
+            m[f] = True
+            nb = topo.adj[f].ravel()
+            m[nb[nb >= 0]] = True
+            return m
+        near_t = marks(tmask_v)
+        near_u = marks(~tmask_v)
+        alive = ~dead
+        self._take(alive)
+        tmask_v = tmask_v[alive]
+        self.fill_holes()
+        chains = extract_isoline(topo, self.arrival, self.t, self.pos)
+        kept = []
+        chain_faces = np.zeros(topo.n_faces, dtype=bool)
+        for c in chains:
+            ft = near_t[c["face"]].any()
+            fu = near_u[c["face"]].any()
+            if fu and not ft:
+                continue                       # the untouched explicit polyline covers it
+            kept.append(c)
+            chain_faces[c["face"]] = True
+            nb = topo.adj[c["face"]].ravel()
+            chain_faces[nb[nb >= 0]] = True
+        # untouched polylines survive unless a rebuilt chain now covers them
+        keep_loop = np.zeros(int(self.loop.max()) + 1 if self.n else 0, dtype=bool)
+        if self.n:
+            um = ~tmask_v
+            ids = np.unique(self.loop[um])
+            keep_loop[ids] = True
+            covered = np.unique(self.loop[um & chain_faces[self.face]])
+            keep_loop[covered] = False
+            self._take(keep_loop[self.loop])
+        base = (int(self.loop.max()) + 1) if self.n else 0
+        for i, c in enumerate(kept):
+            m = len(c["face"])
+            self.pos = np.vstack([self.pos, c["pos"]])
+            self.face = np.r_[self.face, c["face"]]
+            self.dirv = np.vstack([self.dirv, np.zeros((m, 3))])
+            self.pinned = np.r_[self.pinned, c["pinned"]]
+            self.loop = np.r_[self.loop, np.full(m, base + i)]
+        self._renumber()
+        if self.n:
+            nrm = self.normals()
+            zero = np.linalg.norm(self.dirv, axis=1) < 0.5
+            self.dirv[zero] = nrm[zero]
+        self.resample()
+
+    # ---------------------------------------------------------------- resample
+    def resample(self, passes: int = 3) -> None:
+        """Insert vertices on long segments, drop vertices on short ones, delete tiny loops."""
+        topo = self.topo
+        for _ in range(passes):
+            if self.n == 0:
+                return
+            prv, nxt = self._links()
+            seg = self.pos[nxt] - self.pos[np.arange(self.n)]
+            ln = np.linalg.norm(seg, axis=1)
+            long = ln > SPACING_MAX * topo.h[self.face]
+            if not long.any():
+                break
+            i = np.nonzero(long)[0]
+            dvec = project_to_face(topo, self.face[i], seg[i])
+            f2, p2, _, st, _ = walk(topo, self.face[i], self.pos[i], dvec, 0.5 * ln[i])
+            d2 = _unit(self.dirv[i] + self.dirv[nxt[i]])
+            pin2 = (self.pinned[i] & self.pinned[nxt[i]]) | (st == BORDER)
+            key = np.r_[2 * np.arange(self.n), 2 * i + 1]
+            order = np.argsort(key, kind="stable")
+            self.pos = np.vstack([self.pos, p2])[order]
+            self.face = np.r_[self.face, f2][order]
+            self.dirv = np.vstack([self.dirv, d2])[order]
+            self.pinned = np.r_[self.pinned, pin2][order]
+            self.loop = np.r_[self.loop, self.loop[i]][order]
+        for _ in range(2):
+            if self.n == 0:
+                return
+            prv, nxt = self._links()
+            ln = np.linalg.norm(self.pos - self.pos[prv], axis=1)
+            short = ln < SPACING_MIN * topo.h[self.face]
+            rm = short & ~short[prv]
+            if not rm.any():
+                break
+            self._take(~rm)
+        if self.n:
+            counts = np.bincount(self.loop)
+            free = np.bincount(self.loop, weights=~self.pinned)
+            # tiny loops, and loops lying wholly on the border (nothing left to burn)
+            small = (counts[self.loop] < 3) | (free[self.loop] == 0)
+            if small.any():
+                self._take(~small)
+                self._renumber()
+                self.fill_holes()
+
+
+# ---------------------------------------------------------------- isolines
+def _list_rank(nxt: np.ndarray) -> np.ndarray:
+    """Distance to the end of each chain of the successor array ``nxt`` (-1 = end)."""
+    n = nxt.size
+    dist = (nxt >= 0).astype(np.int64)
+    p = nxt.copy()
+    while np.any(p >= 0):
+        m = p >= 0
+        dist[m] += dist[p[m]] * 1  # accumulate
+        newp = np.full(n, -1)
+        newp[m] = p[p[m]]
+        p = newp
+    return dist
+
+
+def extract_isoline(topo: MeshTopology, arrival: np.ndarray, now: float,
+                    front_pos: np.ndarray) -> list[dict]:
+    """Closed boundary polylines of the reached region {arrival <= now} (marching triangles).
+
+    The crossing on an edge between a reached vertex u and an unreached one w sits at
+    ``d_u / (d_u + d_w)`` from u, with d the distance to the nearest front vertex of
+    ``front_pos`` (the explicit front, the best estimate of where it is now).
+    Chains that end on open borders are closed along the border through the reached
+    border vertices (those are pinned). Returns dicts with ``pos``, ``face``, ``pinned``.
+    """
+    inside = np.isfinite(arrival) & (arrival <= now)
+    tri = topo.tri
+    ins = inside[tri]
+    cnt = ins.sum(axis=1)
+    mf = np.nonzero((cnt == 1) | (cnt == 2))[0]
+    if mf.size == 0:
+        return []
+    insm = ins[mf]
+    single = cnt[mf] == 1
+    k = np.where(single, np.argmax(insm, axis=1), np.argmin(insm, axis=1))
+    start_loc = np.where(single, (k + 2) % 3, (k + 1) % 3)
+    end_loc = np.where(single, (k + 1) % 3, (k + 2) % 3)
+    s_edge = topo.edge_id[mf, start_loc]
+    e_edge = topo.edge_id[mf, end_loc]
+    # crossing points on every straddling edge
+    cross_edges = np.unique(np.r_[s_edge, e_edge])
+    ev = topo.edges[cross_edges]
+    u_in = inside[ev[:, 0]]
+    u = np.where(u_in, ev[:, 0], ev[:, 1])
+    w = np.where(u_in, ev[:, 1], ev[:, 0])
+    if front_pos.shape[0]:
+        tree = cKDTree(front_pos)
+        du, _ = tree.query(topo.points[u])
+        dw, _ = tree.query(topo.points[w])
+        lam = np.clip(du / np.maximum(du + dw, 1e-300), 0.02, 0.98)
+    else:
+        lam = np.full(u.size, 0.5)
+    cpos = topo.points[u] + lam[:, None] * (topo.points[w] - topo.points[u])
+    epos = np.full((topo.edges.shape[0], 3), np.nan)
+    epos[cross_edges] = cpos
+    # successor of each segment: the segment starting on its end edge
+    order = np.argsort(s_edge, kind="stable")
+    ss = s_edge[order]
+    loc = np.searchsorted(ss, e_edge)
+    locc = np.minimum(loc, ss.size - 1)
+    found = (loc < ss.size) & (ss[locc] == e_edge)
+    nxt = np.where(found, order[locc], -1)
+    nxt[nxt == np.arange(nxt.size)] = -1
+    # keep the successor map injective (non-manifold edges may offer several)
+    if np.any(nxt >= 0):
+        tgt = nxt[nxt >= 0]
+        src = np.nonzero(nxt >= 0)[0]
+        _, first = np.unique(tgt, return_index=True)
+        keep = np.zeros(src.size, dtype=bool)
+        keep[first] = True
+        nxt[src[~keep]] = -1
+    m = nxt.size
+    has_pred = np.zeros(m, dtype=bool)
+    has_pred[nxt[nxt >= 0]] = True
+    ok = nxt >= 0
+    g = sparse.coo_matrix((np.ones(ok.sum()), (np.nonzero(ok)[0], nxt[ok])), shape=(m, m))
+    ncomp, comp = csgraph.connected_components(g, directed=False)
+    comp_open = np.zeros(ncomp, dtype=bool)
+    comp_open[comp[~has_pred]] = True
+    # cut each cycle before its smallest segment
+    root = np.full(ncomp, m)
+    np.minimum.at(root, comp, np.arange(m))
+    cyc = ~comp_open[comp]
+    cut = cyc & (nxt >= 0) & (nxt == root[comp])
+    chain_nxt = nxt.copy()
+    chain_nxt[cut] = -1
+    dist = _list_rank(chain_nxt)
+    order = np.lexsort((-dist, comp))
+    comp_sorted = comp[order]
+    cuts = np.nonzero(comp_sorted[1:] != comp_sorted[:-1])[0] + 1
+    seg_face = mf
+    vface = np.where(topo.degenerate[seg_face], topo.edge_face[s_edge], seg_face)
+    out_open, out = [], []
+    for segs in np.split(order, cuts):
+        c = comp[segs[0]]
+        if segs.size == 0:
+            continue
+        pos = epos[s_edge[segs]]
+        face = vface[segs]
+        if comp_open[c]:
+            last = segs[-1]
+            efc = topo.edge_face[e_edge[last]]
+            pos = np.vstack([pos, epos[e_edge[last]]])
+            face = np.r_[face, efc if topo.degenerate[seg_face[last]] else seg_face[last]]
+            out_open.append(dict(pos=pos, face=face, start=s_edge[segs[0]], end=e_edge[last]))
+        else:
+            out.append(dict(pos=pos, face=face, pinned=np.zeros(len(face), dtype=bool)))
+    out.extend(_close_along_border(topo, inside, out_open))
+    return [c for c in out if len(c["face"]) >= 3 and np.all(c["face"] >= 0)]
+
+
+def _close_along_border(topo: MeshTopology, inside: np.ndarray, chains: list[dict]) -> list[dict]:
+    """Join open chains (ending on border edges) through the reached border vertices."""
+    if not chains:
+        return []
+    by_start = {int(c["start"]): i for i, c in enumerate(chains)}
+    used = np.zeros(len(chains), dtype=bool)
+    e = topo.edges
+    nv_total = topo.n_vertices
+    keys = e[:, 0] * nv_total + e[:, 1]          # sorted (np.unique order)
+    result = []
+    limit = topo.n_vertices + 10
+    for i0 in range(len(chains)):
+        if used[i0]:
+            continue
+        pos_parts, face_parts, pin_parts = [], [], []
+        i = i0
+        while True:
+            used[i] = True
+            c = chains[i]
+            pin = np.zeros(len(c["face"]), dtype=bool)
+            pin[0] = pin[-1] = True
+            pos_parts.append(c["pos"])
+            face_parts.append(c["face"])
+            pin_parts.append(pin)
+            a, b = e[c["end"]]
+            if topo.border_next[a] == b and inside[b]:
+                cur = b
+            elif topo.border_next[b] == a and inside[a]:
+                cur = a
+            else:
+                break                          # not a border edge: close with a chord
+            bp, bf = [], []
+            nxt_chain = -1
+            for _ in range(limit):
+                bp.append(topo.points[cur])
+                bf.append(topo.border_face[cur])
+                nv = topo.border_next[cur]
+                if nv < 0:
+                    break
+                if inside[nv]:
+                    cur = nv
+                    continue
+                lo, hi = min(cur, nv), max(cur, nv)
+                eid = int(np.searchsorted(keys, lo * nv_total + hi))
+                if eid >= keys.size or keys[eid] != lo * nv_total + hi:
+                    eid = -1
+                nxt_chain = by_start.get(eid, -1)
+                break
+            if bp:
+                pos_parts.append(np.asarray(bp))
+                face_parts.append(np.asarray(bf, dtype=np.int64))
+                pin_parts.append(np.ones(len(bp), dtype=bool))
+            if nxt_chain < 0 or used[nxt_chain]:
+                break
+            i = nxt_chain
+        result.append(dict(pos=np.vstack(pos_parts), face=np.concatenate(face_parts),
+                           pinned=np.concatenate(pin_parts)))
+    return result

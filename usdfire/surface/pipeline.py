@@ -1,0 +1,136 @@
+"""Surface-fuel fire spread over a frame range: SimInputs in, fronts + ignition times out.
+
+:func:`simulate` runs every surface fuel of ``inputs.fuels`` from its ignitions
+over ``inputs.clock`` and writes, per ../shared/design/SCHEMA.md:
+
+* ``sink.curves(f"Fronts/{fuel.name}", time_code, points, counts, wrap="periodic")``
+  once per frame: every closed boundary polyline of the burning region;
+* ``sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)`` once at the end:
+  the arrival time of every mesh vertex in time codes (+inf = never reached).
+
+Sub-steps inside a frame keep every front vertex moving at most CFL * h per step
+(h = local mean edge length); ignitions are step boundaries.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usdfire.model import FuelMesh, OutputSink, SimInputs
+from usdfire.surface.front import FrontSolver
+from usdfire.surface.speed import SpeedModel
+from usdfire.surface.topology import MeshTopology, build_topology
+
+
+@dataclass
+class FrontFrame:
+    """The front at one written frame."""
+
+    time_code: float
+    seconds: float
+    points: np.ndarray   #: (P, 3) world positions
+    counts: np.ndarray   #: (C,) vertices per closed polyline
+
+
+@dataclass
+class SurfaceResult:
+    """Result of one surface fuel."""
+
+    fuel: FuelMesh
+    arrival_time: np.ndarray       #: (V,) seconds, +inf where never reached
+    fronts: list[FrontFrame] = field(default_factory=list)
+    topology: MeshTopology | None = None
+    vertex_steps: int = 0
+    substeps: int = 0
+
+
+def vertex_fuel_term(fuel: FuelMesh) -> np.ndarray:
+    """F = rho * O per vertex (0 everywhere if not combustible); validates the primvars."""
+    V = fuel.vertex_count
+    for name, arr in (("primvars:fire:fuelDensity", fuel.density), ("primvars:fire:oxygen", fuel.oxygen)):
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape != (V,):
+            raise ValueError(f"{fuel.path}: {name} has {a.size} values, expected one per vertex ({V})")
+        bad = ~np.isfinite(a) | (a < 0)
+        if bad.any():
+            raise ValueError(f"{fuel.path}: {name} = {a[bad][0]!r} at vertex {int(np.argmax(bad))} "
+                             "must be finite and >= 0")
+    if not fuel.combustible:
+        return np.zeros(V)
+    return np.asarray(fuel.density, dtype=np.float64) * np.asarray(fuel.oxygen, dtype=np.float64)
+
+
+def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: np.ndarray,
+                  frame_codes: np.ndarray | None = None,
+                  max_substeps_per_frame: int = 100000) -> SurfaceResult:
+    """Spread fire over one mesh; ``ignitions`` are :class:`usdfire.model.Ignition` s."""
+    topo = build_topology(fuel.points, fuel.faces, fuel.path)
+    fuel_v = vertex_fuel_term(fuel)
+    frame_seconds = np.asarray(frame_seconds, dtype=np.float64)
+    if frame_codes is None:
+        frame_codes = frame_seconds
+    seeds = []
+    for ig in ignitions:
+        fcs = np.asarray(ig.faces, dtype=np.int64).ravel()
+        pts = np.asarray(ig.surface_points, dtype=np.float64).reshape(-1, 3)
+        if fcs.size != pts.shape[0]:
+            raise ValueError(f"{ig.path}: fire:points projected to {pts.shape[0]} points "
+                             f"but {fcs.size} faces")
+        bad = (fcs < 0) | (fcs >= topo.n_faces)
+        if bad.any():
+            raise ValueError(f"{ig.path}: fire:points seed {int(np.argmax(bad))} projects to face "
+                             f"{int(fcs[bad][0])}, not a face of {fuel.path} ({topo.n_faces} faces)")
+        if not np.isfinite(ig.time):
+            raise ValueError(f"{ig.path}: fire:time = {ig.time!r} must be finite")
+        seeds += [(float(ig.time), int(f), p) for f, p in zip(fcs, pts)]
+    seeds.sort(key=lambda s: s[0])
+    t0 = min([frame_seconds[0]] + [s[0] for s in seeds])
+    solver = FrontSolver(topo, fuel_v, speed, t0=t0)
+    # each seed's circle appears at t_ignite + tau0 (pending events, sorted)
+    events = []
+    for t_ig, f, p in seeds:
+        solver.t = t_ig
+        t_c = solver.ignite(f, p, t_ig)
+        if np.isfinite(t_c):
+            events.append((t_c, solver._pending))
+    events.sort(key=lambda e: e[0])
+    solver.t = t0
+    result = SurfaceResult(fuel=fuel, arrival_time=solver.arrival, topology=topo)
+    ev = 0
+    eps = 1e-12 * max(1.0, abs(frame_seconds[-1]))
+    for code, tf in zip(frame_codes, frame_seconds):
+        for _ in range(max_substeps_per_frame):
+            while ev < len(events) and events[ev][0] <= solver.t + eps:
+                solver._pending = events[ev][1]
+                solver.add_seed()
+                ev += 1
+            if solver.t >= tf - eps:
+                break
+            t_next = tf
+            if ev < len(events):
+                t_next = min(t_next, events[ev][0])
+            t_next = min(t_next, solver.t + solver.max_dt())
+            solver.step(t_next - solver.t)
+            result.substeps += 1
+        pts, counts = solver.curves()
+        result.fronts.append(FrontFrame(time_code=float(code), seconds=float(tf),
+                                        points=pts, counts=counts))
+    result.arrival_time = solver.arrival
+    result.vertex_steps = solver.vertex_steps
+    return result
+
+
+def simulate(inputs: SimInputs, sink: OutputSink) -> dict[str, SurfaceResult]:
+    """Run every surface fuel; write fronts per frame and ignition times. Keyed by fuel path."""
+    speed = SpeedModel.from_inputs(inputs)
+    clock = inputs.clock
+    out = {}
+    for fuel in inputs.fuels:
+        res = simulate_fuel(fuel, inputs.ignitions_of(fuel.path), speed, clock.seconds, clock.codes)
+        for fr in res.fronts:
+            sink.curves(f"Fronts/{fuel.name}", fr.time_code, fr.points, fr.counts, wrap="periodic")
+        codes = np.where(np.isfinite(res.arrival_time), clock.to_code(res.arrival_time), np.inf)
+        sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)
+        out[fuel.path] = res
+    return out

@@ -1,0 +1,86 @@
+"""Nonuniform front speed: only the magnitude of a front vertex's velocity.
+
+The direction of a front vertex is always the outward normal of the front in the
+surface (unit tangent ``n``); this module gives its speed |v| (stage units/s):
+
+    s = s0 * F * exp( clamp( k_w * (w . n) / U_ref  +  k_s * (n . up), -8, 8 ) )
+    F = rho * O            (0 if the fuel is not combustible)
+
+* ``s0``   -- ``fire:spread:speed`` (base speed on flat, level fuel with rho = O = 1),
+  stage units / s (converted from m/s);
+* ``rho``  -- fuel density ``primvars:fire:fuelDensity`` (>= 0) and ``O`` the oxygen
+  factor ``primvars:fire:oxygen`` (>= 0), interpolated barycentrically at the vertex;
+  rho = 0 stops the front there;
+* ``w``    -- the user wind V(x, t) at the vertex (stage units / s), ``w . n`` its
+  component along the outward front normal in the surface; ``U_ref`` = 1 m/s in
+  stage units (so the factor is e^{k_w} at a 1 m/s tail wind, e^{-k_w} head wind);
+  ``k_w`` = ``fire:spread:windFactor`` (>= 0);
+* ``up``   -- the unit vector against gravity; ``n . up`` = sine of the climb angle
+  of the spread direction (+1 straight up a wall, -1 straight down, 0 on level
+  ground or along a contour); ``k_s`` = ``fire:spread:slopeFactor`` (>= 0);
+* the exponent is clamped to [-8, 8] so the factor stays in [3.4e-4, 2981].
+
+The factor is positive, so the speed is never negative (the front never
+shrinks); it is exactly ``s0 * rho * O`` with no wind on level ground.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from usdfire.surface.topology import MeshTopology
+
+EXPONENT_CLAMP = 8.0
+
+
+@dataclass
+class SpeedModel:
+    """Parameters of the speed formula (see module docstring)."""
+
+    base: float                  #: s0, stage units / s, >= 0
+    wind_factor: float = 1.0     #: k_w, >= 0
+    slope_factor: float = 1.0    #: k_s, >= 0
+    up: np.ndarray | None = None  #: unit vector against gravity (None: no slope term)
+    wind_ref: float = 1.0        #: U_ref = 1 m/s in stage units / s
+    wind: Callable[[np.ndarray, float], np.ndarray] | None = None  #: V(x, t), arrays in/out
+
+    @classmethod
+    def from_inputs(cls, inputs) -> "SpeedModel":
+        """Build from :class:`usdfire.model.SimInputs` (settings, gravity, wind)."""
+        s = inputs.settings
+        for name, val in (("fire:spread:speed", s.spread_speed),
+                          ("fire:spread:windFactor", s.spread_wind_factor),
+                          ("fire:spread:slopeFactor", s.spread_slope_factor)):
+            if not np.isfinite(val) or val < 0:
+                raise ValueError(f"{s.path}: {name} = {val!r} must be finite and >= 0")
+        g = np.asarray(inputs.gravity, dtype=np.float64)
+        gn = float(np.linalg.norm(g))
+        up = -g / gn if gn > 0 else None
+        mpu = float(inputs.stage.meters_per_unit)
+        return cls(base=float(s.spread_speed), wind_factor=float(s.spread_wind_factor),
+                   slope_factor=float(s.spread_slope_factor), up=up, wind_ref=1.0 / mpu,
+                   wind=inputs.wind if inputs.winds else None)
+
+    def factor(self, x: np.ndarray, n: np.ndarray, t: float) -> np.ndarray:
+        """The wind-and-slope factor exp(...) (N,) at positions x with outward normals n."""
+        expo = np.zeros(x.shape[0])
+        if self.wind is not None and self.wind_factor > 0:
+            w = np.asarray(self.wind(x, t), dtype=np.float64)
+            expo += self.wind_factor * np.sum(w * n, axis=1) / self.wind_ref
+        if self.up is not None and self.slope_factor > 0:
+            expo += self.slope_factor * (n @ self.up)
+        return np.exp(np.clip(expo, -EXPONENT_CLAMP, EXPONENT_CLAMP))
+
+    def speed(self, fuel_term: np.ndarray, x: np.ndarray, n: np.ndarray, t: float) -> np.ndarray:
+        """s (N,) stage units / s from the fuel term F = rho * O (N,), positions and normals."""
+        return self.base * np.maximum(fuel_term, 0.0) * self.factor(x, n, t)
+
+
+def fuel_term_at(topo: MeshTopology, vertex_fuel: np.ndarray, face: np.ndarray,
+                 x: np.ndarray) -> np.ndarray:
+    """F = rho * O (precomputed per mesh vertex as ``vertex_fuel``) interpolated at x in face."""
+    lam = np.clip(topo.barycentric(face, x), 0.0, None)
+    lam /= np.maximum(lam.sum(axis=1, keepdims=True), 1e-300)
+    return np.sum(lam * vertex_fuel[topo.tri[face]], axis=1)
