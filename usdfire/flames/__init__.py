@@ -1,1 +1,13 @@
-"""Flames as primitives (Beaudoin et al. 2001): wind fields, skeletons, planting."""
+"""Flames as primitives (Beaudoin et al. 2001): wind fields, skeletons, planting.
+
+Modules, one job each:
+
+* :mod:`~usdfire.flames.wind`      basis fields V_i (uniform, vortex, radial,
+  turbulence = curl noise, field = trilinear VDB grid), ``flame_wind`` with buoyancy;
+* :mod:`~usdfire.flames.planting`  flame roots on the burning region (Poisson in
+  space-time, thinned by fuel density) and candle roots on ignition seeds;
+* :mod:`~usdfire.flames.lifecycle` clamped-quadratic length, ±20% variation, detachment;
+* :mod:`~usdfire.flames.skeleton`  numpy reference skeletons, widths, detached drift;
+* :mod:`~usdfire.flames.kernels`   the fused Dr.Jit skeleton + wind kernel;
+* :mod:`~usdfire.flames.pipeline`  ``simulate(inputs, surface_results, sink) -> FlamesResult``.
+"""
