@@ -7,6 +7,8 @@ Y up, metres, 24 fps.
 from __future__ import annotations
 
 import numpy as np
+
+import usdfire  # noqa: F401  (registers the usdFire schema before any stage exists)
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, Vt
 
 

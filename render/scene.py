@@ -48,8 +48,9 @@ DEFAULT_GREY = np.array([0.18, 0.18, 0.18])
 
 
 def ensure_variant(variant: str | None = None) -> str:
-    """Set the Mitsuba variant (default: ``usdfire.backend.MITSUBA_VARIANT``)."""
-    want = variant or MITSUBA_VARIANT
+    """Set ``variant``; without one keep the current variant, or set
+    ``usdfire.backend.MITSUBA_VARIANT`` if none is set yet."""
+    want = variant or mi.variant() or MITSUBA_VARIANT
     if mi.variant() != want:
         mi.set_variant(want)
     return want
