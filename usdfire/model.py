@@ -176,6 +176,7 @@ class Settings:
     flames_lifetime: float = 1.0        #: seconds
     flames_peak_length: float = 0.2     #: stage units
     flames_detach_rate: float = 0.1     #: 1 / s
+    flames_buoyancy: float = 0.0        #: rise speed, stage units / s; 0 = automatic sqrt(|g| * peak)
     fluid_enabled: bool = False
     fluid_resolution: tuple[int, int, int] = (64, 64, 64)
     fluid_boundary: str = "fixed"

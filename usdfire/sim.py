@@ -51,7 +51,8 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         from usdfire.flames.pipeline import simulate as simulate_flames
 
         t0 = time.perf_counter()
-        flames = simulate_flames(inputs, surface_results or None, sink)
+        flames = simulate_flames(inputs, surface_results or None, sink,
+                                 buoyancy=s.flames_buoyancy or None)
         report.seconds["flames"] = time.perf_counter() - t0
 
     voxel = None

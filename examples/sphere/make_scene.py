@@ -14,11 +14,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Gf, Usd, UsdGeom, UsdLux
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
+from examples.common import bind, fire_layer_over, material  # noqa: E402
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
 
 RADIUS = 0.5
@@ -44,16 +45,6 @@ def uv_sphere(radius: float, n_lon: int = 48, n_lat: int = 24):
     return pts, counts, idx
 
 
-def _material(stage, path, color):
-    mat = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
-    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.8)
-    mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    return mat
-
-
 def make_asset(path: Path) -> None:
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -73,8 +64,7 @@ def make_asset(path: Path) -> None:
     sphere.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     sphere.CreateExtentAttr([(-RADIUS,) * 3, (RADIUS,) * 3])
     sphere.AddTranslateOp().Set(Gf.Vec3d(0, RADIUS, 0))
-    UsdShade.MaterialBindingAPI.Apply(sphere.GetPrim()).Bind(
-        _material(stage, "/World/Looks/Wood", (0.55, 0.36, 0.2)))
+    bind(sphere.GetPrim(), material(stage, "/World/Looks/Wood", (0.55, 0.36, 0.2)))
 
     ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
     g = 3.0
@@ -83,8 +73,7 @@ def make_asset(path: Path) -> None:
     ground.CreateFaceVertexIndicesAttr([0, 3, 2, 1])
     ground.CreateExtentAttr([(-g, 0, -g), (g, 0, g)])
     ground.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    UsdShade.MaterialBindingAPI.Apply(ground.GetPrim()).Bind(
-        _material(stage, "/World/Looks/Stone", (0.35, 0.35, 0.38)))
+    bind(ground.GetPrim(), material(stage, "/World/Looks/Stone", (0.35, 0.35, 0.38)))
 
     cam = UsdGeom.Camera.Define(stage, "/World/Camera")
     cam.CreateFocalLengthAttr(35.0)
@@ -106,14 +95,7 @@ def make_asset(path: Path) -> None:
 
 
 def make_scene(path: Path, asset: Path) -> None:
-    layer = Sdf.Layer.CreateNew(str(path))
-    layer.subLayerPaths.append(f"./{asset.name}")
-    stage = Usd.Stage.Open(layer)
-    stage.SetEditTarget(layer)
-    asset_root = Sdf.Layer.FindOrOpen(str(asset)).pseudoRoot
-    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond",
-                "startTimeCode", "endTimeCode", "defaultPrim"):
-        layer.pseudoRoot.SetInfo(key, asset_root.GetInfo(key))
+    layer, stage = fire_layer_over(path, asset)
     sphere = stage.GetPrimAtPath("/World/Sphere")
     pts = np.asarray(UsdGeom.Mesh(sphere).GetPointsAttr().Get())
     # a damp band around the equator on the far side (z < 0): fuel density 0.3

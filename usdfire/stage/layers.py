@@ -87,7 +87,7 @@ class OutputLayer:
         self.layer.subLayerPaths[0] = rel_input if rel_input.startswith(".") else f"./{rel_input}"
         self.layer.comment = self._comment()
         self.layer.documentation = "usdfire simulation output (only the simulation's opinions)"
-        tmp_layer = self.output.parent / f".{self.output.name}.tmp{os.getpid()}.usda"
+        tmp_layer = self.output.parent / f".{self.output.stem}.tmp{os.getpid()}{self.output.suffix}"
         if not self.layer.Export(str(tmp_layer)):
             raise RuntimeError(f"could not write {tmp_layer}")
         final_vdb = self.output.parent / self.vdb_dir_name

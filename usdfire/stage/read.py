@@ -215,7 +215,7 @@ def read_wind(prim: Usd.Prim, info: StageInfo, seed: int) -> WindBasis:
         if name not in grids or grids[name].data.ndim != 4:
             raise StageError([Problem(str(prim.GetPath()), T.WIND_FIELD_NAME,
                                       f"no vec3 grid {name!r} in {file_path} (has {sorted(grids)})")])
-        grid = grids[name].data / mpu
+        grid = grids[name].data   # m/s as stored; b_i(t) (speed, converted) scales it
         grid_m = grids[name].index_to_world
     return WindBasis(path=str(prim.GetPath()), type=kind, origin=m[:3, 3].copy(), direction=d,
                      speed_times=speed_t, speed_values=speed_v / mpu,
@@ -257,6 +257,7 @@ def read_settings(sim: Usd.Prim | None, info: StageInfo) -> Settings:
         flames_lifetime=float(get(T.FLAMES_LIFETIME)),
         flames_peak_length=float(get(T.FLAMES_PEAK_LENGTH)) / mpu,
         flames_detach_rate=float(get(T.FLAMES_DETACH_RATE)),
+        flames_buoyancy=float(get(T.FLAMES_BUOYANCY)) / mpu,
         fluid_enabled=bool(get(T.FLUID_ENABLED)),
         fluid_resolution=tuple(int(r) for r in get(T.FLUID_RESOLUTION)),
         fluid_boundary=str(get(T.FLUID_BOUNDARY)),

@@ -204,7 +204,7 @@ def _check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
     if end < start:
         out.append(Problem(path, T.SIM_END, f"end time {end} is before start time {start}"))
     for name in (T.SPREAD_SPEED, T.SPREAD_WIND_FACTOR, T.SPREAD_SLOPE_FACTOR, T.FLAMES_DENSITY,
-                 T.FLAMES_DETACH_RATE, T.FLUID_VISCOSITY, T.FLUID_BUOYANCY, T.FLUID_COOLING,
+                 T.FLAMES_DETACH_RATE, T.FLAMES_BUOYANCY, T.FLUID_VISCOSITY, T.FLUID_BUOYANCY, T.FLUID_COOLING,
                  T.FLUID_HEAT_RATE, T.FLUID_SMOKE_RATE, T.LOOK_INTENSITY):
         v = _value(sim, name)
         if v is not None and (not math.isfinite(v) or v < 0):

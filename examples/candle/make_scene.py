@@ -1,0 +1,99 @@
+"""Builds the candle example: one flame on a wick, no spread, gentle turbulence.
+
+    python examples/candle/make_scene.py      # writes asset.usda and scene.usda here
+
+A candle is authored as a fire that does not spread (``fire:spread:speed = 0``):
+the ignition's seed on the wick tip carries one flame for the whole shot
+(``fire:fuel:burnDuration`` longer than the shot).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Usd, UsdGeom, UsdLux
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))
+
+from examples.common import bind, fire_layer_over, material  # noqa: E402
+from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
+
+
+def cylinder(radius: float, height: float, n: int = 32):
+    """A closed cylinder on y = 0..height: quads around, n-gons as caps."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([radius * np.cos(a), np.zeros(n), radius * np.sin(a)], axis=1)
+    pts = np.vstack([ring, ring + [0, height, 0]])
+    counts = [4] * n + [n, n]
+    idx = []
+    for j in range(n):
+        k = (j + 1) % n
+        idx += [j, n + j, n + k, k]
+    idx += list(range(n))                      # bottom cap (faces down)
+    idx += list(range(2 * n - 1, n - 1, -1))   # top cap (faces up)
+    return pts, counts, idx
+
+
+def _mesh(stage, path, pts, counts, idx, translate=(0, 0, 0)):
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr(pts.tolist())
+    mesh.CreateFaceVertexCountsAttr(counts)
+    mesh.CreateFaceVertexIndicesAttr(idx)
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateExtentAttr([tuple(pts.min(0)), tuple(pts.max(0))])
+    mesh.AddTranslateOp().Set(Gf.Vec3d(*translate))
+    return mesh
+
+
+def make_asset(path: Path) -> None:
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(24)
+    stage.SetFramesPerSecond(24)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(48)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    body = _mesh(stage, "/World/Candle", *cylinder(0.025, 0.12))
+    bind(body.GetPrim(), material(stage, "/World/Looks/Wax", (0.9, 0.85, 0.75)))
+    wick = _mesh(stage, "/World/Wick", *cylinder(0.0015, 0.012, 8), translate=(0, 0.12, 0))
+    bind(wick.GetPrim(), material(stage, "/World/Looks/Wick", (0.05, 0.04, 0.03)))
+    g = 0.5
+    table = _mesh(stage, "/World/Table", np.array([(-g, 0, -g), (g, 0, -g), (g, 0, g), (-g, 0, g)]),
+                  [4], [0, 3, 2, 1])
+    bind(table.GetPrim(), material(stage, "/World/Looks/Table", (0.3, 0.2, 0.12)))
+    cam = UsdGeom.Camera.Define(stage, "/World/Camera")
+    cam.CreateFocalLengthAttr(50.0)
+    cam.CreateHorizontalApertureAttr(24.0)
+    cam.CreateVerticalApertureAttr(24.0)
+    cam.CreateClippingRangeAttr(Gf.Vec2f(0.01, 10))
+    view = Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 0.16, 0.42), Gf.Vec3d(0, 0.14, 0), Gf.Vec3d(0, 1, 0))
+    cam.AddTransformOp().Set(view.GetInverse())
+    sky = UsdLux.DomeLight.Define(stage, "/World/Sky")
+    sky.CreateIntensityAttr(0.02)
+    stage.GetRootLayer().Save()
+
+
+def make_scene(path: Path, asset: Path) -> None:
+    layer, stage = fire_layer_over(path, asset)
+    apply_fuel(stage.GetPrimAtPath("/World/Wick"), burn_duration=100.0)
+    add_ignition(stage, "/World/Fire/Light", target="/World/Wick", points=[(0, 0.132, 0)], time=1)
+    add_wind(stage, "/World/Fire/Draught", type="turbulence", speed=0.15, frequency=15.0)
+    add_simulation(stage, "/World/Fire", seed=3, start_time=1, end_time=48, spread_speed=0.0,
+                   flames_segments=12, flames_lifetime=0.5, flames_peak_length=0.05,
+                   flames_detach_rate=0.0, look_intensity=1.0)
+    layer.Save()
+
+
+def main() -> None:
+    asset, scene = HERE / "asset.usda", HERE / "scene.usda"
+    make_asset(asset)
+    make_scene(scene, asset)
+    print(f"wrote {asset} and {scene}")
+
+
+if __name__ == "__main__":
+    main()

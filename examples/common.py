@@ -1,0 +1,38 @@
+"""Helpers the example builders share: materials and the fire layer over an asset."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from pxr import Gf, Sdf, Usd, UsdShade
+
+STAGE_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond",
+                  "startTimeCode", "endTimeCode", "defaultPrim")
+
+
+def material(stage: Usd.Stage, path: str, color, roughness: float = 0.8) -> UsdShade.Material:
+    """A UsdPreviewSurface material with a diffuse colour."""
+    mat = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(roughness)
+    mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    return mat
+
+
+def bind(prim: Usd.Prim, mat: UsdShade.Material) -> None:
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(mat)
+
+
+def fire_layer_over(path: Path, asset: Path) -> tuple[Sdf.Layer, Usd.Stage]:
+    """A new layer at ``path`` that sublayers ``asset`` and copies its stage metadata;
+    returns it with a stage whose edit target it is (the fire setup goes there)."""
+    layer = Sdf.Layer.CreateNew(str(path))
+    layer.subLayerPaths.append(f"./{asset.name}")
+    asset_layer = Sdf.Layer.FindOrOpen(str(asset))
+    for key in STAGE_METADATA:
+        if asset_layer.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, asset_layer.pseudoRoot.GetInfo(key))
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(layer)
+    return layer, stage
