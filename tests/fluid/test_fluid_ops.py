@@ -142,3 +142,25 @@ def test_huge_dt_stays_finite():
         s.step(1e3, e)
         for a in (*s.face_velocity(), s.density_array(), s.temperature_array()):
             assert np.all(np.isfinite(a))
+
+
+@pytest.mark.parametrize("bc", BCS)
+def test_jacobi_sweeps_reduce_the_poisson_residual(bc):
+    # Jacobi on the (semi-)definite 7-point Laplacian is a contraction on the non-constant
+    # modes: the residual must fall; after 200 sweeps on 12³ by at least 2x (slowest mode
+    # contracts by cos(π/12) ≈ 0.966 per sweep for fixed walls).
+    from usdfire.fluid.linsolve import jacobi_sweep, neg_laplacian
+    g = FluidGrid((12, 12, 12), 0.1, (0.0, 0.0, 0.0), bc)
+    rng = np.random.default_rng(4)
+    b = rng.standard_normal(g.n).astype(np.float32)
+    b -= b.mean()
+    b = Float(b)
+    x = dr.zeros(Float, g.n)
+    res = []
+    for it in range(201):
+        if it % 50 == 0:
+            r = np.array(b - neg_laplacian(g, x, None))
+            res.append(np.linalg.norm(r))
+        x = jacobi_sweep(g, x, b)
+    assert all(r1 < r0 for r0, r1 in zip(res, res[1:]))
+    assert res[-1] < 0.5 * res[0]

@@ -97,3 +97,34 @@ def cg(apply: Callable[[Float], Float], b: Float, x0: Float | None = None, *, to
             it += 1
         res2 = float(rr[0])
     return x, SolveStats(it, (max(res2, 0.0) / bnorm2) ** 0.5)
+
+
+def jacobi_sweep(g: FluidGrid, x: Float, b: Float, lattice: int | None = None) -> Float:
+    """One Jacobi sweep for ``neg_laplacian(x) = b`` on cell-centred fields (evaluated).
+
+    ``x_new = (b + Σ_in-domain neighbours x_n) / (number of in-domain neighbours)``:
+    a smoother (and the 12-byte-per-cell reference kernel of VALIDATION.md);
+    convergent but slow (O(n²) sweeps), so the projection uses :func:`cg`.
+    """
+    if lattice is not None:
+        raise ValueError("jacobi_sweep: only cell-centred (pressure) fields are supported")
+    i, j, k = st.coords(g)
+    ijk = [i, j, k]
+    acc = Float(b)
+    diag = Float(0.0)
+    for a in range(3):
+        n = g.shape[a]
+        for o in (-1, 1):
+            q = list(ijk)
+            q[a] = ijk[a] + o
+            xn = st.fetch(g, x, None, *q)
+            if g.periodic:
+                acc += xn
+                diag += 1.0
+            else:
+                inside = (ijk[a] + o >= 0) & (ijk[a] + o < n)
+                acc += dr.select(inside, xn, 0.0)
+                diag += dr.select(inside, 1.0, 0.0)
+    out = dr.select(diag > 0, acc / dr.maximum(diag, 1.0), x)
+    dr.eval(out)
+    return out

@@ -1,0 +1,163 @@
+"""Benchmark: stable-fluids kernels and steps at 64³ / 128³ / 256³ against measured bandwidth.
+
+Each kernel is timed after a warm-up (the first launch compiles it), best of
+``repeats``, with ``dr.sync_thread()`` so the time covers the work. Bandwidth
+fractions use the nominal FP32 bytes per cell of VALIDATION.md (scalar
+advection 20, vector self-advection 36, divergence 16, gradient subtract 28,
+Jacobi sweep 12) and, for one CG iteration, 56 (stencil 8, two dots 12,
+three axpys 36), divided by the fused triad of :func:`measure_triad_gbs`
+measured in the same run. MacCormack and RK2 traces do more work per cell
+than the nominal bytes; their fractions are quoted on the same nominal bytes
+(so they read as "effective" bandwidth).
+
+Peak memory: the process's peak RSS (``resource.getrusage``) after each size,
+and the solver's state footprint (3 face velocities, density, temperature, q).
+
+Run: ``.venv/bin/python -m bench.bench_fluid`` (``--quick``: 64³ and 128³ only,
+fewer repeats; the full run adds 256³ kernels and a 256³ step).
+"""
+from __future__ import annotations
+
+import resource
+import sys
+import time
+
+import numpy as np
+
+from usdfire.backend import Float, dr
+from usdfire.fluid import advect as adv
+from usdfire.fluid import linsolve as ls
+from usdfire.fluid import project as prj
+from usdfire.fluid import stencil as st
+from usdfire.fluid.grid import FluidGrid
+from usdfire.fluid.solver import FluidParams, FluidSolver
+from usdfire.fluid.sources import Emitters
+
+
+def measure_triad_gbs(n: int = 64 * 1024 * 1024, repeats: int = 5) -> float:
+    """Fused triad a = b + s·c over ``n`` float32 (one Dr.Jit kernel), GB/s (12 bytes/element)."""
+    b = dr.arange(Float, n)
+    c = dr.full(Float, 2.0, n) + 0.0 * b
+    dr.eval(b, c)
+    best = np.inf
+    for i in range(repeats + 1):
+        s = dr.opaque(Float, 0.5 + i)
+        t0 = time.perf_counter()
+        a = dr.fma(c, s, b)
+        dr.eval(a)
+        dr.sync_thread()
+        dt = time.perf_counter() - t0
+        if i:
+            best = min(best, dt)
+        del a
+    del b, c
+    return 12.0 * n / best / 1e9
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _time(fn, repeats: int) -> float:
+    fn()
+    dr.sync_thread()
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        dr.sync_thread()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _fields(g: FluidGrid):
+    rng = np.random.default_rng(0)
+    vel = tuple(st.zero_walls(g, Float(rng.uniform(-1, 1, g.n).astype(np.float32) * g.h * 20), c)
+                for c in range(3))
+    q = Float(rng.uniform(0, 1, g.n).astype(np.float32))
+    dr.eval(*vel, q)
+    vel, _, _ = prj.project(g, vel, tol=1e-3, max_iter=100)
+    return vel, q
+
+
+def _row(kernel, size, n, sec, bytes_per_cell, triad, notes="", unit="Mcell/s"):
+    bf = None
+    if bytes_per_cell:
+        bf = bytes_per_cell * n / sec / 1e9 / triad
+    return {"kernel": kernel, "size": size, "throughput": n / sec / 1e6, "unit": unit, "seconds": sec,
+            "peak_mem_mb": _peak_rss_mb(), "bound_fraction": bf, "notes": notes}
+
+
+def bench_kernels(res: int, triad: float, repeats: int) -> list[dict]:
+    g = FluidGrid((res, res, res), 1.0 / res, (0.0, 0.0, 0.0), "fixed")
+    n, size = g.n, f"{res}^3"
+    vel, q = _fields(g)
+    dt = 0.5 / res / 1.0   # ~10 cells/s * dt: about half a cell per step
+    rows = []
+    for scheme, trace, tag in (("semi-lagrangian", "euler", "SL/euler (Stam)"),
+                               ("maccormack", "rk2", "MacCormack/RK2 (default)")):
+        t = _time(lambda: adv.advect_scalar(g, q, vel, dt, scheme, trace), repeats)
+        rows.append(_row("advect_scalar", size, n, t, 20, triad, tag))
+        t = _time(lambda: adv.advect_velocity(g, vel, dt, scheme, trace), repeats)
+        rows.append(_row("advect_velocity", size, n, t, 36, triad, tag))
+    t = _time(lambda: prj.divergence(g, vel), repeats)
+    rows.append(_row("divergence", size, n, t, 16, triad))
+    t = _time(lambda: prj.subtract_gradient(g, vel, q), repeats)
+    rows.append(_row("gradient_subtract", size, n, t, 28, triad))
+    t = _time(lambda: ls.jacobi_sweep(g, q, q), repeats)
+    rows.append(_row("jacobi_sweep", size, n, t, 12, triad))
+    div = prj.divergence(g, vel)
+    t = _time(lambda: prj.solve_pressure(g, div, tol=0.0, max_iter=16), max(1, repeats // 2)) / 16
+    rows.append(_row("cg_iteration", size, n, t, 56, triad, "one CG iteration (5 kernels, 2 reductions)"))
+    return rows
+
+
+def bench_step(res: int, triad: float, steps: int = 3) -> dict:
+    g = FluidGrid((res, res, res), 2.0 / res, (-1.0, 0.0, -1.0), "fixed")
+    solver = FluidSolver(g, FluidParams(buoyancy=0.05, cooling=0.5))
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-1, 1, (2000, 3)) * 0.2 + [0.0, 0.3, 0.0]
+    e = Emitters.from_tuple((p, np.full(2000, 1.0), np.full(2000, 1e-3), np.tile([0.0, 1.0, 0.0], (2000, 1))))
+    dt = 1.0 / 48
+    solver.step(dt, e)          # warm-up: compiles every kernel
+    dr.sync_thread()
+    times, iters = [], []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        s = solver.step(dt, e)
+        dr.sync_thread()
+        times.append(time.perf_counter() - t0)
+        iters.append(s.pressure_iterations)
+    sec = float(np.median(times))
+    state_mb = 6 * g.n * 4 / 2**20
+    return {"kernel": "step", "size": f"{res}^3", "throughput": g.n / sec / 1e6, "unit": "Mcell/s",
+            "seconds": sec, "peak_mem_mb": _peak_rss_mb(), "bound_fraction": None,
+            "notes": f"full step (MacCormack/RK2, 2000 emitters), CG iterations {iters}, "
+                     f"state {state_mb:.0f} MB, triad {triad:.1f} GB/s"}
+
+
+def run(quick: bool = False) -> list[dict]:
+    triad = measure_triad_gbs(repeats=3 if quick else 5)
+    rows = [{"kernel": "triad", "size": "64M float32", "throughput": triad, "unit": "GB/s",
+             "seconds": 12 * 64 * 2**20 / triad / 1e9, "peak_mem_mb": _peak_rss_mb(), "bound_fraction": 1.0,
+             "notes": f"a = b + s*c, Dr.Jit, {dr.thread_count()} threads"}]
+    sizes = (64, 128) if quick else (64, 128, 256)
+    for r in sizes:
+        rows += bench_kernels(r, triad, repeats=2 if quick else 4)
+    for r in sizes:
+        rows.append(bench_step(r, triad, steps=1 if (quick or r == 256) else 3))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    for row in run(quick="--quick" in argv):
+        bf = row["bound_fraction"]
+        print(f"{row['kernel']:18s} {row['size']:11s} {row['throughput']:9.2f} {row['unit']:8s} "
+              f"{row['seconds'] * 1e3:9.2f} ms  bw {('%.2f' % bf) if bf is not None else '  - '}  "
+              f"rss {row['peak_mem_mb']:7.0f} MB  {row['notes']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
