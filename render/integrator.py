@@ -117,6 +117,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         if self.emitter_samples < 1:
             raise ValueError(f"layered_flames: 'emitter_samples' must be >= 1, got {self.emitter_samples}")
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
+        self.count_steps = False     # benchmarks only: keep the per-ray step counts
+        self.planned_steps = None
         self.field = None
         self.volumes: list = []
         self.look = None
@@ -201,6 +203,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         n = dr.select(march, dr.maximum(n, 1.0), 0.0)
         dt = dr.select(march, (t1 - t0) / dr.maximum(n, 1.0), 0.0)
         jitter = sampler.next_1d(active)
+        if dr.hint(self.count_steps, mode="scalar"):
+            self.planned_steps = n          # benchmarks: dr.sum() after the render
 
         look = self.look
         th = [float(x) for x in look.layer_thresholds]

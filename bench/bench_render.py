@@ -1,0 +1,114 @@
+"""Render benchmarks: ray-march throughput for a 200-flame frame and a
+960×540, 64 spp render time (burning sphere, 200 synthetic flames).
+
+    .venv/bin/python -m bench.bench_render          # full
+    .venv/bin/python -m bench.bench_render --quick
+
+Throughput counts planned march steps (rays × steps, before early
+termination on opacity) per second of ``mi.render`` wall time, after a
+warm-up render at the same size (so kernels are compiled/cached).
+"""
+from __future__ import annotations
+
+import resource
+import sys
+import time
+
+import numpy as np
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure_triad_gbs(n: int = 64 * 1024 * 1024) -> float:
+    """Fused triad a = b + s·c over n float32 (Dr.Jit), GB/s (12 bytes per element)."""
+    from usdfire.backend import Float, dr
+
+    b = dr.arange(Float, n) * 1e-7
+    c = b + 1.0
+    dr.eval(b, c)
+    best = np.inf
+    for _ in range(4):
+        t = time.perf_counter()
+        a = b + 3.0 * c
+        dr.eval(a)
+        dr.sync_thread()
+        best = min(best, time.perf_counter() - t)
+    return 12.0 * n / best / 1e9
+
+
+def _setup(n_flames, res, spp):
+    import mitsuba as mi
+    from render import demo_stages as ds
+    from render.field import bake
+    from render.frame import field_params, reference_length
+    from render.scene import build_scene
+
+    st = ds.burning_sphere_stage(n_flames=n_flames, flame_length=0.3)
+    t = time.perf_counter()
+    fs = build_scene(st, 1.0, res)
+    fs.scene_dict["sensor"]["sampler"]["sample_count"] = spp
+    scene = mi.load_dict(fs.scene_dict)
+    t_scene = time.perf_counter() - t
+    t = time.perf_counter()
+    baked = bake(fs.flames, field_params(fs.look))
+    t_bake = time.perf_counter() - t
+    integ = mi.load_dict({"type": "layered_flames"})
+    integ.set_frame(baked, fs.look, (), reference_length(fs, baked))
+    return scene, integ, baked, t_scene, t_bake
+
+
+def _timed_render(scene, integ, spp):
+    import mitsuba as mi
+    import drjit as dr
+
+    t = time.perf_counter()
+    img = mi.render(scene, integrator=integ, spp=spp)
+    dr.eval(img); dr.sync_thread()
+    return time.perf_counter() - t
+
+
+def run(quick: bool = False) -> list[dict]:
+    from render.scene import ensure_variant
+    import drjit as dr
+
+    ensure_variant()
+    rows = []
+    bw = measure_triad_gbs(16 * 1024 * 1024 if quick else 64 * 1024 * 1024)
+    rows.append({"kernel": "triad", "size": "64M f32" if not quick else "16M f32",
+                 "throughput": bw, "unit": "GB/s", "seconds": 0.0, "peak_mem_mb": _peak_mb(),
+                 "bound_fraction": 1.0, "notes": "a = b + s*c, Dr.Jit LLVM"})
+    # 1) march throughput, 200 flames
+    res, spp = ((240, 135), 4) if quick else ((480, 270), 8)
+    scene, integ, baked, t_scene, t_bake = _setup(200, res, spp)
+    rows.append({"kernel": "field_bake", "size": f"200 flames, grid {baked.shape}",
+                 "throughput": baked.pairs / t_bake, "unit": "voxel-skeleton pairs/s",
+                 "seconds": t_bake, "peak_mem_mb": _peak_mb(), "bound_fraction": None,
+                 "notes": f"{baked.pairs} pairs, voxel {baked.voxel:.4f}; scene translation {t_scene:.2f}s"})
+    _timed_render(scene, integ, spp)                     # warm-up
+    integ.count_steps = True
+    sec = _timed_render(scene, integ, spp)
+    steps = float(dr.sum(integ.planned_steps)[0]) if integ.planned_steps is not None else 0.0
+    integ.count_steps = False
+    rays = res[0] * res[1] * spp
+    rows.append({"kernel": "ray_march", "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
+                 "throughput": steps / sec, "unit": "ray-steps/s", "seconds": sec,
+                 "peak_mem_mb": _peak_mb(), "bound_fraction": None,
+                 "notes": f"{rays} rays, {steps / rays:.1f} planned steps/ray; includes surface "
+                          f"shading (4 shadow rays/hit)"})
+    # 2) 960x540, 64 spp
+    res, spp = ((320, 180), 16) if quick else ((960, 540), 64)
+    scene, integ, baked, t_scene, t_bake = _setup(200, res, spp)
+    _timed_render(scene, integ, min(spp, 16))            # warm-up
+    sec = _timed_render(scene, integ, spp)
+    rows.append({"kernel": "render_frame", "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
+                 "throughput": res[0] * res[1] * spp / sec, "unit": "samples/s", "seconds": sec,
+                 "peak_mem_mb": _peak_mb(), "bound_fraction": None,
+                 "notes": f"render only; bake {t_bake:.2f}s + scene {t_scene:.2f}s extra"})
+    return rows
+
+
+if __name__ == "__main__":
+    for r in run(quick="--quick" in sys.argv):
+        print(r)
