@@ -242,6 +242,30 @@ def _make_step(cfg: LatticeConfig):
     return step
 
 
+def _moments_fn(cfg: LatticeConfig):
+    """ρ and u = (Σ f* e − F/2)/ρ from stored populations, 0 velocity in solids (one kernel)."""
+
+    def moments(f, links, fscale, fvec):
+        rho = 1.0 + f[0]
+        for q in range(1, Q):
+            rho = rho + f[q]
+        m = [Float(0.0), Float(0.0), Float(0.0)]
+        for q in range(1, Q):
+            for a in range(3):
+                if E[q, a]:
+                    m[a] = m[a] + f[q] if E[q, a] > 0 else m[a] - f[q]
+        if cfg.forcing:
+            m = [m[a] - 0.5 * fscale * fvec[a] for a in range(3)]
+        solid = (links & UInt32(SOLID_BIT)) != UInt32(0)
+        inv = dr.rcp(rho)
+        u = [dr.select(solid, Float(0.0), m[a] * inv) for a in range(3)]
+        out = [rho] + u
+        dr.eval(out)
+        return out
+
+    return moments
+
+
 class Lattice:
     """A D3Q19 lattice with two population buffers and a frozen fused kernel.
 
@@ -268,6 +292,7 @@ class Lattice:
         self.f = [Float((feq[q] - W[q]).ravel().astype(np.float32)) for q in range(Q)]
         dr.eval(self.f)
         self._step = _make_step(cfg) if _NOFREEZE else dr.freeze(_make_step(cfg))
+        self._moments = None
         self.steps_done = 0
 
     # -- state changes ----------------------------------------------------
@@ -305,16 +330,11 @@ class Lattice:
         Guo's source, turns the momentum into Σ f* e = ρu + F/2, so the velocity
         used in the last step is u = (Σ f* e − F/2)/ρ.
         """
-        f = np.stack([np.asarray(x, dtype=np.float64) for x in self.f]) + W[:, None]
-        rho = f.sum(axis=0)
-        mom = np.einsum("qa,qn->na", E.astype(float), f)
-        if self.cfg.forcing:
-            F = np.asarray(self._fscale, dtype=np.float64).reshape(-1, 1) * self.force_vector[None, :]
-            if F.shape[0] == 1:
-                F = np.broadcast_to(F, mom.shape)
-            mom = mom - 0.5 * F
-        u = mom / rho[:, None]
-        rho = rho.reshape(self.cfg.shape)
+        if self._moments is None:
+            self._moments = dr.freeze(_moments_fn(self.cfg))
+        fvec = [dr.opaque(Float, float(c)) for c in self.force_vector]
+        rho, ux, uy, uz = self._moments(self.f, self._links, self._fscale, fvec)
+        rho = np.asarray(rho, dtype=np.float64).reshape(self.cfg.shape)
+        u = np.stack([np.asarray(c, dtype=np.float64) for c in (ux, uy, uz)], axis=-1)
         u = u.reshape(self.cfg.shape + (3,))
-        u[self.solid] = 0.0
         return rho, u

@@ -1,0 +1,235 @@
+"""Voxel on Fire driver: ``simulate(inputs, sink) -> VoxelResult``.
+
+Per sub-step (the front moves at most half a voxel per sub-step), in order:
+
+1. LBM wind: the heat field's buoyancy and the current solids, advance the
+   lattice by dt (usdfire.voxel.wind);
+2. ignitions due in this sub-step (``FireIgnition`` prims targeting a volume);
+3. front points: move on the isosurface, stamp burn times, die on merging,
+   respawn on the burnt region's boundary, thin (usdfire.voxel.front);
+4. consumption and exposure of the fuel below (usdfire.voxel.consume);
+5. heat: fluid voxels next to burning voxels are set to the flame temperature,
+   the field is advected by the wind (semi-Lagrangian, trilinear) and cools
+   exponentially;
+6. flame particles: emit, advect, age (usdfire.voxel.particles).
+
+Once per frame: the distance field is updated locally where material changed,
+the LBM solids follow the material, and the outputs are written:
+``Burn/<volume>`` (remaining density, in the volume's own density units, on
+the simulation grid), ``Particles`` (widths, ``fire:age`` s,
+``fire:temperature`` K) and ``FrontPoints/<volume>``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import map_coordinates
+
+from usdfire.model import OutputSink, SimInputs
+from usdfire.surface.speed import SpeedModel
+from usdfire.voxel import consume as cons
+from usdfire.voxel import front as fr
+from usdfire.voxel import particles as pt
+from usdfire.voxel.distance import compute_distance, update_distance
+from usdfire.voxel.domain import ISO, VoxelDomain, build_domain
+from usdfire.voxel.wind import LBMWind
+
+
+@dataclass
+class VoxelParams:
+    """Voxel-fire tunables not (yet) in the schema (SI where stated; stage units otherwise)."""
+
+    padding: int = 6                  #: air voxels around the objects
+    voxel_size: float | None = None   #: None: smallest input voxel size
+    tau: float = 0.6                  #: LBM relaxation time (> 0.5)
+    u_lattice_max: float = 0.1        #: lattice speed of the largest expected speed
+    buoyant_speed: float = 1.5        #: m/s, expected plume speed (sets dt_lb with the wind)
+    buoyancy: float = 0.5             #: Boussinesq factor β
+    t_ambient: float = 293.15         #: K
+    t_flame: float = 1400.0           #: K, particles at birth and heat source
+    cooling: float = 4.0              #: 1/s, heat-field relaxation to ambient
+    particle_rate: float = 20.0       #: particles / s per emitter
+    particle_rise: float = 0.3        #: m/s, initial speed along the normal per unit fuel
+    particle_drag_time: float = 0.05  #: s
+    max_particles: int = 200_000
+    band_voxels: float = 4.0          #: distance field kept within ± this many voxels
+    max_substeps: int = 16
+
+
+@dataclass
+class VoxelResult:
+    domain: VoxelDomain
+    ignition_time: np.ndarray          #: (nx,ny,nz) seconds, inf = never ignited
+    material: np.ndarray               #: final normalised combustible density
+    front_counts: list[int] = field(default_factory=list)
+    particle_counts: list[int] = field(default_factory=list)
+    lbm_steps: int = 0
+    max_wind: float = 0.0              #: largest |u| seen, stage units/s
+
+
+def _uniform_wind(inputs: SimInputs, t: float) -> np.ndarray:
+    u = np.zeros(3)
+    for w in inputs.winds:
+        if w.type == "uniform":
+            u += np.asarray(w.direction, float) * float(w.strength(t))
+    return u
+
+
+def _advect_heat(T: np.ndarray, u: np.ndarray, dt: float, h: float) -> np.ndarray:
+    idx = np.indices(T.shape).astype(np.float64)
+    back = idx - np.moveaxis(u, -1, 0) * (dt / h)
+    return map_coordinates(T, back.reshape(3, -1), order=1, mode="nearest").reshape(T.shape)
+
+
+def _neighbours6(mask: np.ndarray) -> np.ndarray:
+    p = np.pad(mask, 1)
+    out = np.zeros_like(mask)
+    for a in range(3):
+        for s in (-1, 1):
+            sl = [slice(1, 1 + m) for m in mask.shape]
+            sl[a] = slice(1 + s, 1 + s + mask.shape[a])
+            out |= p[tuple(sl)]
+    return out
+
+
+def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = None) -> VoxelResult:
+    """Burn every ``inputs.volumes`` entry over ``inputs.clock``, writing to ``sink``."""
+    prm = params or VoxelParams()
+    s = inputs.settings
+    clock = inputs.clock
+    mpu = float(inputs.stage.meters_per_unit)
+    dom = build_domain(inputs.volumes, padding=prm.padding, voxel_size=prm.voxel_size)
+    h = dom.h
+    shape = dom.shape
+    initial = dom.material.copy()
+    t_ign = np.full(shape, np.inf)
+    stamp_owner = np.full(shape, -1, np.int64)
+    fuel_mask = (dom.owner >= 0) & (dom.material > 0) & (dom.fuel > 0)
+    rng = np.random.default_rng(int(s.seed))
+
+    dfield = compute_distance(dom.material, ISO, h, band=prm.band_voxels * h)
+    d_ref = dom.material.copy()
+
+    speed_model = SpeedModel.from_inputs(inputs)
+    g = np.asarray(inputs.gravity, float)
+    up = -g / max(np.linalg.norm(g), 1e-30)
+    times = clock.seconds
+    u_inf = _uniform_wind(inputs, float(times[0]))
+    wind_peak = max([np.linalg.norm(_uniform_wind(inputs, float(t))) for t in times] + [0.0])
+    speed_scale = max(wind_peak, prm.buoyant_speed / mpu)
+    lbm = LBMWind(shape, h, dom.solid(), u_inf, g, speed_scale, tau=prm.tau,
+                  u_lat_max=prm.u_lattice_max, buoyancy=prm.buoyancy)
+    speed_model.wind = lambda x, t: lbm.sample(dom.to_index(x))
+
+    def speed_fn(pos, dirs):
+        vox = np.clip(np.rint(pos).astype(np.int64), 0, np.array(shape) - 1)
+        fuel = dom.fuel[vox[:, 0], vox[:, 1], vox[:, 2]].astype(float)
+        return speed_model.speed(fuel, dom.to_world(pos), dirs, t_now)
+
+    T = np.full(shape, prm.t_ambient)
+    front = fr.FrontPoints.empty()
+    parts = pt.Particles()
+    res = VoxelResult(domain=dom, ignition_time=t_ign, material=dom.material)
+    pending = []
+    names = {v.path: k for k, v in enumerate(dom.volumes)}
+    for ig in inputs.ignitions:
+        if ig.target in names:
+            k = names[ig.target]
+            if not dom.volumes[k].combustible:
+                continue
+            pending.append((float(ig.time), dom.to_index(ig.surface_points
+                                                         if ig.surface_points.size else ig.points)))
+    pending.sort(key=lambda x: x[0])
+
+    t_now = float(times[0])
+    frame_dt = 1.0 / clock.fps
+    s_cap = speed_model.base * 20.0 + 1e-12
+    for fi, code in enumerate(clock.codes):
+        t_end = float(times[fi])
+        span = t_end - t_now
+        nsub = int(np.clip(np.ceil(span * s_cap / (0.5 * h)), 1 if span > 0 else 0,
+                           prm.max_substeps))
+        for _ in range(nsub):
+            dt = span / nsub
+            # 1. wind
+            lbm.set_free_stream(_uniform_wind(inputs, t_now))
+            excess = np.where(dom.solid(), 0.0, (T - prm.t_ambient) / prm.t_ambient)
+            lbm.set_heat(excess.astype(np.float32))
+            res.lbm_steps += lbm.advance(dt)
+            t_now += dt
+            # 2. ignitions
+            while pending and pending[0][0] <= t_now:
+                _, seeds = pending.pop(0)
+                fr.ignite(front, dfield.D, h, seeds, t_now, t_ign, stamp_owner, fuel_mask)
+            # 3. front
+            ignited = np.isfinite(t_ign)
+            away = fr.away_from_burnt(ignited)
+            fr.advance(front, dfield.D, h, dt, t_now, lbm.sample, speed_fn, t_ign, stamp_owner,
+                       fuel_mask, away, speed_model.wind_factor, speed_model.wind_ref)
+            surface = dfield.cls == 1
+            fr.respawn(front, dfield.D, h, t_ign, surface, fuel_mask, away)
+            fr.thin(front)
+            # 4. consumption
+            cons.consume(dom.material, initial, dom.burn_duration, t_ign, t_now, dt)
+            cons.expose(dom.material, t_ign, fuel_mask, t_now)
+            fuel_mask &= dom.material > 0
+            # 5. heat
+            burn = cons.burning(dom.material, t_ign, t_now)
+            src = _neighbours6(burn) & ~dom.solid()
+            T = _advect_heat(T, lbm.velocity, dt, h)
+            T = prm.t_ambient + (T - prm.t_ambient) * np.exp(-prm.cooling * dt)
+            T[src] = prm.t_flame
+            # 6. particles
+            hot = np.argwhere(burn & surface).astype(float)
+            emitters = np.concatenate([front.pos, hot]) if len(front) else hot
+            if emitters.shape[0]:
+                nrm = fr.outward_normal(dfield.D, emitters, h)
+                ev = np.clip(np.rint(emitters).astype(np.int64), 0, np.array(shape) - 1)
+                fuel_e = dom.fuel[ev[:, 0], ev[:, 1], ev[:, 2]].astype(float)
+                x = dom.to_world(emitters + 0.5 * nrm)
+                pt.emit(parts, rng, x, nrm, fuel_e, lbm.sample(emitters), dt, prm.particle_rate,
+                        s.flames_lifetime, prm.particle_rise / mpu, prm.t_flame, 0.5 * h,
+                        prm.max_particles)
+            solid_now = dom.solid()
+
+            def alive(x):
+                idx = dom.to_index(x)
+                inside = np.all((idx >= 0) & (idx <= np.array(shape) - 1), axis=1)
+                v = np.clip(np.rint(idx).astype(np.int64), 0, np.array(shape) - 1)
+                return inside & ~solid_now[v[:, 0], v[:, 1], v[:, 2]]
+
+            pt.advance(parts, dt, lambda x: lbm.sample(dom.to_index(x)), prm.particle_drag_time,
+                       alive)
+        # per frame: distance field and solids follow the material
+        changed = np.abs(dom.material - d_ref) > 0.02
+        if np.any(changed):
+            dfield = update_distance(dfield, dom.material, ISO, changed)
+            d_ref = dom.material.copy()
+            lbm.set_solid(dom.solid())
+        res.max_wind = max(res.max_wind, float(np.abs(lbm.velocity).max(initial=0.0)))
+        _write_frame(sink, float(code), dom, front, parts, prm, h)
+        res.front_counts.append(len(front))
+        res.particle_counts.append(len(parts))
+    return res
+
+
+def _write_frame(sink: OutputSink, code: float, dom: VoxelDomain, front: fr.FrontPoints,
+                 parts: pt.Particles, prm: VoxelParams, h: float) -> None:
+    vox = np.clip(np.rint(front.pos).astype(np.int64), 0, np.array(dom.shape) - 1) \
+        if len(front) else np.zeros((0, 3), np.int64)
+    fowner = dom.owner[vox[:, 0], vox[:, 1], vox[:, 2]] if len(front) else np.zeros(0, np.int16)
+    for k, v in enumerate(dom.volumes):
+        if v.combustible and v.fuel_density > 0:
+            data = np.where(dom.owner == k, dom.material, 0.0) * (v.isovalue / ISO)
+        else:
+            data = dom.share[k] * (v.isovalue / ISO)
+        sink.volume(f"Burn/{v.name}", code, {"density": dom.grid(data)})
+        if v.combustible:
+            sel = fowner == k
+            sink.points(f"FrontPoints/{v.name}", code, dom.to_world(front.pos[sel]),
+                        widths=np.full(int(sel.sum()), 0.5 * h))
+    life_left = np.clip(1.0 - parts.age / np.maximum(parts.life, 1e-9), 0.0, 1.0)
+    sink.points("Particles", code, parts.pos.copy(), widths=(1.0 + life_left) * h,
+                primvars={"fire:age": parts.age.copy(),
+                          "fire:temperature": parts.temperature(prm.t_ambient)})
