@@ -164,3 +164,20 @@ def test_jacobi_sweeps_reduce_the_poisson_residual(bc):
         x = jacobi_sweep(g, x, b)
     assert all(r1 < r0 for r0, r1 in zip(res, res[1:]))
     assert res[-1] < 0.5 * res[0]
+
+
+@pytest.mark.parametrize("bc", BCS)
+def test_multigrid_pcg_agrees_with_plain_cg(bc):
+    # both solve the same singular system to ||r||/||b|| <= 1e-6; their zero-mean solutions
+    # may differ by cond(A)·1e-6 relative at most — 1e-3 of max|q| is a loose, safe bound.
+    from usdfire.fluid.multigrid import levels
+    from usdfire.fluid.project import solve_pressure
+    g = FluidGrid((16, 16, 16), 0.1, (0.0, 0.0, 0.0), bc)
+    assert len(levels(g)) == 2
+    div = divergence(g, _random_vel(g, 7))
+    q1, s1 = solve_pressure(g, div, tol=1e-6, multigrid=False)
+    q2, s2 = solve_pressure(g, div, tol=1e-6, multigrid=True)
+    assert s1.residual <= 1e-6 and s2.residual <= 1e-6
+    assert s2.iterations < s1.iterations / 4
+    a, b = np.array(q1), np.array(q2)
+    assert np.abs(a - b).max() < 1e-3 * np.abs(a).max()

@@ -58,44 +58,62 @@ def _dot(a: Float, b: Float) -> Float:
 
 
 def cg(apply: Callable[[Float], Float], b: Float, x0: Float | None = None, *, tol: float = 1e-5,
-       max_iter: int = 1000, remove_mean: bool = False, check_every: int = 8) -> tuple[Float, SolveStats]:
-    """Solve ``apply(x) = b`` for SPD (or consistent PSD) ``apply`` by conjugate gradients."""
+       max_iter: int = 1000, remove_mean: bool = False, check_every: int = 8,
+       precond: Callable[[Float], Float] | None = None) -> tuple[Float, SolveStats]:
+    """Solve ``apply(x) = b`` for SPD (or consistent PSD) ``apply`` by (preconditioned) CG.
+
+    ``precond(r) ≈ apply⁻¹ r`` must be symmetric positive (e.g. a multigrid V-cycle);
+    with it the residual is checked every iteration.
+    """
     n = dr.width(b)
     if remove_mean:
         b = b - dr.mean(b)
     b = Float(b)
     dr.eval(b)
     bnorm2 = float(_dot(b, b)[0])
-    x = Float(0.0) if x0 is None else Float(x0)
-    if x0 is None:
-        x = dr.zeros(Float, n)
     if bnorm2 == 0.0:
         return dr.zeros(Float, n), SolveStats(0, 0.0)
+    x = dr.zeros(Float, n) if x0 is None else Float(x0)
     r = b - apply(x)
     if remove_mean:
         r = r - dr.mean(r)
-    p = Float(r)
-    dr.eval(r, p)
-    rr = _dot(r, r)
+    dr.eval(r)
+
+    def M(v: Float) -> Float:
+        if precond is None:
+            return v
+        z = precond(v)
+        if remove_mean:
+            z = z - dr.mean(z)
+        dr.eval(z)
+        return z
+
+    if precond is not None:
+        check_every = 1
+    z = M(r)
+    p = Float(z)
+    dr.eval(p)
+    rz = _dot(r, z)
     target = (tol * tol) * bnorm2
     it = 0
-    res2 = float(rr[0])
+    res2 = float(_dot(r, r)[0])
     while res2 > target and it < max_iter:
         for _ in range(check_every):
             Ap = apply(p)
             dr.eval(Ap)
             pAp = _dot(p, Ap)
-            alpha = dr.select(pAp > 0, rr / pAp, 0.0)
+            alpha = dr.select(pAp > 0, rz / pAp, 0.0)
             x = dr.fma(alpha, p, x)
             r = dr.fma(-alpha, Ap, r)
             dr.eval(x, r)
-            rr_new = _dot(r, r)
-            beta = dr.select(rr > 0, rr_new / rr, 0.0)
-            p = dr.fma(beta, p, r)
-            rr = rr_new
-            dr.eval(p, rr)
+            z = M(r)
+            rz_new = _dot(r, z)
+            beta = dr.select(rz > 0, rz_new / rz, 0.0)
+            p = dr.fma(beta, p, z)
+            rz = rz_new
+            dr.eval(p, rz)
             it += 1
-        res2 = float(rr[0])
+        res2 = float(_dot(r, r)[0])
     return x, SolveStats(it, (max(res2, 0.0) / bnorm2) ** 0.5)
 
 

@@ -47,15 +47,25 @@ def subtract_gradient(g: FluidGrid, vel: Vel, q: Float) -> Vel:
 
 
 def solve_pressure(g: FluidGrid, div: Float, q0: Float | None = None, *, tol: float = 1e-5,
-                   max_iter: int = 2000) -> tuple[Float, SolveStats]:
-    """q with ∇²q = div (Neumann or periodic; q has zero mean), warm-started from ``q0``."""
+                   max_iter: int | None = None, multigrid: bool = True) -> tuple[Float, SolveStats]:
+    """q with ∇²q = div (Neumann or periodic; q has zero mean), warm-started from ``q0``.
+
+    CG preconditioned by a multigrid V-cycle (:mod:`usdfire.fluid.multigrid`) when
+    the grid coarsens (even sizes >= 8) and ``multigrid``; plain CG otherwise.
+    ``max_iter`` None: 100 preconditioned / 2000 plain iterations (MG-PCG needs
+    ~7–25 to 1e-5; hitting the cap shows in the returned residual).
+    """
+    from usdfire.fluid.multigrid import preconditioner
     b = -(g.h * g.h) * div          # h²(−∇²) q = −h² div
+    pc = preconditioner(g) if multigrid else None
+    if max_iter is None:
+        max_iter = 100 if pc is not None else 2000
     return cg(lambda x: neg_laplacian(g, x, None), b, q0, tol=tol, max_iter=max_iter,
-              remove_mean=True)
+              remove_mean=True, precond=pc)
 
 
 def project(g: FluidGrid, vel: Vel, q0: Float | None = None, *, tol: float = 1e-5,
-            max_iter: int = 2000) -> tuple[Vel, Float, SolveStats]:
+            max_iter: int | None = None) -> tuple[Vel, Float, SolveStats]:
     """The divergence-free part of ``vel``; also returns q (to warm-start the next solve)."""
     div = divergence(g, vel)
     q, stats = solve_pressure(g, div, q0, tol=tol, max_iter=max_iter)

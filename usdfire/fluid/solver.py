@@ -34,7 +34,7 @@ class FluidParams:
     scheme: str = "maccormack"      #: or "semi-lagrangian" (Stam's original, cheaper, more dissipative)
     trace: str = "rk2"              #: or "euler" (first-order backtrace, cheaper)
     pressure_tol: float = 1e-5      #: relative residual of the Poisson solve
-    pressure_max_iter: int = 2000
+    pressure_max_iter: int | None = None  #: None: 100 with the multigrid preconditioner, 2000 without
     diffuse_tol: float = 1e-6
     source_relax_time: float = 0.05  #: τ, s: how fast emitter velocity is imposed
 
