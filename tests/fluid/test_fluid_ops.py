@@ -173,7 +173,7 @@ def test_multigrid_pcg_agrees_with_plain_cg(bc):
     from usdfire.fluid.multigrid import levels
     from usdfire.fluid.project import solve_pressure
     g = FluidGrid((16, 16, 16), 0.1, (0.0, 0.0, 0.0), bc)
-    assert len(levels(g)) == 2
+    assert [lv.shape for lv in levels(g)] == [(16, 16, 16), (8, 8, 8), (4, 4, 4)]
     div = divergence(g, _random_vel(g, 7))
     q1, s1 = solve_pressure(g, div, tol=1e-6, multigrid=False)
     q2, s2 = solve_pressure(g, div, tol=1e-6, multigrid=True)

@@ -1,7 +1,7 @@
 """A geometric multigrid V-cycle for the pressure Poisson problem, used to precondition CG.
 
-Cell-centred, vertex-free coarsening by 2 on every axis while the resolution
-stays even and >= 8 (so a 64³ grid has levels 64, 32, 16, 8). Restriction sums
+Cell-centred coarsening by 2 on every axis while every size is even and >= 8
+(so a 64³ grid has levels 64, 32, 16, 8, 4; a 20×16×12 grid has 2 levels). Restriction sums
 the 8 children (× 1/2: the averaging restriction times the (2h/h)² = 4 rescale
 of ``A = h²(−∇²)``), prolongation injects the parent value; smoothing is
 damped Jacobi (ω = 0.8, ``pre`` sweeps before and the same number after), the
@@ -24,7 +24,7 @@ OMEGA = 0.8
 def levels(g: FluidGrid, min_size: int = 8) -> list[FluidGrid]:
     """The grid hierarchy, finest first."""
     out = [g]
-    while all(n % 2 == 0 and n // 2 >= min_size // 2 and n >= min_size for n in out[-1].shape):
+    while all(n % 2 == 0 and n >= min_size for n in out[-1].shape):
         c = out[-1]
         out.append(replace(c, shape=tuple(n // 2 for n in c.shape), h=c.h * 2))
     return out
