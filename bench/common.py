@@ -1,0 +1,506 @@
+"""Shared benchmark tools: the machine bound (fused triad), timing, peak memory, machine facts.
+
+Everything here is measured in the same run as the kernels it is compared with,
+so ratios (fraction of triad bandwidth, peer time / ours) stay meaningful on a
+noisy, shared machine even when absolute numbers drift.
+
+* :func:`measure_triad_gbs` — STREAM-style fused triad ``a = b + s*c`` over
+  64 M float32 (768 MiB moved per pass: read b, read c, write a = 12 B/elem),
+  once in Dr.Jit (``usdfire.backend``, all Dr.Jit threads) and once in numpy
+  (cache-blocked so the temporary ``s*c`` never leaves L2: one pass over
+  memory, one thread). The better of the two is the machine bound.
+  Inside ``python -m bench`` the parent measures it once and hands it to every
+  benchmark subprocess through ``USDFIRE_BENCH_TRIAD_GBS``; the function then
+  returns that value instead of measuring again.
+* :func:`timeit` — ``(median, spread)`` of repeated calls after warm-up.
+* :class:`PeakMemory` / :func:`peak_memory_mb` — resident-set high-water mark
+  from ``/proc/self/status`` (VmHWM), reset per section through
+  ``/proc/self/clear_refs`` (Linux >= 4.0); falls back to ``getrusage`` maxrss
+  (process lifetime peak). tracemalloc cannot see Dr.Jit's allocations; RSS can,
+  because the LLVM backend's arrays are ordinary host memory.
+* :func:`machine_info` — CPU model, cores, memory, load, library versions, backend.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from typing import Callable
+
+TRIAD_ENV = "USDFIRE_BENCH_TRIAD_GBS"
+TRIAD_N = 64 * 1024 * 1024          #: elements (float32) of each triad array
+TRIAD_BYTES_PER_ELEM = 12           #: read b, read c, write a (no write-allocate counted, as STREAM)
+
+#: keys of a benchmark row (see bench/README.md)
+ROW_KEYS = ("kernel", "size", "throughput", "unit", "seconds", "peak_mem_mb", "bound_fraction", "notes")
+
+
+# --------------------------------------------------------------------------- timing
+def timeit(fn: Callable[[], object], warmup: int = 1, repeat: int = 5) -> tuple[float, float]:
+    """Median wall time (s) of ``repeat`` calls after ``warmup`` calls, and the spread.
+
+    The spread is ``(max − min) / median`` of the timed calls (0 for one call):
+    the relative range a reader should allow when comparing two numbers.
+    ``fn`` must block until its work is done (``dr.eval`` + ``dr.sync_thread``).
+    """
+    st = timeit_stats(fn, warmup, repeat)
+    return st["median"], st["spread"]
+
+
+def timeit_stats(fn: Callable[[], object], warmup: int = 1, repeat: int = 5) -> dict:
+    """Like :func:`timeit` but returns ``{"median", "min", "max", "spread", "times"}``."""
+    if repeat < 1:
+        raise ValueError(f"timeit: repeat = {repeat} must be >= 1")
+    for _ in range(max(0, warmup)):
+        fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    spread = (max(times) - min(times)) / med if med > 0 and len(times) > 1 else 0.0
+    return {"median": med, "min": min(times), "max": max(times), "spread": spread, "times": times}
+
+
+def dr_sync() -> None:
+    """Wait for every queued Dr.Jit kernel (no-op if Dr.Jit is not loaded)."""
+    if "drjit" in sys.modules:
+        import drjit as dr
+        dr.sync_thread()
+
+
+# --------------------------------------------------------------------------- memory
+def _status_kb(field: str) -> float | None:
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(field + ":"):
+                    return float(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def rss_mb() -> float:
+    """Current resident set size, MiB."""
+    kb = _status_kb("VmRSS")
+    if kb is None:
+        try:
+            import psutil  # type: ignore
+            return psutil.Process().memory_info().rss / 2 ** 20
+        except Exception:
+            return float("nan")
+    return kb / 1024.0
+
+
+def peak_memory_mb() -> float:
+    """Resident-set high-water mark of this process since start or the last reset, MiB."""
+    kb = _status_kb("VmHWM")
+    if kb is None:
+        kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    return kb / 1024.0
+
+
+def reset_peak_memory() -> bool:
+    """Reset VmHWM to the current RSS (Linux ``clear_refs`` 5). True when it worked."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+class PeakMemory:
+    """Peak resident memory of a code section.
+
+    >>> with PeakMemory() as pm:
+    ...     work()
+    >>> pm.peak_mb, pm.delta_mb   # process peak during the section; peak − RSS at entry
+
+    Dr.Jit's allocation cache is flushed on entry, so memory the section needs
+    is not hidden by buffers an earlier section left in the cache.
+    """
+
+    def __enter__(self) -> "PeakMemory":
+        if "drjit" in sys.modules:
+            import drjit as dr
+            try:
+                dr.sync_thread()
+                dr.flush_malloc_cache()
+            except Exception:
+                pass
+        self.exact = reset_peak_memory()
+        self.start_mb = rss_mb()
+        self.peak_mb = float("nan")
+        self.delta_mb = float("nan")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        dr_sync()
+        self.peak_mb = peak_memory_mb()
+        self.delta_mb = max(0.0, self.peak_mb - self.start_mb)
+
+
+# --------------------------------------------------------------------------- bound
+def _triad_drjit(n: int, repeat: int) -> tuple[float, float]:
+    from usdfire.backend import Float, dr
+    b = dr.arange(Float, n) * 1e-9
+    c = dr.full(Float, 2.0, n) + b        # not a literal: a real array in memory
+    dr.eval(b, c)
+    s = dr.opaque(Float, 1.5)
+    out = {}
+
+    def run():
+        a = dr.fma(s, c, b)
+        dr.eval(a)
+        dr.sync_thread()
+        out["a"] = a
+
+    med, spread = timeit(run, warmup=2, repeat=repeat)
+    a0 = out["a"][n - 1]
+    if abs(float(a0) - (1.5 * (2.0 + (n - 1) * 1e-9) + (n - 1) * 1e-9)) > 1e-3:
+        raise RuntimeError(f"Dr.Jit triad computed a wrong value {a0}")
+    del out, b, c
+    return TRIAD_BYTES_PER_ELEM * n / med / 1e9, spread
+
+
+def _triad_numpy(n: int, repeat: int, block: int = 1 << 15) -> tuple[float, float]:
+    import numpy as np
+    b = np.arange(n, dtype=np.float32) * np.float32(1e-9)
+    c = np.full(n, 2.0, dtype=np.float32)
+    a = np.empty(n, dtype=np.float32)
+    tmp = np.empty(block, dtype=np.float32)
+    s = np.float32(1.5)
+
+    def run():
+        # blocked: s*c lands in a cache-resident temporary, so memory sees one read of b
+        # and c and one write of a -- a fused triad as far as DRAM is concerned
+        for i in range(0, n, block):
+            j = min(i + block, n)
+            t = tmp[: j - i]
+            np.multiply(c[i:j], s, out=t)
+            np.add(t, b[i:j], out=a[i:j])
+
+    med, spread = timeit(run, warmup=1, repeat=repeat)
+    if not np.isclose(a[-1], 1.5 * 2.0 + (n - 1) * 1e-9, rtol=1e-5):
+        raise RuntimeError("numpy triad computed a wrong value")
+    return TRIAD_BYTES_PER_ELEM * n / med / 1e9, spread
+
+
+def measure_triad_all(n: int = TRIAD_N, repeat: int = 5) -> dict:
+    """Both triads: ``{"drjit_gbs", "drjit_spread", "numpy_gbs", "numpy_spread", "bound_gbs", "bound_by"}``."""
+    res: dict = {"n": n, "bytes_per_elem": TRIAD_BYTES_PER_ELEM}
+    for name, fn in (("drjit", _triad_drjit), ("numpy", _triad_numpy)):
+        try:
+            gbs, spread = fn(n, repeat)
+            res[f"{name}_gbs"], res[f"{name}_spread"] = gbs, spread
+        except Exception as exc:  # a backend that cannot run must not hide the other
+            res[f"{name}_gbs"], res[f"{name}_spread"] = float("nan"), float("nan")
+            res[f"{name}_error"] = f"{type(exc).__name__}: {exc}"
+    cands = [(res[f"{k}_gbs"], k) for k in ("drjit", "numpy") if res[f"{k}_gbs"] == res[f"{k}_gbs"]]
+    if not cands:
+        raise RuntimeError(f"no triad could run: {res}")
+    res["bound_gbs"], res["bound_by"] = max(cands)
+    return res
+
+
+def measure_triad_gbs(n: int = TRIAD_N) -> float:
+    """Machine bandwidth bound, GB/s (1e9 B/s): the better of the Dr.Jit and numpy fused triads.
+
+    Returns the value the harness measured (``USDFIRE_BENCH_TRIAD_GBS``) when set.
+    """
+    env = os.environ.get(TRIAD_ENV)
+    if env:
+        try:
+            v = float(env)
+            if v > 0:
+                return v
+        except ValueError:
+            pass
+    return float(measure_triad_all(n)["bound_gbs"])
+
+
+def bound_fraction(items_per_s: float, bytes_per_item: float, bound_gbs: float | None = None) -> float:
+    """Achieved bytes/s over the triad bound: ``items_per_s · bytes_per_item / bound``."""
+    bound = measure_triad_gbs() if bound_gbs is None else bound_gbs
+    return items_per_s * bytes_per_item / (bound * 1e9)
+
+
+# --------------------------------------------------------------------------- machine
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _mem_total_gb() -> float:
+    kb = None
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemTotal:"):
+                    kb = float(line.split()[1])
+    except OSError:
+        pass
+    return kb / 2 ** 20 if kb else float("nan")
+
+
+def _version(mod: str) -> str:
+    try:
+        from importlib.metadata import version
+        return version(mod)
+    except Exception:
+        return "not installed"
+
+
+def _gpu_name() -> str | None:
+    try:
+        out = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total", "--format=csv,noheader"],
+                             capture_output=True, text=True, timeout=10)
+        if out.returncode == 0 and out.stdout.strip():
+            return out.stdout.strip().splitlines()[0]
+    except Exception:
+        pass
+    return None
+
+
+def loadavg() -> tuple[float, float, float]:
+    try:
+        return os.getloadavg()
+    except OSError:
+        return (float("nan"),) * 3
+
+
+def machine_info() -> dict:
+    """Facts that make a result reproducible: CPU, cores, memory, versions, backend, load."""
+    from usdfire.backend import BACKEND, dr
+    try:
+        cores_avail = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores_avail = os.cpu_count()
+    info = {
+        "cpu": _cpu_model(),
+        "logical_cpus": os.cpu_count(),
+        "cpus_available": cores_avail,
+        "mem_total_gb": round(_mem_total_gb(), 1),
+        "os": f"{platform.system()} {platform.release()}",
+        "python": platform.python_version(),
+        "numpy": _version("numpy"),
+        "drjit": _version("drjit"),
+        "mitsuba": _version("mitsuba"),
+        "backend": BACKEND,
+        "drjit_threads": int(dr.thread_count()) if hasattr(dr, "thread_count") else None,
+        "gpu": _gpu_name() if BACKEND == "cuda" else None,
+        "peers": {p: _version(p) for p in ("phiflow", "taichi", "lbmpy", "pystencils", "scikit-image")},
+        "loadavg": loadavg(),
+        "time": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+    }
+    try:
+        info["git"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                     text=True, timeout=5).stdout.strip()
+    except Exception:
+        info["git"] = ""
+    return info
+
+
+def print_rows(rows: list[dict]) -> None:
+    """One JSON line per row (what ``python -m bench.<module>`` prints)."""
+    for r in rows:
+        print(json.dumps(r, default=float))
+
+
+# --------------------------------------------------------------------------- report
+def rebase_fraction(row: dict, bound_gbs: float | None) -> None:
+    """Recompute ``bound_fraction`` against the run's triad when the row states ``bytes_per_unit``.
+
+    ``bytes_per_unit`` is the bytes moved per unit of ``throughput`` (e.g. 152
+    for D3Q19 cell updates when throughput is in cell updates/s; with a unit
+    prefixed ``M``/``G`` the throughput is scaled by 1e6/1e9 first).
+    """
+    bpu = row.get("bytes_per_unit")
+    thr = row.get("throughput")
+    if not bound_gbs or bpu is None or thr is None:
+        return
+    scale = {"K": 1e3, "M": 1e6, "G": 1e9}.get(str(row.get("unit", ""))[:1], 1.0)
+    try:
+        row["bound_fraction_module"] = row.get("bound_fraction")
+        row["bound_fraction"] = float(thr) * scale * float(bpu) / (bound_gbs * 1e9)
+    except (TypeError, ValueError):
+        pass
+
+
+def _fmt(v, digits: int = 3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, str):
+        return v
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    if f != f:
+        return "nan"
+    if f == 0:
+        return "0"
+    a = abs(f)
+    if a >= 1e5 or a < 1e-3:
+        return f"{f:.{digits - 1}e}"
+    return f"{f:.{digits}g}" if a < 1000 else f"{f:.0f}"
+
+
+def _cell(s) -> str:
+    return str(s).replace("|", "/").replace("\n", " ")
+
+
+def _key(r: dict) -> tuple:
+    return (r.get("module"), r.get("kernel"), r.get("size"), r.get("tool", "usdfire"))
+
+
+def markdown(result: dict, other: dict | None = None) -> str:
+    """The Markdown report of one run; ``other`` = a run on the other backend (GPU/CPU column)."""
+    m, tri = result.get("machine", {}), result.get("triad", {})
+    backend = m.get("backend", "llvm")
+    cpu_res, gpu_res = (result, other) if backend != "cuda" else (other, result)
+    L = []
+    L.append(f"# usdfire benchmarks ({result.get('mode', '?')} run)")
+    L.append("")
+    L.append(f"- machine: {m.get('cpu')}, {m.get('cpus_available')} of {m.get('logical_cpus')} logical CPUs, "
+             f"{m.get('mem_total_gb')} GB RAM, {m.get('os')}")
+    L.append(f"- software: Python {m.get('python')}, numpy {m.get('numpy')}, drjit {m.get('drjit')} "
+             f"({backend} backend, {m.get('drjit_threads')} threads), mitsuba {m.get('mitsuba')}; peers "
+             + ", ".join(f"{k} {v}" for k, v in (m.get("peers") or {}).items()))
+    if m.get("gpu"):
+        L.append(f"- GPU: {m['gpu']}")
+    la0, la1 = m.get("loadavg"), m.get("loadavg_after")
+    if la0:
+        L.append(f"- load average (1/5/15 min) before: {' / '.join(_fmt(x, 2) for x in la0)}"
+                 + (f"; after: {' / '.join(_fmt(x, 2) for x in la1)}" if la1 else ""))
+    L.append(f"- commit {m.get('git', '?')}, {m.get('time', '')}, whole run {_fmt(result.get('wall_s'))} s, "
+             f"command `{result.get('command', 'python -m bench')}`")
+    if tri.get("bound_gbs"):
+        L.append(f"- **bound**: fused triad a = b + s·c over {tri.get('n', TRIAD_N) // 2 ** 20} M float32 "
+                 f"(12 B/element): Dr.Jit {_fmt(tri.get('drjit_gbs'))} GB/s (spread {_fmt(tri.get('drjit_spread'), 2)}), "
+                 f"numpy blocked {_fmt(tri.get('numpy_gbs'))} GB/s (spread {_fmt(tri.get('numpy_spread'), 2)}); "
+                 f"bound = {_fmt(tri['bound_gbs'])} GB/s ({tri.get('bound_by')})")
+    else:
+        L.append(f"- **bound**: triad failed ({tri.get('error', '?')}); fractions left blank")
+    L.append("")
+    L.append("Spread = (max − min) / median of the repeated timings. Fractions of the bound use "
+             "the bytes per cell of ../shared/design/VALIDATION.md and the triad of this run.")
+    L.append("")
+
+    rows = result.get("rows", [])
+    ours = [r for r in rows if r.get("status") == "ok" and r.get("tool", "usdfire") == "usdfire"
+            and not r.get("scaling")]
+    other_rows = {_key(r): r for r in (other or {}).get("rows", []) if r.get("status") == "ok"}
+    L.append("## Kernels")
+    L.append("")
+    L.append("| kernel | size | throughput (CPU) | unit | fraction of bound (CPU) | throughput (GPU) | "
+             "fraction of bound (GPU) | peak MB | spread | notes |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    for r in ours:
+        o = other_rows.get(_key(r))
+        c, g = (r, o) if backend != "cuda" else (o, r)
+        mem = _fmt(r.get("peak_mem_mb")) + ("ᵖ" if r.get("peak_mem_is_process") else "")
+        L.append("| " + " | ".join(_cell(x) for x in (
+            r.get("kernel"), r.get("size"), _fmt(c.get("throughput")) if c else "–", r.get("unit"),
+            _fmt(c.get("bound_fraction")) if c else "–", _fmt(g.get("throughput")) if g else "–",
+            _fmt(g.get("bound_fraction")) if g else "–", mem, _fmt(r.get("spread"), 2),
+            r.get("notes", ""))) + " |")
+    L.append("")
+    L.append("ᵖ: the module reported no peak memory; the value is its subprocess's peak RSS "
+             "(interpreter and libraries included).")
+    L.append("")
+
+    groups: dict = {}
+    for r in rows:
+        if r.get("group") and not r.get("scaling"):
+            groups.setdefault((r["group"], r.get("size")), []).append(r)
+    if groups:
+        L.append("## Peers (same run, same grid and settings)")
+        L.append("")
+        L.append("| comparison | size | usdfire s | peer | peer s | ratio peer/ours | peer spread | notes |")
+        L.append("|---|---|---|---|---|---|---|---|")
+        for (grp, size), rs in groups.items():
+            base = next((r for r in rs if r.get("tool") == "usdfire" and r.get("status") == "ok"), None)
+            for r in rs:
+                if r.get("tool") == "usdfire":
+                    continue
+                ratio = (r["seconds"] / base["seconds"]) if (base and r.get("seconds") and base.get("seconds")
+                                                              and r.get("status") == "ok") else None
+                L.append("| " + " | ".join(_cell(x) for x in (
+                    r.get("kernel") if r.get("status") == "ok" else grp, size,
+                    _fmt(base.get("seconds")) if base else "–", r.get("tool"),
+                    _fmt(r.get("seconds")) if r.get("status") == "ok" else "failed",
+                    _fmt(ratio), _fmt(r.get("spread"), 2), r.get("notes", ""))) + " |")
+        L.append("")
+
+    scal: dict = {}
+    for r in rows:
+        if r.get("scaling") and r.get("status") == "ok":
+            scal.setdefault(r["scaling"], []).append(r)
+    if scal:
+        L.append("## Scaling")
+        L.append("")
+        L.append("| series | size | work | seconds | seconds per unit of work | cost growth / work growth | notes |")
+        L.append("|---|---|---|---|---|---|---|")
+        for name, rs in scal.items():
+            rs = sorted(rs, key=lambda r: r.get("work") or 0)
+            w0 = rs[0].get("work") or None
+            s0 = rs[0].get("seconds") or None
+            for r in rs:
+                w, s = r.get("work"), r.get("seconds")
+                per = s / w if (w and s) else None
+                growth = ((s / s0) / (w / w0)) if (w and s and w0 and s0) else None
+                L.append("| " + " | ".join(_cell(x) for x in (
+                    name, r.get("size"), f"{_fmt(w)} {r.get('work_unit', '')}", _fmt(s), _fmt(per),
+                    _fmt(growth), r.get("notes", ""))) + " |")
+        L.append("")
+        L.append("cost growth / work growth = (t / t₀) / (work / work₀): 1 is linear scaling; below 1 the "
+                 "small size is overhead-bound, above 1 the large one falls out of cache or grows superlinearly.")
+        L.append("")
+
+    bad = [r for r in rows if r.get("status") != "ok"]
+    if bad:
+        L.append("## Failed or skipped")
+        L.append("")
+        L.append("| module | kernel | size | tool | error |")
+        L.append("|---|---|---|---|---|")
+        for r in bad:
+            L.append("| " + " | ".join(_cell(x) for x in (r.get("module"), r.get("kernel"), r.get("size"),
+                                                           r.get("tool", ""), r.get("notes", ""))) + " |")
+        L.append("")
+    return "\n".join(L)
+
+
+def write_all(result: dict, out_dir) -> str:
+    """Write results.json, results_<backend>.json and results.md into ``out_dir``; return the Markdown."""
+    from pathlib import Path
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    backend = result.get("machine", {}).get("backend", "llvm")
+    text = json.dumps(result, indent=1, default=str)
+    (out / "results.json").write_text(text)
+    (out / f"results_{backend}.json").write_text(text)
+    other = None
+    other_path = out / f"results_{'llvm' if backend == 'cuda' else 'cuda'}.json"
+    if other_path.exists():
+        try:
+            other = json.loads(other_path.read_text())
+        except ValueError:
+            other = None
+    md = markdown(result, other)
+    (out / "results.md").write_text(md + "\n")
+    return md
