@@ -15,7 +15,7 @@ Positions are fractional voxel indices (world = origin + idx·h). One step
    (two Newton steps).
 
 Burn-time bookkeeping (FRONTS.md's arrival-time field, per voxel): a point
-stamps the material voxels around the segment it swept with the current time
+stamps the material voxels nearest to the segment it swept with the current time
 and its id. A point dies when it leaves the surface (|D| > h after projection),
 reaches fuel-free voxels, or enters a voxel another point stamped more than a
 grace time ago (two fronts met). :func:`respawn` puts new points on the
@@ -96,21 +96,18 @@ def _nearest_voxel(pos: np.ndarray, shape) -> np.ndarray:
 
 def stamp(t_ign: np.ndarray, owner: np.ndarray, fuel_mask: np.ndarray, a: np.ndarray,
           b: np.ndarray, ids: np.ndarray, t: float) -> None:
-    """Mark unburnt fuel voxels at the 8 cell corners along segments a→b (index units)."""
+    """Mark the unburnt fuel voxels nearest to points sampled every ½ voxel along a→b."""
     shape = np.array(t_ign.shape)
     seg = np.linalg.norm(b - a, axis=1)
     nseg = int(np.clip(np.ceil(seg.max(initial=0) / 0.5), 1, 8))
     for s in np.linspace(0.0, 1.0, nseg + 1):
-        p = a + s * (b - a)
-        i0 = np.floor(p).astype(np.int64)
-        for c in product((0, 1), repeat=3):
-            ii = np.clip(i0 + np.array(c), 0, shape - 1)
-            ix = (ii[:, 0], ii[:, 1], ii[:, 2])
-            new = fuel_mask[ix] & ~np.isfinite(t_ign[ix])
-            if np.any(new):
-                sel = tuple(x[new] for x in ix)
-                t_ign[sel] = t
-                owner[sel] = ids[new]
+        ii = np.clip(np.rint(a + s * (b - a)).astype(np.int64), 0, shape - 1)
+        ix = (ii[:, 0], ii[:, 1], ii[:, 2])
+        new = fuel_mask[ix] & ~np.isfinite(t_ign[ix])
+        if np.any(new):
+            sel = tuple(x[new] for x in ix)
+            t_ign[sel] = t
+            owner[sel] = ids[new]
 
 
 def advance(front: FrontPoints, D: np.ndarray, h: float, dt: float, t: float,
@@ -177,6 +174,29 @@ def boundary_voxels(t_ign: np.ndarray, surface: np.ndarray, fuel_mask: np.ndarra
         if o != (0, 0, 0):
             near_unb |= pu[tuple(slice(1 + oi, 1 + oi + n) for oi, n in zip(o, unb.shape))]
     return np.argwhere(burnt & near_unb)
+
+
+def fill_holes(t_ign: np.ndarray, surface: np.ndarray, fuel_mask: np.ndarray, t: float) -> int:
+    """Ignite unburnt surface fuel voxels whose surface-fuel 6-neighbours are all burnt
+    (one-voxel holes between neighbouring swaths); returns the count."""
+    cand = surface & fuel_mask & ~np.isfinite(t_ign)
+    if not np.any(cand):
+        return 0
+    burnt = np.isfinite(t_ign)
+    other = surface & fuel_mask
+    pb, po = np.pad(burnt, 1), np.pad(other, 1)
+    ok = np.ones_like(cand)
+    nb = np.zeros(cand.shape, np.int32)
+    for a in range(3):
+        for sgn in (-1, 1):
+            sl = [slice(1, 1 + m) for m in cand.shape]
+            sl[a] = slice(1 + sgn, 1 + sgn + cand.shape[a])
+            o, b = po[tuple(sl)], pb[tuple(sl)]
+            ok &= ~o | b
+            nb += b
+    new = cand & ok & (nb >= 2)
+    t_ign[new] = t
+    return int(new.sum())
 
 
 def respawn(front: FrontPoints, D: np.ndarray, h: float, t_ign: np.ndarray,

@@ -168,6 +168,7 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
             fr.advance(front, dfield.D, h, dt, t_now, lbm.sample, speed_fn, t_ign, stamp_owner,
                        fuel_mask, away, speed_model.wind_factor, speed_model.wind_ref)
             surface = dfield.cls == 1
+            fr.fill_holes(t_ign, surface, fuel_mask, t_now)
             fr.respawn(front, dfield.D, h, t_ign, surface, fuel_mask, away)
             fr.thin(front)
             # 4. consumption

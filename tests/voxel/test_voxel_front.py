@@ -1,0 +1,91 @@
+"""Front points on a voxelized sphere: they stay on the isosurface and spread at s·t."""
+import numpy as np
+
+from usdfire.voxel import front as fr
+from usdfire.voxel.distance import compute_distance
+
+
+def _sphere(n=40, r=0.3):
+    h = 1.0 / n
+    idx = np.indices((n, n, n)).astype(float)
+    c = (n - 1) / 2
+    R = np.sqrt(((idx - c) ** 2).sum(0)) * h
+    dens = np.clip(0.5 + (r - R) / (3 * h), 0, 1)
+    return dens, h, c, r
+
+
+def test_front_points_stay_on_isosurface_and_spread_geodesically():
+    dens, h, c, r = _sphere()
+    F = compute_distance(dens, 0.5, h, band=4 * h)
+    shape = dens.shape
+    t_ign = np.full(shape, np.inf)
+    owner = np.full(shape, -1, np.int64)
+    fuel = dens > 0
+    front = fr.FrontPoints.empty()
+    top = np.array([[c, c, c + r / h + 0.3]])
+    fr.ignite(front, F.D, h, top, 0.0, t_ign, owner, fuel)
+    s0, dt, t = 0.25, 0.02, 0.0
+    surface = F.cls == 1
+    worst = 0.0
+    for _ in range(40):
+        t += dt
+        away = fr.away_from_burnt(np.isfinite(t_ign))
+        fr.advance(front, F.D, h, dt, t, lambda p: np.zeros_like(p),
+                   lambda p, d: np.full(p.shape[0], s0), t_ign, owner, fuel, away, 1.0, 1.0)
+        fr.fill_holes(t_ign, surface, fuel, t)
+        fr.respawn(front, F.D, h, t_ign, surface, fuel, away)
+        fr.thin(front)
+        rad = np.linalg.norm(front.pos - c, axis=1) * h
+        worst = max(worst, np.abs(rad - r).max())
+    # exact sphere |x| = r: every point within half a voxel of it (the brief's bound)
+    assert worst < 0.5 * h
+    # geodesic radius of the burnt cap ~ s t (VALIDATION.md sphere case):
+    # the angle from the seed of the farthest burnt surface voxel
+    burnt = np.argwhere(np.isfinite(t_ign) & surface).astype(float) - c
+    ang = np.arccos(np.clip(burnt[:, 2] / np.linalg.norm(burnt, axis=1), -1, 1))
+    geo = ang.max() * r
+    # tolerance: stamping reaches one voxel corner ahead of the points
+    # (+1.5 h) and the spacing/merge rules cost some speed (-10%)
+    assert 0.9 * s0 * t - 1.5 * h < geo < s0 * t + 1.5 * h
+    # most front points sit at the rim of the burnt cap (a ring around the seed
+    # axis); the rest are gap fillers respawned inside the cap
+    ang_p = np.arccos(np.clip((front.pos[:, 2] - c) / np.linalg.norm(front.pos - c, axis=1), -1, 1))
+    assert len(front) > 20
+    assert np.mean(np.abs(ang_p * r - s0 * t) < 0.15 * s0 * t + 2 * h) > 0.75
+
+
+def test_two_seeds_merge_and_points_die_where_fronts_meet():
+    dens, h, c, r = _sphere()
+    F = compute_distance(dens, 0.5, h, band=4 * h)
+    shape = dens.shape
+    t_ign = np.full(shape, np.inf)
+    owner = np.full(shape, -1, np.int64)
+    fuel = dens > 0
+    front = fr.FrontPoints.empty()
+    seeds = np.array([[c, c, c + r / h], [c, c, c - r / h]])
+    fr.ignite(front, F.D, h, seeds, 0.0, t_ign, owner, fuel)
+    surface = F.cls == 1
+    t, dt, s0 = 0.0, 0.02, 0.25
+    counts = []
+    for _ in range(120):                      # pi r / s0 = 3.8 s to close; run 2.4 s x2 fronts
+        t += dt
+        away = fr.away_from_burnt(np.isfinite(t_ign))
+        fr.advance(front, F.D, h, dt, t, lambda p: np.zeros_like(p),
+                   lambda p, d: np.full(p.shape[0], s0), t_ign, owner, fuel, away, 1.0, 1.0)
+        fr.fill_holes(t_ign, surface, fuel, t)
+        fr.respawn(front, F.D, h, t_ign, surface, fuel, away)
+        fr.thin(front)
+        counts.append(len(front))
+    # the two caps meet at the equator at t = (pi r / 2) / s0 = 1.9 s: the
+    # surface is burnt (measured: 2 of 2618 deep SNB voxels never nearest to a
+    # point, hence 99.5%) and the merged fronts have died out (<15% left)
+    assert np.mean(np.isfinite(t_ign[surface])) > 0.995
+    assert max(counts) > 20 and counts[-1] < 0.15 * max(counts)
+    # arrival time ~ geodesic distance to the nearer seed / s0
+    vox = np.argwhere(surface).astype(float) - c
+    ang = np.arccos(np.clip(np.abs(vox[:, 2]) / np.linalg.norm(vox, axis=1), -1, 1))
+    expect = ang * r / s0
+    got = t_ign[surface]
+    fin = np.isfinite(got)
+    expect, got = expect[fin], got[fin]
+    assert np.median(np.abs(got - expect)) < 0.15 * expect.max()
