@@ -67,7 +67,7 @@ class RenderLook:
 
     isovalue: float = 4.0
     layer_colors: np.ndarray = field(default_factory=lambda: np.array(
-        [[1.0, 0.9, 0.6], [1.0, 0.5, 0.1], [0.75, 0.14, 0.02]]))
+        [[1.0, 0.88, 0.42], [1.0, 0.5, 0.1], [0.75, 0.14, 0.02]]))
     layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([16.0, 8.0, 4.0]))
     intensity: float = 1.0
     source: str = "defaults"
