@@ -21,7 +21,8 @@ def register_schema() -> None:
 
     Plug.Registry().RegisterPlugins([str(PLUGIN_PATH)])
     if not Usd.SchemaRegistry.GetTypeFromSchemaTypeName("FireSimulation"):
-        raise RuntimeError(f"usdFire schema did not register from {PLUGIN_PATH}")
+        raise RuntimeError(f"usdFire schema did not register from {PLUGIN_PATH}: import usdfire "
+                           "before any USD stage is opened (the schema registry is built once)")
 
 
 try:  # a farm node without usd-core can still import the solvers

@@ -150,10 +150,10 @@ class WindBasis:
 class Look:
     """Flame appearance (``fire:look:*``)."""
 
-    isovalue: float = 0.5
+    isovalue: float = 4.0
     layer_colors: np.ndarray = field(default_factory=lambda: np.array(
-        [[1.0, 0.9, 0.6], [1.0, 0.55, 0.1], [0.8, 0.15, 0.02]]))
-    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([2.0, 1.0, 0.5]))  # innermost first
+        [[1.0, 0.88, 0.42], [1.0, 0.5, 0.1], [0.75, 0.14, 0.02]]))
+    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([16.0, 8.0, 4.0]))  # innermost first
     intensity: float = 1.0
     exposure: float = 0.0     #: stops, blackbody emission of hot gas is scaled by 2**exposure
 

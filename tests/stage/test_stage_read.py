@@ -117,7 +117,7 @@ def test_frame_clock_and_defaults_from_stage(fire_stage):
     assert inputs.clock.codes.tolist() == [1, 2, 3, 4, 5]
     assert inputs.clock.seconds[0] == pytest.approx(1 / 24)
     assert inputs.settings.flames_segments == 8 and inputs.settings.seed == 0
-    assert inputs.settings.look.layer_thresholds.tolist() == [2, 1, 0.5]
+    assert inputs.settings.look.layer_thresholds.tolist() == [16, 8, 4]
 
 
 def test_relationship_selects_participants():
