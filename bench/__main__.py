@@ -27,7 +27,7 @@ BENCH_DIR = Path(__file__).resolve().parent
 REPO = BENCH_DIR.parent
 
 #: per-module wall-clock limit, seconds (also capped by the remaining --budget)
-MODULE_LIMIT = {"quick": 150.0, "full": 330.0}
+MODULE_LIMIT = {"quick": 150.0, "full": 260.0}
 DEFAULT_BUDGET = {"quick": 200.0, "full": 870.0}
 
 
@@ -214,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         limit = min(MODULE_LIMIT[mode], left)
         print(f"[bench] {m} (limit {limit:.0f}s) ...", flush=True)
+        env[common.DEADLINE_ENV] = repr(time.time() + limit - 5.0)
         r, meta = run_module(m, a.quick, limit, env, backend)
         # the module's own bound fraction used its own triad; re-base where it says its bytes/unit
         for row in r:

@@ -504,3 +504,24 @@ def write_all(result: dict, out_dir) -> str:
     md = markdown(result, other)
     (out / "results.md").write_text(md + "\n")
     return md
+
+
+DEADLINE_ENV = "USDFIRE_BENCH_DEADLINE"
+
+
+def time_left() -> float:
+    """Seconds until the harness kills this module (``USDFIRE_BENCH_DEADLINE``, epoch s); inf if unset.
+
+    Modules with several cases check it before a costly case and emit a
+    skipped row instead, so a slow case cannot take the finished rows down with it.
+    """
+    try:
+        return float(os.environ[DEADLINE_ENV]) - time.time()
+    except (KeyError, ValueError):
+        return float("inf")
+
+
+def skipped_row(kernel: str, size: str, need_s: float, **extra) -> dict:
+    return dict({"kernel": kernel, "size": size, "throughput": None, "unit": "", "status": "failed",
+                 "notes": f"skipped: needs ~{need_s:.0f}s, {time_left():.0f}s left in the module's limit"},
+                **extra)

@@ -29,7 +29,7 @@ import warnings
 
 import numpy as np
 
-from bench.common import PeakMemory, dr_sync, timeit_stats
+from bench.common import PeakMemory, dr_sync, skipped_row, time_left, timeit_stats
 
 CG_ITERS = 96
 DT = 0.01
@@ -48,13 +48,13 @@ def _blob(n: int) -> np.ndarray:
 class Usdfire:
     name = "usdfire"
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, cg_iters: int = CG_ITERS):
         from usdfire.fluid.grid import FluidGrid
         from usdfire.fluid.solver import FluidParams, FluidSolver
         self.grid = FluidGrid(shape=(n, n, n), h=1.0 / n, lo=(0.0, 0.0, 0.0), boundary="fixed")
         params = FluidParams(viscosity=0.0, buoyancy=BETA, cooling=0.0, ambient=AMBIENT,
                              gravity=(0.0, -9.81, 0.0), scheme="semi-lagrangian", trace="euler",
-                             pressure_tol=0.0, pressure_max_iter=CG_ITERS)
+                             pressure_tol=0.0, pressure_max_iter=cg_iters)
         self.solver = FluidSolver(self.grid, params)
         b = _blob(n)
         self.solver.set_scalars(density=b, temperature=AMBIENT + HOT * b)
@@ -343,8 +343,13 @@ def run(quick: bool = False) -> list[dict]:
             warm, rep = (1, 2) if slow else (2, 3 if quick else 5)
             if slow and n >= 128:
                 warm, rep = 1, 1
+            # rough cost (2 loaded cores): PhiFlow ~10 s per 64^3 step, usdfire/Taichi ~1.5 s
+            need = (40.0 if slow else 6.0) * (n / 64) ** 3 * (warm + rep + 1) / 3
+            if time_left() < need:
+                rows.append(skipped_row("fluid step", f"{n}^3", need, tool=tool_cls.name, group="fluid-step"))
+                continue
             try:
-                rows += _measure(tool_cls, n, warm, rep, prep_steps=1 if slow else 2)
+                rows += _measure(tool_cls, n, warm, rep, prep_steps=(0 if n >= 128 else 1) if slow else 2)
             except Exception as exc:  # one peer failing must not hide the others
                 rows.append(_failed(tool_cls, n, "step", exc))
     return rows
