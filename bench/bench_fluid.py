@@ -107,8 +107,12 @@ def bench_kernels(res: int, triad: float, repeats: int) -> list[dict]:
     t = _time(lambda: ls.jacobi_sweep(g, q, q), repeats)
     rows.append(_row("jacobi_sweep", size, n, t, 12, triad))
     div = prj.divergence(g, vel)
-    t = _time(lambda: prj.solve_pressure(g, div, tol=0.0, max_iter=16), max(1, repeats // 2)) / 16
-    rows.append(_row("cg_iteration", size, n, t, 56, triad, "one CG iteration (5 kernels, 2 reductions)"))
+    t = _time(lambda: prj.solve_pressure(g, div, tol=0.0, max_iter=16, multigrid=False),
+              max(1, repeats // 2)) / 16
+    rows.append(_row("cg_iteration", size, n, t, 56, triad, "plain CG iteration (5 kernels, 2 reductions)"))
+    t = _time(lambda: prj.solve_pressure(g, div, tol=0.0, max_iter=4), max(1, repeats // 2)) / 4
+    rows.append(_row("pcg_iteration", size, n, t, None, triad,
+                     "CG + multigrid V-cycle (2+2 damped Jacobi per level); ~8-25 per projection"))
     return rows
 
 
