@@ -28,7 +28,7 @@ REPO = BENCH_DIR.parent
 
 #: per-module wall-clock limit, seconds (also capped by the remaining --budget)
 MODULE_LIMIT = {"quick": 150.0, "full": 260.0}
-DEFAULT_BUDGET = {"quick": 200.0, "full": 870.0}
+DEFAULT_BUDGET = {"quick": 240.0, "full": 870.0}
 
 
 # --------------------------------------------------------------------------- discovery
