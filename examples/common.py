@@ -1,8 +1,10 @@
 """Helpers the example builders share: materials and the fire layer over an asset."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
+import usdfire  # noqa: F401  (registers the schema before any stage is opened)
 from pxr import Gf, Sdf, Usd, UsdShade
 
 STAGE_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond",
@@ -28,7 +30,8 @@ def fire_layer_over(path: Path, asset: Path) -> tuple[Sdf.Layer, Usd.Stage]:
     """A new layer at ``path`` that sublayers ``asset`` and copies its stage metadata;
     returns it with a stage whose edit target it is (the fire setup goes there)."""
     layer = Sdf.Layer.CreateNew(str(path))
-    layer.subLayerPaths.append(f"./{asset.name}")
+    rel = os.path.relpath(asset, path.parent)
+    layer.subLayerPaths.append(rel if rel.startswith(".") else f"./{rel}")
     asset_layer = Sdf.Layer.FindOrOpen(str(asset))
     for key in STAGE_METADATA:
         if asset_layer.pseudoRoot.HasInfo(key):

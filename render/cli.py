@@ -54,6 +54,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         from pxr import Usd
         from tqdm import tqdm
         from render.frame import render_frame, save_image
+        from render.stage_volumes import volumes_at
 
         if spp < 1:
             raise ValueError(f"--spp must be >= 1, got {spp}")
@@ -73,7 +74,8 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         if not str(output).lower().endswith((".png", ".exr")):
             raise ValueError(f"{output}: output must end in .png or .exr")
         for fr in tqdm(range(a, b + 1), desc="render", unit="frame"):
-            img = render_frame(stage, float(fr), (w, h), spp=spp, camera=camera, seed=fr)
+            img = render_frame(stage, float(fr), (w, h), spp=spp, camera=camera, seed=fr,
+                               volumes=volumes_at(stage, float(fr)))
             out = frame_path(output, fr)
             Path(out).parent.mkdir(parents=True, exist_ok=True)
             save_image(img, out)

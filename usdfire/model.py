@@ -181,11 +181,11 @@ class Settings:
     fluid_resolution: tuple[int, int, int] = (64, 64, 64)
     fluid_boundary: str = "fixed"
     fluid_viscosity: float = 0.0        #: stage units² / s
-    fluid_buoyancy: float = 0.05        #: stage units / s² per Kelvin above ambient
+    fluid_buoyancy: float = 0.033       #: stage units / s² per Kelvin above ambient
     fluid_cooling: float = 1.5          #: 1 / s
     fluid_ambient_temperature: float = 293.15  #: Kelvin
     fluid_heat_rate: float = 3000.0     #: Kelvin / s injected at flame points
-    fluid_smoke_rate: float = 1.0       #: smoke density / s injected at flame points
+    fluid_smoke_rate: float = 4.0       #: smoke density / s injected at flame points
     fluid_domain_min: np.ndarray | None = None  #: (3,) world, or None = auto-fit
     fluid_domain_max: np.ndarray | None = None
     look: Look = field(default_factory=Look)

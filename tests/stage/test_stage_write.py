@@ -133,6 +133,14 @@ def test_output_refuses_to_overwrite_input(fire_stage):
         OutputLayer(fire_stage, fire_stage, stage_info(open_stage(fire_stage)))
 
 
+def test_vdb_background_value_round_trips(tmp_path):
+    t = np.full((5, 4, 3), 293.0, np.float32); t[2, 1, 1] = 1500.0
+    write_vdb(tmp_path / "t.vdb", {"temperature": Grid(t, 0.5, np.zeros(3), metadata={"background": 293.0})})
+    g = pyopenvdb.read(str(tmp_path / "t.vdb"), "temperature")
+    assert g.background == pytest.approx(293.0) and g.activeVoxelCount() == 1
+    assert np.array_equal(read_vdb(tmp_path / "t.vdb")["temperature"].data, t)
+
+
 def test_vdb_non_finite_and_bad_shape_rejected(tmp_path):
     bad = np.ones((2, 2, 2), np.float32); bad[0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):

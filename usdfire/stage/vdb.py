@@ -4,6 +4,9 @@ Dense numpy grids (:class:`usdfire.model.Grid`) in and out. Debian's OpenVDB 10
 bindings are built for numpy 1.x and ``copyFromArray`` ignores strides, so every
 array is made C-contiguous float32 before it is copied in.
 
+A float grid's ``metadata["background"]`` (e.g. ambient temperature) becomes the
+OpenVDB background value: voxels equal to it are stored inactive.
+
 Transform convention: voxel ``(i, j, k)`` is centred at
 ``origin + (i, j, k) * voxel_size`` (OpenVDB's cell-centred index space with a
 linear transform: scale by ``voxel_size``, then translate by ``origin``).
@@ -38,8 +41,9 @@ def _require():
 def _to_vdb_grid(name: str, grid: Grid):
     vdb = _require()
     data = np.asarray(grid.data)
+    background = grid.metadata.get("background")
     if data.ndim == 3:
-        out = vdb.FloatGrid()
+        out = vdb.FloatGrid(float(background or 0.0))
     elif data.ndim == 4 and data.shape[3] == 3:
         out = vdb.Vec3SGrid()
     else:
@@ -56,7 +60,8 @@ def _to_vdb_grid(name: str, grid: Grid):
     out.name = name
     out.gridClass = getattr(vdb.GridClass, _CLASSES.get(grid.grid_class, "UNKNOWN"))
     for key, value in grid.metadata.items():
-        out[key] = value
+        if key != "background":
+            out[key] = value
     # the dense shape, so a grid whose border voxels are background reads back whole
     out["usdfire:dims"] = "x".join(str(int(n)) for n in data.shape[:3])
     return out
