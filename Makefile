@@ -20,6 +20,7 @@ schema: setup
 	$(PY) -m usdfire.plugin.generate
 
 bench: setup
+	$(PY) -m pip install -q -e ".[bench]" "numpy<2"
 	$(PY) -m bench
 
 clean:
