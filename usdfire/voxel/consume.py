@@ -3,9 +3,9 @@
 A voxel is *burning* from its ignition time until its material is gone. It
 loses material at the constant rate ρ₀ / burnDuration (ρ₀ its initial
 normalised density), so a full voxel burns out in ``fire:fuel:burnDuration``
-seconds. Once a voxel's material drops below the isovalue the surface has
-receded past it, and the unignited fuel voxels it uncovers (its 6 neighbours)
-ignite: the fire eats inward at about h / (burnDuration · (1 − iso/ρ₀)).
+seconds. Once a voxel's material drops below iso/5 it is burnt through, and
+the unignited fuel voxels it uncovers (its 6 neighbours) ignite: the fire
+eats inward about one voxel per 0.9 burnDuration.
 Non-combustible (inert) material is never touched; emptied voxels become
 fluid cells for the LBM (see :meth:`VoxelDomain.solid`).
 """
@@ -14,6 +14,11 @@ from __future__ import annotations
 import numpy as np
 
 from usdfire.voxel.domain import ISO
+
+#: a voxel is burnt through (uncovers its neighbours) below this normalised density;
+#: iso/5, so a surface voxel that starts just above the isovalue must still burn
+#: most of its material first (else the fire would race along the surface skin)
+BURNT_THROUGH = 0.2 * ISO
 
 
 def burning(material: np.ndarray, t_ign: np.ndarray, t: float) -> np.ndarray:
@@ -39,9 +44,14 @@ def consume(material: np.ndarray, initial: np.ndarray, burn_duration: np.ndarray
     return changed
 
 
-def expose(material: np.ndarray, t_ign: np.ndarray, fuel_mask: np.ndarray, t: float) -> int:
-    """Ignite unignited fuel next to ignited voxels burnt below the isovalue; returns count."""
-    through = np.isfinite(t_ign) & (material < ISO)
+def expose(material: np.ndarray, initial: np.ndarray, t_ign: np.ndarray, fuel_mask: np.ndarray,
+           t: float) -> int:
+    """Ignite unignited fuel next to ignited voxels burnt through (from >= iso to < iso/5).
+
+    Voxels that started below the isovalue (the soft skin outside the surface)
+    do not count: the fire creeps over the surface only with the front points.
+    Returns the number of voxels ignited."""
+    through = np.isfinite(t_ign) & (material < BURNT_THROUGH) & (initial >= ISO)
     p = np.pad(through, 1)
     n = np.zeros_like(through)
     sh = through.shape

@@ -68,8 +68,11 @@ def project_to_surface(D: np.ndarray, pos: np.ndarray, h: float, iters: int = 2)
     for _ in range(iters):
         g = sample_gradient(D, p, h)                       # per stage unit
         d = sample(D, p)                                   # stage units
-        g2 = np.maximum(np.sum(g * g, axis=1), 1e-12)
-        p = np.clip(p - (d / g2)[:, None] * g / h, 0, hi)
+        gl = np.maximum(np.linalg.norm(g, axis=1), 1e-12)
+        # Newton step |D|/|∇D| along ∇D, at most 1.5 |D| (|∇D| ~ 1 for a distance;
+        # near the band's edge the gradient fades and the raw step would explode)
+        step = np.minimum(np.abs(d) / gl, 1.5 * np.abs(d)) * np.sign(d)
+        p = np.clip(p - (step / gl)[:, None] * g / h, 0, hi)
     return p
 
 
@@ -122,7 +125,7 @@ def advance(front: FrontPoints, D: np.ndarray, h: float, dt: float, t: float,
         return np.zeros(0)
     p0 = front.pos
     n = outward_normal(D, p0, h)
-    w = wind_idx(p0)
+    w = wind_idx(p0 + 1.5 * n)          # the air just outside (the wall itself is no-slip)
     aw = sample(away, p0)
     la = np.linalg.norm(aw, axis=1, keepdims=True)
     aw = np.divide(aw, la, out=np.zeros_like(aw), where=la > 1e-6)
@@ -148,9 +151,11 @@ def advance(front: FrontPoints, D: np.ndarray, h: float, dt: float, t: float,
     for c in product((0, 1), repeat=3):
         ii = np.clip(i0 + np.array(c), 0, np.array(D.shape) - 1)
         fuel_near |= fuel_mask[ii[:, 0], ii[:, 1], ii[:, 2]]
+    jumped = np.linalg.norm(p1 - p0, axis=1) > 2.0 * s * dt / h + 1.0
+    dead = off | merged | ~fuel_near | lost | jumped
     front.pos, front.dir = p1, d
-    front.keep(~(off | merged | ~fuel_near | lost))
-    return s[~(off | merged | ~fuel_near | lost)]
+    front.keep(~dead)
+    return s[~dead]
 
 
 def thin(front: FrontPoints, min_spacing: float = 0.4) -> None:
@@ -194,7 +199,7 @@ def fill_holes(t_ign: np.ndarray, surface: np.ndarray, fuel_mask: np.ndarray, t:
             o, b = po[tuple(sl)], pb[tuple(sl)]
             ok &= ~o | b
             nb += b
-    new = cand & ok & (nb >= 2)
+    new = cand & ok & (nb >= 3)     # surrounded: a hole between swaths, not an edge tip
     t_ign[new] = t
     return int(new.sum())
 
@@ -229,13 +234,35 @@ def respawn(front: FrontPoints, D: np.ndarray, h: float, t_ign: np.ndarray,
 
 def ignite(front: FrontPoints, D: np.ndarray, h: float, seeds_idx: np.ndarray, t: float,
            t_ign: np.ndarray, stamp_owner: np.ndarray, fuel_mask: np.ndarray) -> np.ndarray:
-    """Project seeds to the surface, stamp them and add them as points; returns projected seeds."""
-    p = project_to_surface(D, np.asarray(seeds_idx, float), h, iters=4)
+    """Project seeds to the surface, stamp them and add them as points; returns projected seeds.
+
+    A seed first jumps to the nearest surface fuel voxel (seeds may lie beyond
+    the distance band), then to the closest isosurface point.
+    """
+    seeds = np.asarray(seeds_idx, float).reshape(-1, 3)
+    surf = np.argwhere((np.abs(D) <= 0.87 * h) & fuel_mask).astype(float)
+    if surf.shape[0] == 0:
+        return np.zeros((0, 3))
+    _, k = cKDTree(surf).query(seeds, k=1)
+    p = project_to_surface(D, surf[k], h, iters=4)
     n = outward_normal(D, p, h)
-    # any tangent direction: respawn gives the ring its outward directions next step
+    # the front starts as a ring of 8 points one voxel around each seed, moving outward
     ref = np.where(np.abs(n[:, [0]]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-    d = _tangent(ref, n)
-    ids = front.next_id + np.arange(p.shape[0])
-    stamp(t_ign, stamp_owner, fuel_mask, p, p, ids, t)
-    front.add(p, d)
+    t1 = _tangent(ref, n)
+    t2 = np.cross(n, t1)
+    ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    radial = (np.cos(ang)[None, :, None] * t1[:, None, :] +
+              np.sin(ang)[None, :, None] * t2[:, None, :]).reshape(-1, 3)
+    centre = np.repeat(p, 8, axis=0)
+    ring = project_to_surface(D, centre + radial, h)
+    d = _tangent(radial, outward_normal(D, ring, h))
+    # stamp the surface voxels within one voxel of each seed
+    near = np.argwhere((np.abs(D) <= h) & fuel_mask)
+    if near.shape[0]:
+        hit = cKDTree(p).query(near.astype(float), k=1)[0] <= 1.0
+        sel = tuple(near[hit].T)
+        fresh = ~np.isfinite(t_ign[sel])
+        t_ign[tuple(x[fresh] for x in sel)] = t
+        stamp_owner[tuple(x[fresh] for x in sel)] = front.next_id
+    front.add(ring, d)
     return p

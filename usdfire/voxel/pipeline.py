@@ -125,7 +125,9 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
     def speed_fn(pos, dirs):
         vox = np.clip(np.rint(pos).astype(np.int64), 0, np.array(shape) - 1)
         fuel = dom.fuel[vox[:, 0], vox[:, 1], vox[:, 2]].astype(float)
-        return speed_model.speed(fuel, dom.to_world(pos), dirs, t_now)
+        # wind read 1.5 voxels out in the air: at the no-slip wall itself it is 0
+        out = pos + 1.5 * fr.outward_normal(dfield.D, pos, h)
+        return speed_model.speed(fuel, dom.to_world(out), dirs, t_now)
 
     T = np.full(shape, prm.t_ambient)
     front = fr.FrontPoints.empty()
@@ -173,7 +175,7 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
             fr.thin(front)
             # 4. consumption
             cons.consume(dom.material, initial, dom.burn_duration, t_ign, t_now, dt)
-            cons.expose(dom.material, t_ign, fuel_mask, t_now)
+            cons.expose(dom.material, initial, t_ign, fuel_mask, t_now)
             fuel_mask &= dom.material > 0
             # 5. heat
             burn = cons.burning(dom.material, t_ign, t_now)
