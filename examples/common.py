@@ -39,3 +39,27 @@ def fire_layer_over(path: Path, asset: Path) -> tuple[Sdf.Layer, Usd.Stage]:
     stage = Usd.Stage.Open(layer)
     stage.SetEditTarget(layer)
     return layer, stage
+
+
+def new_asset_stage(path: Path, start: float, end: float, fps: float = 24.0,
+                    meters_per_unit: float = 1.0) -> Usd.Stage:
+    """A new Y-up asset stage with a /World default prim and the frame range set."""
+    from pxr import UsdGeom
+
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+    stage.SetTimeCodesPerSecond(fps)
+    stage.SetFramesPerSecond(fps)
+    stage.SetStartTimeCode(start)
+    stage.SetEndTimeCode(end)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    return stage
+
+
+def build_example(here: Path, make_asset, make_scene) -> None:
+    """Write ``asset.usda`` then ``scene.usda`` (the fire setup over it) in ``here``."""
+    asset, scene = here / "asset.usda", here / "scene.usda"
+    make_asset(asset)
+    make_scene(scene, asset)
+    print(f"wrote {asset} and {scene}")

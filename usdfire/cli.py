@@ -90,7 +90,7 @@ def cmd_simulate(args) -> int:
         return 1
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        print(f"usdfire simulate: failed; nothing written", file=sys.stderr)
+        print("usdfire simulate: failed; nothing written", file=sys.stderr)
         return 1
     for line in report.lines():
         print(line)

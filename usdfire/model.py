@@ -19,7 +19,7 @@ Conventions (everything solver-side):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 

@@ -14,12 +14,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom, UsdLux
+from pxr import Gf, UsdGeom, UsdLux
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
-from examples.common import bind, fire_layer_over, material  # noqa: E402
+from examples.common import bind, build_example, fire_layer_over, material, new_asset_stage  # noqa: E402
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
 
 RADIUS = 0.5
@@ -46,15 +46,7 @@ def uv_sphere(radius: float, n_lon: int = 48, n_lat: int = 24):
 
 
 def make_asset(path: Path) -> None:
-    stage = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(24)
-    stage.SetFramesPerSecond(24)
-    stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(96)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
+    stage = new_asset_stage(path, 1, 96)
 
     pts, counts, idx = uv_sphere(RADIUS)
     sphere = UsdGeom.Mesh.Define(stage, "/World/Sphere")
@@ -114,10 +106,7 @@ def make_scene(path: Path, asset: Path) -> None:
 
 
 def main() -> None:
-    asset, scene = HERE / "asset.usda", HERE / "scene.usda"
-    make_asset(asset)
-    make_scene(scene, asset)
-    print(f"wrote {asset} and {scene}")
+    build_example(HERE, make_asset, make_scene)
 
 
 if __name__ == "__main__":

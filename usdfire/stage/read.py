@@ -9,11 +9,10 @@ timeCodesPerSecond, upAxis -> gravity). Nothing past this module sees ``pxr``.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdVol
+from pxr import Usd, UsdGeom, UsdVol
 
 import usdfire  # noqa: F401  (schema registered before any stage is opened)
 from usdfire import tokens as T
