@@ -1,0 +1,76 @@
+"""LBM throughput: D3Q19 BGK at 128³ in MLUPS, as a fraction of the bandwidth bound.
+
+Bound: 152 B per cell update (19 float32 read + 19 written, VALIDATION.md)
+against the machine's fused-triad bandwidth measured in the same run.
+Run: ``.venv/bin/python -m bench.bench_voxel``.
+"""
+from __future__ import annotations
+
+import resource
+import time
+
+import numpy as np
+
+from usdfire.backend import Float, dr
+from usdfire.voxel.lbm import FACES, Lattice, LatticeConfig
+
+BYTES_PER_UPDATE = 152.0
+
+
+def measure_triad_gbs(n: int = 64 * 1024 * 1024, reps: int = 5) -> float:
+    """Fused a = b + s*c over n float32 (Dr.Jit, same backend): 12 B per element."""
+    b = dr.opaque(Float, 1.0, n)
+    c = dr.opaque(Float, 2.0, n)
+    s = dr.opaque(Float, 0.5)
+    dr.eval(b, c)
+    a = b + s * c
+    dr.eval(a)                                   # warm-up (compile)
+    best = np.inf
+    for _ in range(reps):
+        dr.sync_thread()
+        t = time.perf_counter()
+        a = b + s * c
+        dr.eval(a)
+        dr.sync_thread()
+        best = min(best, time.perf_counter() - t)
+    return 12.0 * n / best / 1e9
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run(quick: bool = False) -> list[dict]:
+    n = 64 if quick else 128
+    steps = 5 if quick else 20
+    gbs = measure_triad_gbs(16 * 1024 * 1024 if quick else 64 * 1024 * 1024)
+    rows = [{"kernel": "triad a=b+s*c", "size": "16M" if quick else "64M", "throughput": gbs,
+             "unit": "GB/s", "seconds": 0.0, "peak_mem_mb": _peak_mb(), "bound_fraction": None,
+             "notes": "Dr.Jit fused kernel, best of 5"}]
+    for label, faces, forcing in (("periodic", {f: "periodic" for f in FACES}, False),
+                                  ("inlet/outflow+forcing",
+                                   {"-x": "inlet", "+x": "outflow", "-y": "inlet", "+y": "inlet",
+                                    "-z": "inlet", "+z": "outflow"}, True)):
+        lat = Lattice(LatticeConfig((n, n, n), tau=0.6, faces=faces, forcing=forcing))
+        lat.inlet_velocity = np.array([0.05, 0, 0])
+        lat.step(2)                                   # warm-up: trace, compile, record
+        dr.sync_thread()
+        t = time.perf_counter()
+        lat.step(steps)
+        dr.sync_thread()
+        sec = time.perf_counter() - t
+        mlups = n ** 3 * steps / sec / 1e6
+        frac = mlups * 1e6 * BYTES_PER_UPDATE / (gbs * 1e9)
+        rows.append({"kernel": f"lbm d3q19 bgk ({label})", "size": f"{n}^3", "throughput": mlups,
+                     "unit": "MLUPS", "seconds": sec / steps, "peak_mem_mb": _peak_mb(),
+                     "bound_fraction": frac,
+                     "notes": f"{steps} steps; bound {gbs * 1e9 / BYTES_PER_UPDATE / 1e6:.0f} MLUPS "
+                              f"at 152 B/update"})
+    return rows
+
+
+if __name__ == "__main__":
+    import sys
+
+    for r in run(quick="--quick" in sys.argv):
+        print(r)
