@@ -6,14 +6,20 @@ under a ``FireSimulation`` prim at a time code:
 * ``<sim>/Smoke`` (stable fluids): ``density`` + ``temperature`` fields ->
   :func:`render.smoke.smoke_volume` (absorbing, scattering smoke and blackbody
   emission of hot gas, scaled by ``fire:look:exposure`` stops);
-* ``<sim>/Burn/<fuel>`` and ``<sim>/Particles`` (Voxel on Fire) ->
-  :mod:`render.splat` when that module provides ``stage_volumes``.
+* ``<sim>/Burn/<fuel>`` (Voxel on Fire, remaining material) ->
+  :func:`render.splat.material_volume`, wood-brown for combustible fuels and
+  grey for non-combustible ones, lit by :func:`lit_material` (the integrator
+  has no volume scattering yet, so the material's single scattering of the
+  key and ambient light is baked as emission, without self-shadowing);
+* ``<sim>/Particles`` (flame particles) -> :func:`render.splat.splat_particles`
+  on a grid fitted around the particles.
 
 VDB files are read through :mod:`usdfire.stage.vdb` (the one OpenVDB module).
 """
 from __future__ import annotations
 
-from pxr import Usd, UsdVol
+import numpy as np
+from pxr import Usd, UsdGeom, UsdVol
 
 import usdfire  # noqa: F401
 from usdfire import tokens as T
@@ -56,13 +62,75 @@ def smoke_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
     return out
 
 
+#: material look: albedo of combustible (wood) and non-combustible (metal) voxel fuels
+WOOD_ALBEDO = (0.45, 0.3, 0.18)
+METAL_ALBEDO = (0.55, 0.57, 0.6)
+#: light baked into material volumes: ambient + key · max(0, n·l), l tilted from the up axis
+AMBIENT, KEY = 0.12, 0.9
+#: radiance of one flame particle seen through its width, at fire:look:intensity = 1
+PARTICLE_GLOW = 1.5
+
+
+def lit_material(vol: EmissiveVolume, up: np.ndarray) -> EmissiveVolume:
+    """Bake single scattering of a uniform ambient light and one key light from above
+    (surface normal = −∇σ) into ``vol.emission``: L = σ · albedo · (ambient + key·max(0, n·l))."""
+    sig = vol.sigma_t.astype(np.float64)
+    grad = np.stack(np.gradient(sig), axis=-1)
+    norm = np.linalg.norm(grad, axis=-1, keepdims=True)
+    n = np.divide(-grad, norm, out=np.zeros_like(grad), where=norm > 1e-12)
+    side = np.array([0.35, -0.5, 0.0]) if up[2] > 0.5 else np.array([0.35, 0.0, 0.5])
+    light = up + side
+    light /= np.linalg.norm(light)
+    shade = AMBIENT + KEY * np.clip(n @ light, 0.0, None)
+    albedo = np.broadcast_to(np.asarray(vol.albedo, np.float64), sig.shape + (3,))
+    vol.emission = (sig[..., None] * albedo * shade[..., None]).astype(np.float32)
+    return vol
+
+
+def _combustible(stage: Usd.Stage, fuel_name: str) -> bool:
+    for prim in stage.Traverse():
+        if prim.GetName() == fuel_name and prim.HasAPI(T.FIRE_FUEL_API):
+            return bool(prim.GetAttribute(T.FUEL_COMBUSTIBLE).Get())
+    return True
+
+
+def voxel_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
+    from render.splat import material_volume, splat_particles
+
+    out = []
+    t = Usd.TimeCode(float(time))
+    up = np.array([0.0, 0.0, 1.0]) if UsdGeom.GetStageUpAxis(stage) == "Z" else np.array([0.0, 1.0, 0.0])
+    for sim in (p for p in stage.Traverse() if p.GetTypeName() == T.FIRE_SIMULATION):
+        burn = sim.GetChild(T.OUT_BURN)
+        for prim in (burn.GetChildren() if burn else []):
+            if not prim.IsA(UsdVol.Volume):
+                continue
+            g = _field_grid(UsdVol.Volume(prim), "density", t)
+            if g is None:
+                continue
+            albedo = WOOD_ALBEDO if _combustible(stage, prim.GetName()) else METAL_ALBEDO
+            out.append(lit_material(material_volume(g.data, g.origin, g.voxel_size, albedo=albedo,
+                                                    name=str(prim.GetPath())), up))
+        parts = sim.GetChild(T.OUT_PARTICLES)
+        if not parts or not parts.IsA(UsdGeom.Points):
+            continue
+        pts = np.asarray(UsdGeom.Points(parts).GetPointsAttr().Get(t) or [], dtype=np.float64)
+        if len(pts) == 0:
+            continue
+        widths = np.asarray(UsdGeom.Points(parts).GetWidthsAttr().Get(t), dtype=np.float64)
+        temp = np.asarray(UsdGeom.PrimvarsAPI(parts).GetPrimvar("fire:temperature").Get(t), dtype=np.float64)
+        voxel = max(float(np.median(widths)) / 3.0, float(np.ptp(pts, axis=0).max() + widths.max()) / 160.0)
+        lo = pts.min(axis=0) - widths.max()
+        shape = tuple(int(v) for v in np.ceil((pts.max(axis=0) + widths.max() - lo) / voxel) + 1)
+        # splat emission is radiance per stage unit: scale by 1/width so one particle's
+        # path (~ its width) carries radiance ~PARTICLE_GLOW × fire:look:intensity
+        look = sim.GetAttribute(T.LOOK_INTENSITY).Get() or 1.0
+        gain = PARTICLE_GLOW * float(look) / float(np.median(widths))
+        out.append(splat_particles(pts, widths, temp, lo, voxel, shape, intensity=gain,
+                                   name=str(parts.GetPath())))
+    return out
+
+
 def volumes_at(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
     """Every simulated volume of the frame at ``time``."""
-    out = smoke_volumes(stage, time)
-    try:
-        from render.splat import stage_volumes as voxel_volumes
-    except ImportError:
-        voxel_volumes = None
-    if voxel_volumes is not None:
-        out += voxel_volumes(stage, time)
-    return out
+    return smoke_volumes(stage, time) + voxel_volumes(stage, time)

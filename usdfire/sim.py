@@ -47,7 +47,7 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         report.counts["surface fuels"] = len(surface_results)
 
     flames = None
-    if s.flames_enabled and (inputs.fuels or inputs.ignitions):
+    if s.flames_enabled and inputs.fuels:      # flames grow on surface fuels (voxel fuels emit particles)
         from usdfire.flames.pipeline import simulate as simulate_flames
 
         t0 = time.perf_counter()
