@@ -40,6 +40,7 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 
 from render.field import FlameSkeletons
+from usdfire.stage.read import triangulate
 
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdShade  # noqa: E402
 
@@ -139,24 +140,6 @@ def _xf(points: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 def _to_world(M: np.ndarray) -> "mi.ScalarTransform4f":
     return mi.ScalarTransform4f(M.tolist())
-
-
-def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """Fan-triangulate polygons (vectorised): (F, 3) int64 vertex indices."""
-    counts = np.asarray(counts, dtype=np.int64)
-    indices = np.asarray(indices, dtype=np.int64)
-    if np.any(counts < 3):
-        counts_ok = counts >= 3
-    else:
-        counts_ok = None
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    ntri = np.maximum(counts - 2, 0)
-    if counts_ok is not None:
-        ntri = np.where(counts_ok, ntri, 0)
-    poly = np.repeat(np.arange(counts.size), ntri)
-    local = np.arange(ntri.sum()) - np.repeat(np.concatenate([[0], np.cumsum(ntri)[:-1]]), ntri)
-    s = start[poly]
-    return np.stack([indices[s], indices[s + local + 1], indices[s + local + 2]], axis=1)
 
 
 def _light_radiance(prim: Usd.Prim, time) -> np.ndarray:

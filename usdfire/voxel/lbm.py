@@ -50,8 +50,6 @@ Q = 19
 FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
 MODES = ("periodic", "wall", "inlet", "outflow")
 SOLID_BIT = 1 << 19
-import os as _os
-_NOFREEZE = bool(_os.environ.get("USDFIRE_NOFREEZE"))
 
 
 def equilibrium(rho: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -291,7 +289,7 @@ class Lattice:
         # stored shifted, g_q = f_q − w_q: float32 then resolves small deviations
         self.f = [Float((feq[q] - W[q]).ravel().astype(np.float32)) for q in range(Q)]
         dr.eval(self.f)
-        self._step = _make_step(cfg) if _NOFREEZE else dr.freeze(_make_step(cfg))
+        self._step = dr.freeze(_make_step(cfg))
         self._moments = None
         self.steps_done = 0
 

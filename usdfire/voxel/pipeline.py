@@ -113,7 +113,6 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
 
     speed_model = SpeedModel.from_inputs(inputs)
     g = np.asarray(inputs.gravity, float)
-    up = -g / max(np.linalg.norm(g), 1e-30)
     times = clock.seconds
     u_inf = _uniform_wind(inputs, float(times[0]))
     wind_peak = max([np.linalg.norm(_uniform_wind(inputs, float(t))) for t in times] + [0.0])
@@ -145,7 +144,6 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
     pending.sort(key=lambda x: x[0])
 
     t_now = float(times[0])
-    frame_dt = 1.0 / clock.fps
     s_cap = speed_model.base * 20.0 + 1e-12
     for fi, code in enumerate(clock.codes):
         t_end = float(times[fi])
