@@ -21,43 +21,20 @@ Run: ``.venv/bin/python -m bench.bench_flames [--quick]``.
 """
 from __future__ import annotations
 
-import resource
 import sys
 import time
 
 import numpy as np
 
-from usdfire.backend import BACKEND, Float, dr
+from usdfire.backend import BACKEND
 from usdfire.flames.kernels import skeletons_dr
 from usdfire.flames.pipeline import simulate
 from usdfire.flames.skeleton import build_skeletons
 from usdfire.flames.wind import default_buoyancy, flame_wind, up_direction
 from usdfire.model import (FuelMesh, MemorySink, Settings, SimInputs, StageInfo, WindBasis)
+from bench.common import measure_triad_gbs, peak_memory_mb as _peak_mb
 
 BYTES_PER_PARTICLE = 48.0
-
-
-def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def measure_triad_gbs(n: int = 64 * 1024 * 1024, repeats: int = 5) -> float:
-    """Fused triad a = b + s·c over ``n`` float32 (Dr.Jit), GB/s (12 bytes per element)."""
-    b = dr.full(Float, 1.0, n)
-    c = dr.full(Float, 2.0, n)
-    dr.eval(b, c)
-    best = np.inf
-    for i in range(repeats + 1):
-        s = dr.opaque(Float, 0.5 + i)
-        t0 = time.perf_counter()
-        a = dr.fma(c, s, b)
-        dr.eval(a)
-        dr.sync_thread()
-        dt = time.perf_counter() - t0
-        if i:                       # the first run compiles the kernel
-            best = min(best, dt)
-        del a
-    return 12.0 * n / best / 1e9
 
 
 def _wind(path, kind, **kw):

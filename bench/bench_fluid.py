@@ -32,26 +32,7 @@ from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 from usdfire.fluid.solver import FluidParams, FluidSolver
 from usdfire.fluid.sources import Emitters
-
-
-def measure_triad_gbs(n: int = 64 * 1024 * 1024, repeats: int = 5) -> float:
-    """Fused triad a = b + s·c over ``n`` float32 (one Dr.Jit kernel), GB/s (12 bytes/element)."""
-    b = dr.arange(Float, n)
-    c = dr.full(Float, 2.0, n) + 0.0 * b
-    dr.eval(b, c)
-    best = np.inf
-    for i in range(repeats + 1):
-        s = dr.opaque(Float, 0.5 + i)
-        t0 = time.perf_counter()
-        a = dr.fma(c, s, b)
-        dr.eval(a)
-        dr.sync_thread()
-        dt = time.perf_counter() - t0
-        if i:
-            best = min(best, dt)
-        del a
-    del b, c
-    return 12.0 * n / best / 1e9
+from bench.common import measure_triad_gbs
 
 
 def _peak_rss_mb() -> float:
@@ -141,7 +122,7 @@ def bench_step(res: int, triad: float, steps: int = 3) -> dict:
 
 
 def run(quick: bool = False) -> list[dict]:
-    triad = measure_triad_gbs(repeats=3 if quick else 5)
+    triad = measure_triad_gbs(16 * 1024 * 1024 if quick else 64 * 1024 * 1024)
     rows = [{"kernel": "triad", "size": "64M float32", "throughput": triad, "unit": "GB/s",
              "seconds": 12 * 64 * 2**20 / triad / 1e9, "peak_mem_mb": _peak_rss_mb(), "bound_fraction": 1.0,
              "notes": f"a = b + s*c, Dr.Jit, {dr.thread_count()} threads"}]

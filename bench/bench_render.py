@@ -10,32 +10,10 @@ warm-up render at the same size (so kernels are compiled/cached).
 """
 from __future__ import annotations
 
-import resource
 import sys
 import time
 
-import numpy as np
-
-
-def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def measure_triad_gbs(n: int = 64 * 1024 * 1024) -> float:
-    """Fused triad a = b + s·c over n float32 (Dr.Jit), GB/s (12 bytes per element)."""
-    from usdfire.backend import Float, dr
-
-    b = dr.arange(Float, n) * 1e-7
-    c = b + 1.0
-    dr.eval(b, c)
-    best = np.inf
-    for _ in range(4):
-        t = time.perf_counter()
-        a = b + 3.0 * c
-        dr.eval(a)
-        dr.sync_thread()
-        best = min(best, time.perf_counter() - t)
-    return 12.0 * n / best / 1e9
+from bench.common import measure_triad_gbs, peak_memory_mb as _peak_mb
 
 
 def _setup(n_flames, res, spp):

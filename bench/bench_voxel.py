@@ -6,38 +6,15 @@ Run: ``.venv/bin/python -m bench.bench_voxel``.
 """
 from __future__ import annotations
 
-import resource
 import time
 
 import numpy as np
 
-from usdfire.backend import Float, dr
+from usdfire.backend import dr
 from usdfire.voxel.lbm import FACES, Lattice, LatticeConfig
+from bench.common import measure_triad_gbs, peak_memory_mb as _peak_mb
 
 BYTES_PER_UPDATE = 152.0
-
-
-def measure_triad_gbs(n: int = 64 * 1024 * 1024, reps: int = 5) -> float:
-    """Fused a = b + s*c over n float32 (Dr.Jit, same backend): 12 B per element."""
-    b = dr.opaque(Float, 1.0, n)
-    c = dr.opaque(Float, 2.0, n)
-    s = dr.opaque(Float, 0.5)
-    dr.eval(b, c)
-    a = b + s * c
-    dr.eval(a)                                   # warm-up (compile)
-    best = np.inf
-    for _ in range(reps):
-        dr.sync_thread()
-        t = time.perf_counter()
-        a = b + s * c
-        dr.eval(a)
-        dr.sync_thread()
-        best = min(best, time.perf_counter() - t)
-    return 12.0 * n / best / 1e9
-
-
-def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def run(quick: bool = False) -> list[dict]:
