@@ -1,44 +1,11 @@
 """Shared fixtures: small stages built with the authoring API."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
-from pxr import Gf, Usd, UsdGeom
 
 import usdfire  # noqa: F401  (registers the schema before any stage is opened)
 from usdfire.stage.author import add_ignition, add_simulation, apply_fuel
-
-
-def make_grid_mesh(stage, path, n=4, size=1.0, quads=True):
-    """An n×n grid in the XZ plane (y = 0): quads, or quads split into triangles."""
-    xs = np.linspace(0, size, n + 1)
-    pts = np.array([(x, 0.0, z) for z in xs for x in xs])
-    counts, idx = [], []
-    for j in range(n):
-        for i in range(n):
-            a, b = j * (n + 1) + i, j * (n + 1) + i + 1
-            c, d = b + n + 1, a + n + 1
-            if quads and (i + j) % 2 == 0:
-                counts.append(4); idx += [a, d, c, b]
-            else:
-                counts += [3, 3]; idx += [a, d, c, a, c, b]
-    mesh = UsdGeom.Mesh.Define(stage, path)
-    mesh.CreatePointsAttr([Gf.Vec3f(*p) for p in pts])
-    mesh.CreateFaceVertexCountsAttr(counts)
-    mesh.CreateFaceVertexIndicesAttr(idx)
-    return mesh
-
-
-def new_stage(path=None, meters_per_unit=1.0, up="Y"):
-    stage = Usd.Stage.CreateNew(str(path)) if path else Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageUpAxis(stage, up)
-    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
-    stage.SetTimeCodesPerSecond(24)
-    stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(5)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
-    return stage
+from usd_helpers import make_grid_mesh, new_stage
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, UsdGeom
 
-from conftest import make_grid_mesh, new_stage
+from usd_helpers import make_grid_mesh, new_stage
 from usdfire.cli import main
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
 

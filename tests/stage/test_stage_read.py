@@ -6,7 +6,7 @@ import pytest
 import trimesh
 from pxr import Gf, UsdGeom
 
-from conftest import make_grid_mesh, new_stage
+from usd_helpers import make_grid_mesh, new_stage
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
 from usdfire.stage.read import read, read_mesh, triangulate
 
