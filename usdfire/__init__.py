@@ -20,9 +20,12 @@ def register_schema() -> None:
     from pxr import Plug, Usd
 
     Plug.Registry().RegisterPlugins([str(PLUGIN_PATH)])
-    if not Usd.SchemaRegistry.GetTypeFromSchemaTypeName("FireSimulation"):
+    reg = Usd.SchemaRegistry()
+    if not (reg.FindConcretePrimDefinition("FireSimulation")
+            and reg.FindAppliedAPIPrimDefinition("FireFuelAPI")):
         raise RuntimeError(f"usdFire schema did not register from {PLUGIN_PATH}: import usdfire "
-                           "before any USD stage is opened (the schema registry is built once)")
+                           "before any USD stage is opened or pxr.UsdVol/UsdGeom schemas are used (the schema "
+                           "registry is built once), or set PXR_PLUGINPATH_NAME to this folder")
 
 
 try:  # a farm node without usd-core can still import the solvers
