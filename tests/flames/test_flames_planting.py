@@ -96,3 +96,20 @@ def test_candle_roots_one_per_ignition_point(sphere_fuel):
 def test_bad_arrival_field_names_the_prim(sphere_fuel):
     with pytest.raises(ValueError, match="/World/Sphere"):
         plant_births(sphere_fuel, np.zeros(3), 0.0, 1.0, 1.0, np.random.default_rng(0))
+
+
+def test_extend_arrival_fills_the_unreached_rim_only():
+    """Unreached neighbours of reached vertices get a_u + d/s, never before t_end; the rest stay inf."""
+    from usdfire.model import FuelMesh
+    from usdfire.flames.planting import extend_arrival
+
+    pts = np.array([[0, 0, 0], [2.0, 0, 0], [0, 0.5, 0], [4.0, 0.5, 0]])
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    fuel = FuelMesh("/F", "F", pts, faces, np.ones(4), np.ones(4), 1.0)
+    arrival = np.array([0.0, np.inf, np.inf, np.inf])
+    out = extend_arrival(fuel, arrival, t_end=1.0, speed=1.0)
+    assert out[0] == 0.0
+    assert out[1] == pytest.approx(2.0)        # 0 + 2 / 1
+    assert out[2] == pytest.approx(1.0)        # 0 + 0.5 / 1 = 0.5, but not reached by t_end = 1
+    assert np.isinf(out[3])                    # not next to a reached vertex
+    assert np.array_equal(extend_arrival(fuel, arrival, 1.0, 0.0), arrival)   # no spread: unchanged

@@ -151,8 +151,11 @@ def _split(inputs: SimInputs, surface_results) -> tuple[list[tuple[int, FuelMesh
     for i, fuel in enumerate(inputs.fuels):
         res = None if surface_results is None else surface_results.get(fuel.path)
         if res is not None and inputs.settings.spread_speed > 0:
-            arrival = np.asarray(res.arrival_time, dtype=np.float64)
-            spread.append((i, getattr(res, "fuel", fuel) or fuel, arrival))
+            fuel = getattr(res, "fuel", fuel) or fuel
+            arrival = planting.extend_arrival(fuel, np.asarray(res.arrival_time, dtype=np.float64),
+                                              float(inputs.clock.seconds[-1]),
+                                              inputs.settings.spread_speed)
+            spread.append((i, fuel, arrival))
         else:
             candle.append((i, fuel))
     known = {f.path for f in inputs.fuels} | {v.path for v in inputs.volumes}

@@ -77,6 +77,35 @@ def surface_points(fuel: FuelMesh, face: np.ndarray, bary: np.ndarray) -> np.nda
     return np.einsum("nk,nkd->nd", bary, tri)
 
 
+def extend_arrival(fuel: FuelMesh, arrival: np.ndarray, t_end: float, speed: float) -> np.ndarray:
+    """Arrival times with the never-reached rim filled in, for interpolation inside faces.
+
+    ``arrival`` is the solver's final field (seconds, inf = not reached by the
+    end of the run, ``t_end``). A face with one reached and one unreached vertex
+    holds part of the burning region, but barycentric interpolation with an inf
+    corner would exclude the whole face, so flames would lag a full face behind
+    the front. Each unreached vertex next to a reached one gets the arrival the
+    front would have there at ``speed`` (stage units/s): min over reached edge
+    neighbours u of a_u + |p_v − p_u| / speed, but never before ``t_end`` (it
+    was not reached in the run: blocked, or not yet). Other vertices keep inf.
+    """
+    arrival = np.asarray(arrival, dtype=np.float64)
+    if speed <= 0 or np.all(np.isfinite(arrival)) or not np.any(np.isfinite(arrival)):
+        return arrival.copy()
+    e = fuel.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    e = np.concatenate([e, e[:, ::-1]])                   # both directions: u -> v
+    u, v = e[:, 0], e[:, 1]
+    keep = np.isfinite(arrival[u]) & np.isinf(arrival[v])
+    u, v = u[keep], v[keep]
+    est = arrival[u] + np.linalg.norm(fuel.points[v] - fuel.points[u], axis=1) / speed
+    out = arrival.copy()
+    filled = np.full(arrival.shape, np.inf)
+    np.minimum.at(filled, v, est)
+    rim = np.isfinite(filled)
+    out[rim] = np.maximum(filled[rim], t_end)
+    return out
+
+
 def is_burning(arrival_at: np.ndarray, t: np.ndarray | float, burn_duration: float) -> np.ndarray:
     """arrival ≤ t < arrival + burn_duration (inf arrival: never)."""
     a = np.asarray(arrival_at, dtype=np.float64)
