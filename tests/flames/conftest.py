@@ -1,70 +1,10 @@
-"""Shared builders for the flames tests: meshes, stages, surface results."""
+"""Fixtures of the flames tests (helpers live in flames_helpers.py)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import numpy as np
 import pytest
 import trimesh
 
-from usdfire.model import FuelMesh, Ignition, Settings, SimInputs, StageInfo, WindBasis
-
-
-@dataclass
-class SurfaceResultStub:
-    """What usdfire.surface.pipeline.simulate returns per fuel (the fields flames read)."""
-
-    fuel: FuelMesh
-    arrival_time: np.ndarray
-
-
-def fuel_from(mesh: trimesh.Trimesh, path="/World/Fuel", burn=4.0, density=None,
-              combustible=True) -> FuelMesh:
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    d = np.ones(len(v)) if density is None else np.asarray(density, dtype=np.float64)
-    return FuelMesh(path, path.rsplit("/", 1)[-1], v, np.asarray(mesh.faces, np.int64), d,
-                    np.ones(len(v)), burn, combustible)
-
-
-def plane_mesh(size=1.0, n=20, up="Z") -> trimesh.Trimesh:
-    """Flat square [0,size]^2 triangulated n x n, normal along the up axis."""
-    xs = np.linspace(0.0, size, n + 1)
-    X, Y = np.meshgrid(xs, xs, indexing="ij")
-    pts = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
-    if up == "Y":
-        pts = pts[:, [0, 2, 1]]
-    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-    return trimesh.Trimesh(pts, faces, process=False)
-
-
-def stage(up="Z", start=0.0, end=24.0, fps=24.0) -> StageInfo:
-    return StageInfo("", "World", up, 1.0, fps, start, end)
-
-
-def settings(start=0.0, end=24.0, fps=24.0, **kw) -> Settings:
-    return Settings("/World/Fire", start, end, fps, **kw)
-
-
-def wind(kind="uniform", direction=(1.0, 0.0, 0.0), speed=1.0, origin=(0.0, 0.0, 0.0),
-         radius=0.0, frequency=1.0, seed=0, path="/World/Wind", **kw) -> WindBasis:
-    d = np.asarray(direction, dtype=np.float64)
-    return WindBasis(path, kind, np.asarray(origin, dtype=np.float64), d / np.linalg.norm(d),
-                     np.zeros(1), np.array([float(speed)]), radius, frequency, seed, **kw)
-
-
-def inputs(fuels, winds=(), ignitions=(), up="Z", **kw) -> SimInputs:
-    s = settings(**kw)
-    st = stage(up, s.start_time_code, s.end_time_code, s.time_codes_per_second)
-    return SimInputs(st, s, list(fuels), [], list(ignitions), list(winds))
-
-
-def ignition(fuel: FuelMesh, point, time=0.0, path="/World/Ignite") -> Ignition:
-    mesh = trimesh.Trimesh(fuel.points, fuel.faces, process=False)
-    p = np.asarray(point, dtype=np.float64).reshape(-1, 3)
-    sp, _, f = trimesh.proximity.closest_point(mesh, p)
-    return Ignition(path, fuel.path, p, sp, np.asarray(f, np.int64), time)
+from flames_helpers import fuel_from
 
 
 @pytest.fixture

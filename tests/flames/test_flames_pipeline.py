@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import SurfaceResultStub, fuel_from, ignition, inputs, plane_mesh, wind
+from flames_helpers import SurfaceResultStub, fuel_from, ignition, inputs, plane_mesh, wind
 from usdfire.flames.lifecycle import VARIATION
 from usdfire.flames.pipeline import simulate
 from usdfire.flames.planting import barycentric_of, interpolate, is_burning

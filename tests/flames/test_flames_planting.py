@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import fuel_from, ignition, plane_mesh
+from flames_helpers import fuel_from, ignition, plane_mesh
 from usdfire.flames.planting import (candle_roots, expected_births, interpolate, is_burning,
                                      plant_births, surface_points)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import inputs, wind
+from flames_helpers import inputs, wind
 from usdfire.flames.skeleton import build_skeletons, drift, taper_widths
 from usdfire.flames.wind import flame_wind, up_direction
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import RegularGridInterpolator
 
-from conftest import inputs, wind
+from flames_helpers import inputs, wind
 from usdfire.flames.wind import default_buoyancy, evaluate_basis, flame_wind
 
 
