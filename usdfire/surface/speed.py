@@ -9,8 +9,8 @@ surface (unit tangent ``n``); this module gives its speed |v| (stage units/s):
 * ``s0``   -- ``fire:spread:speed`` (base speed on flat, level fuel with rho = O = 1),
   stage units / s (converted from m/s);
 * ``rho``  -- fuel density ``primvars:fire:fuelDensity`` (>= 0) and ``O`` the oxygen
-  factor ``primvars:fire:oxygen`` (>= 0), interpolated barycentrically at the vertex;
-  rho = 0 stops the front there;
+  factor ``primvars:fire:oxygen`` (>= 0); F = rho * O is formed at the mesh vertices
+  and interpolated barycentrically at the front vertex; rho = 0 stops the front there;
 * ``w``    -- the user wind V(x, t) at the vertex (stage units / s), ``w . n`` its
   component along the outward front normal in the surface; ``U_ref`` = 1 m/s in
   stage units (so the factor is e^{k_w} at a 1 m/s tail wind, e^{-k_w} head wind);
