@@ -17,7 +17,7 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import sparse
@@ -51,6 +51,18 @@ class MeshTopology:
     border_face: np.ndarray  #: (V,) face holding the border edge leaving each vertex, -1
     vertex_face: np.ndarray  #: (V,) one non-degenerate face touching each vertex, -1 if none
     h_median: float
+    #: derived in __post_init__ (for the face walk and the stamping):
+    gref: np.ndarray = field(init=False, repr=False)    #: (F, 3) grad[f, j] . V[f, j+1]
+    opp: np.ndarray = field(init=False, repr=False)     #: (F, 3) vertex opposite edge j in adj[f, j], -1
+    inward: np.ndarray = field(init=False, repr=False)  #: (F, 3, 3) unit grad (into the face from edge j)
+
+    def __post_init__(self):
+        ref = self.corners[:, [1, 2, 0], :]
+        self.gref = np.einsum("fij,fij->fi", self.grad, ref)
+        g, k = self.adj, self.adj_edge
+        self.opp = np.where(g >= 0, self.tri[np.maximum(g, 0), np.maximum(k, 0)], -1)
+        n = np.linalg.norm(self.grad, axis=2, keepdims=True)
+        self.inward = np.divide(self.grad, n, out=np.zeros_like(self.grad), where=n > 1e-300)
 
     @property
     def n_faces(self) -> int:
@@ -62,9 +74,8 @@ class MeshTopology:
 
     def barycentric(self, face: np.ndarray, x: np.ndarray) -> np.ndarray:
         """(N, 3) barycentric coordinates of points ``x`` (N, 3) in faces ``face`` (N,)."""
-        g = self.grad[face]
-        ref = self.corners[face][:, [1, 2, 0], :]
-        return np.einsum("nij,nij->ni", g, x[:, None, :] - ref)
+        g = np.take(self.grad, face, axis=0)
+        return np.einsum("nij,nj->ni", g, x) - np.take(self.gref, face, axis=0)
 
 
 def _face_geometry(points: np.ndarray, tri: np.ndarray):

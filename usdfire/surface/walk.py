@@ -51,7 +51,7 @@ def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np
     """
     nf, ng = topo.normal[f], topo.normal[g]
     dp, ln = _unit(np.cross(np.cross(nf, d), ng))
-    inward = _unit(topo.grad[g, k])[0]                 # points from the edge into g
+    inward = topo.inward[g, k]                         # points from the edge into g
     enters = (ln > 1e-6) & (np.sum(dp * inward, axis=1) > 1e-9)
     if not np.all(enters):
         bad = ~enters
@@ -79,24 +79,33 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
     status = np.zeros(n, dtype=np.int8)
     entry = np.full(n, -1, dtype=np.int64)
     active = np.nonzero(rem > 0)[0]
-    for _ in range(max_crossings):
+    grad, gref = topo.grad, topo.gref
+    for it in range(max_crossings):
         if active.size == 0:
             break
-        f = face[active]
-        x = pos[active]
-        dv = d[active]
-        r = rem[active]
-        g = topo.grad[f]                                        # (n, 3, 3)
-        ref = topo.corners[f][:, [1, 2, 0], :]
-        lam = np.einsum("nij,nij->ni", g, x[:, None, :] - ref)
+        if it == 0 and active.size == n:
+            # views of the state: every row is read (finishing / crossing rows are
+            # disjoint) before it is written below
+            f, x, dv, r, ent = face, pos, d, rem, entry
+        else:
+            f = face[active]
+            x = pos[active]
+            dv = d[active]
+            r = rem[active]
+            ent = entry[active]
+        g = np.take(grad, f, axis=0)                            # (n, 3, 3)
+        lam = np.einsum("nij,nj->ni", g, x)
+        lam -= np.take(gref, f, axis=0)
         rate = np.einsum("nij,nj->ni", g, dv)
+        np.maximum(lam, 0.0, out=lam)
+        neg = rate < -1e-15
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(rate < -1e-15, np.maximum(lam, 0.0) / -rate, np.inf)
-        ent = entry[active]
-        has_ent = ent >= 0
-        t[np.nonzero(has_ent)[0], ent[has_ent]] = np.inf
+            t = np.where(neg, lam / -rate, np.inf)
+        if it > 0:
+            has_ent = np.nonzero(ent >= 0)[0]
+            t[has_ent, ent[has_ent]] = np.inf
         j = np.argmin(t, axis=1)
-        tj = t[np.arange(active.size), j]
+        tj = np.take_along_axis(t, j[:, None], axis=1)[:, 0]
         inside = tj >= r
         # points that finish inside their face
         fin = active[inside]
