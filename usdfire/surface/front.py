@@ -52,6 +52,15 @@ def _unit(v):
     return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-300)
 
 
+def _cross(a, b):
+    """Row-wise cross product of (N, 3) arrays (cheaper than np.cross for many rows)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 class FrontSolver:
     """Front state on one mesh plus the arrival-time field on its vertices."""
 
@@ -70,6 +79,8 @@ class FrontSolver:
         self.loop = np.zeros(0, dtype=np.int64)
         self.vertex_steps = 0
         self.repairs = 0
+        self._links_cache = None      #: (loop array, prv, nxt)
+        self._ns_cache = None         #: (t, pos, face, dirv, pinned, loop, nrm, s) of max_dt()
         # undirected vertex graph, for filling single unreached vertices inside burnt ground
         e = topo.edges
         self._vnbr = sparse.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]],
@@ -84,16 +95,20 @@ class FrontSolver:
     def _links(self):
         """prev/next index of every vertex inside its (closed) polyline."""
         n = self.n
+        c = self._links_cache
+        if c is not None and c[0] is self.loop and len(c[1]) == n:
+            return c[1], c[2]
         if n == 0:
             z = np.zeros(0, dtype=np.int64)
             return z, z
-        idx = np.arange(n)
-        brk = np.r_[True, self.loop[1:] != self.loop[:-1]]
-        start = np.maximum.accumulate(np.where(brk, idx, 0))
-        end_mark = np.r_[self.loop[1:] != self.loop[:-1], True]
-        end = np.minimum.accumulate(np.where(end_mark, idx, n)[::-1])[::-1]
-        nxt = np.where(end_mark, start, idx + 1)
-        prv = np.where(brk, end, idx - 1)
+        cut = np.flatnonzero(self.loop[1:] != self.loop[:-1]) + 1
+        starts = np.r_[0, cut]
+        ends = np.r_[cut - 1, n - 1]
+        nxt = np.arange(1, n + 1)
+        nxt[ends] = starts
+        prv = np.arange(-1, n - 1)
+        prv[starts] = ends
+        self._links_cache = (self.loop, prv, nxt)
         return prv, nxt
 
     def _take(self, keep: np.ndarray) -> None:
@@ -124,11 +139,18 @@ class FrontSolver:
     def normals(self) -> np.ndarray:
         """Outward unit normals in the surface at every front vertex."""
         prv, nxt = self._links()
-        tau = self.pos[nxt] - self.pos[prv]
-        tf = project_to_face(self.topo, self.face, tau)
-        nrm = _unit(np.cross(tf, self.topo.normal[self.face]))
-        bad = np.linalg.norm(nrm, axis=1) < 0.5
-        nrm[bad] = self.dirv[bad]
+        pos = self.pos
+        tau = np.take(pos, nxt, axis=0)
+        tau -= np.take(pos, prv, axis=0)
+        fn = np.take(self.topo.normal, self.face, axis=0)
+        tau -= np.einsum("ij,ij->i", tau, fn)[:, None] * fn        # in the face's plane
+        c = _cross(tau, fn)                                        # |c| = |tau in plane|
+        ln = np.sqrt(np.einsum("ij,ij->i", c, c))
+        bad = ln <= 1e-300
+        ln[bad] = 1.0
+        nrm = c / ln[:, None]
+        if bad.any():
+            nrm[bad] = self.dirv[bad]
         return nrm
 
     def speeds(self, nrm: np.ndarray) -> np.ndarray:
@@ -140,11 +162,22 @@ class FrontSolver:
         s[self.pinned] = 0.0
         return s
 
+    def _normals_speeds(self):
+        """(normals, speeds) of the current state, computed once per state (max_dt + step)."""
+        c = self._ns_cache
+        if (c is not None and c[0] == self.t and c[1] is self.pos and c[2] is self.face
+                and c[3] is self.dirv and c[4] is self.pinned and c[5] is self.loop):
+            return c[6], c[7]
+        nrm = self.normals()
+        s = self.speeds(nrm)
+        self._ns_cache = (self.t, self.pos, self.face, self.dirv, self.pinned, self.loop, nrm, s)
+        return nrm, s
+
     def max_dt(self) -> float:
         """Largest stable sub-step: no vertex moves more than CFL * h of its face."""
         if self.n == 0:
             return np.inf
-        s = self.speeds(self.normals())
+        _, s = self._normals_speeds()
         rate = s / self.topo.h[self.face]
         m = float(rate.max()) if rate.size else 0.0
         return CFL / m if m > 0 else np.inf
@@ -205,8 +238,8 @@ class FrontSolver:
         if self.n == 0 or dt <= 0:
             self.t += max(dt, 0.0)
             return
-        nrm = self.normals()
-        s = self.speeds(nrm)
+        nrm, s = self._normals_speeds()
+        self._ns_cache = None          # the state is changed in place below
         mv = np.nonzero(~self.pinned & (s > 0))[0]
         self.dirv[~self.pinned] = nrm[~self.pinned]
         if mv.size:
@@ -232,24 +265,25 @@ class FrontSolver:
         topo = self.topo
         f = self.face[idx]
         cand = np.empty((idx.size, 6), dtype=np.int64)
-        cand[:, :3] = topo.tri[f]
-        g = topo.adj[f]
-        k = topo.adj_edge[f]
-        opp = topo.tri[np.maximum(g, 0), np.maximum(k, 0)]
-        cand[:, 3:] = np.where(g >= 0, opp, -1)
-        owner = np.repeat(np.arange(idx.size), 6)
+        cand[:, :3] = np.take(topo.tri, f, axis=0)
+        cand[:, 3:] = np.take(topo.opp, f, axis=0)
         v = cand.ravel()
         ok = v >= 0
-        ok[ok] = ~np.isfinite(self.arrival[v[ok]])
-        v, owner = v[ok], owner[ok]
-        if v.size == 0:
+        ok[ok] = np.isinf(self.arrival[v[ok]])
+        sel = np.flatnonzero(ok)
+        if sel.size == 0:
             return
-        rel = topo.points[v] - p[owner]
+        v = v[sel]
+        owner = sel // 6
+        rel = np.take(topo.points, v, axis=0)
+        rel -= np.take(p, owner, axis=0)
         r = np.einsum("ij,ij->i", rel, rel)
+        # the nearest moved vertex of each candidate (ties: any of them)
         order = np.lexsort((r, v))
-        v, owner, rel = v[order], owner[order], rel[order]
+        v = v[order]
         first = np.r_[True, v[1:] != v[:-1]]
-        v, owner, rel = v[first], owner[first], rel[first]
+        keep = order[first]
+        v, owner, rel = v[first], owner[keep], rel[keep]
         dsg = np.einsum("ij,ij->i", rel, self.dirv[idx[owner]])
         inside = dsg < 0
         if not inside.any():
@@ -384,13 +418,23 @@ class FrontSolver:
             f2, p2, _, st, _ = walk(topo, self.face[i], self.pos[i], dvec, 0.5 * ln[i])
             d2 = _unit(self.dirv[i] + self.dirv[nxt[i]])
             pin2 = (self.pinned[i] & self.pinned[nxt[i]]) | (st == BORDER)
-            key = np.r_[2 * np.arange(self.n), 2 * i + 1]
-            order = np.argsort(key, kind="stable")
-            self.pos = np.vstack([self.pos, p2])[order]
-            self.face = np.r_[self.face, f2][order]
-            self.dirv = np.vstack([self.dirv, d2])[order]
-            self.pinned = np.r_[self.pinned, pin2][order]
-            self.loop = np.r_[self.loop, self.loop[i]][order]
+            # new vertex after each i (i ascending): it lands at i + 1 + rank
+            new_at = i + 1 + np.arange(i.size)
+            is_new = np.zeros(self.n + i.size, dtype=bool)
+            is_new[new_at] = True
+            old_at = np.flatnonzero(~is_new)
+
+            def merged(a, b):
+                out = np.empty((a.shape[0] + b.shape[0],) + a.shape[1:], dtype=a.dtype)
+                out[old_at] = a
+                out[new_at] = b
+                return out
+            loop_i = self.loop[i]
+            self.pos = merged(self.pos, p2)
+            self.face = merged(self.face, f2)
+            self.dirv = merged(self.dirv, d2)
+            self.pinned = merged(self.pinned, pin2)
+            self.loop = merged(self.loop, loop_i)
         for _ in range(2):
             if self.n == 0:
                 return
