@@ -42,6 +42,7 @@ from usdfire.surface.walk import BORDER, project_to_face, walk
 SPACING_MAX = 0.4   #: insert a vertex where a segment is longer than this * h
 SPACING_MIN = 0.1   #: remove a vertex where a segment is shorter than this * h
 KILL_MARGIN = 0.5   #: a vertex dies this many edge lengths (h) inside burnt ground
+LOCAL_REPAIR_RINGS = 3  #: repair marches faces this many rings around the touched polylines
 CFL = 0.3           #: a vertex moves at most CFL * h per sub-step
 SEED_VERTICES = 16  #: vertices of the initial circle around a seed
 SEED_RADIUS = 0.25  #: initial circle radius (largest direction), times the seed face's h
@@ -79,6 +80,7 @@ class FrontSolver:
         self.loop = np.zeros(0, dtype=np.int64)
         self.vertex_steps = 0
         self.repairs = 0
+        self.full_repairs = 0         #: repairs that fell back to the whole-mesh isoline
         self._links_cache = None      #: (loop array, prv, nxt)
         self._ns_cache = None         #: (t, pos, face, dirv, pinned, loop, nrm, s) of max_dt()
         # undirected vertex graph, for filling single unreached vertices inside burnt ground
@@ -86,6 +88,7 @@ class FrontSolver:
         self._vnbr = sparse.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]],
                                         np.r_[e[:, 1], e[:, 0]])),
                                        shape=(topo.n_vertices,) * 2).tocsr()
+        self._vdeg = np.diff(self._vnbr.indptr)       # one-ring size (edges are unique)
 
     # ------------------------------------------------------------------ layout
     @property
@@ -320,7 +323,7 @@ class FrontSolver:
         if not unr.any():
             return
         reached = np.isfinite(self.arrival).astype(np.float64)
-        deg = np.asarray(self._vnbr.sum(axis=1)).ravel()
+        deg = self._vdeg
         nreach = self._vnbr @ reached
         cand = np.nonzero(unr & (deg > 0) & (nreach == deg))[0]
         if cand.size == 0:
@@ -364,7 +367,22 @@ class FrontSolver:
         self._take(alive)
         tmask_v = tmask_v[alive]
         self.fill_holes()
-        chains = extract_isoline(topo, self.arrival, self.t, self.pos)
+        chains = None
+        if LOCAL_REPAIR_RINGS > 0:
+            # march only the faces within a few rings of the touched polylines; a chain
+            # of theirs cut by the band's edge (a merge reaching further) -> whole mesh
+            band = self._dilate(near_t, LOCAL_REPAIR_RINGS)
+            band_f = np.flatnonzero(band)
+            near_band = self._dilate(band, 1)
+            fsel = near_band[self.face]
+            chains = extract_isoline(topo, self.arrival, self.t, self.pos[fsel], faces=band_f)
+            if any(c.get("broken") and near_t[c["face"][c["face"] >= 0]].any() for c in chains):
+                chains = None
+            else:
+                chains = [c for c in chains if not c.get("broken")]
+        if chains is None:
+            self.full_repairs += 1
+            chains = extract_isoline(topo, self.arrival, self.t, self.pos)
         kept = []
         chain_faces = np.zeros(topo.n_faces, dtype=bool)
         for c in chains:
@@ -399,6 +417,15 @@ class FrontSolver:
             zero = np.linalg.norm(self.dirv, axis=1) < 0.5
             self.dirv[zero] = nrm[zero]
         self.resample()
+
+    def _dilate(self, mask: np.ndarray, rings: int) -> np.ndarray:
+        """Face mask grown by ``rings`` rings of edge neighbours."""
+        adj = self.topo.adj
+        m = mask.copy()
+        for _ in range(rings):
+            nb = adj[np.flatnonzero(m)].ravel()
+            m[nb[nb >= 0]] = True
+        return m
 
     # ---------------------------------------------------------------- resample
     def resample(self, passes: int = 3) -> None:
@@ -472,7 +499,7 @@ def _list_rank(nxt: np.ndarray) -> np.ndarray:
 
 
 def extract_isoline(topo: MeshTopology, arrival: np.ndarray, now: float,
-                    front_pos: np.ndarray) -> list[dict]:
+                    front_pos: np.ndarray, faces: np.ndarray | None = None) -> list[dict]:
     """Closed boundary polylines of the reached region {arrival <= now} (marching triangles).
 
     The crossing on an edge between a reached vertex u and an unreached one w sits at
@@ -480,16 +507,31 @@ def extract_isoline(topo: MeshTopology, arrival: np.ndarray, now: float,
     ``front_pos`` (the explicit front, the best estimate of where it is now).
     Chains that end on open borders are closed along the border through the reached
     border vertices (those are pinned). Returns dicts with ``pos``, ``face``, ``pinned``.
+
+    ``faces`` (optional, face ids) restricts the marching to those faces (a local
+    repair); a chain cut where the subset ends (an end on an edge that is not an
+    open border) is returned with ``broken=True`` and not closed.
     """
-    inside = np.isfinite(arrival) & (arrival <= now)
-    tri = topo.tri
-    ins = inside[tri]
-    cnt = ins.sum(axis=1)
-    mf = np.nonzero((cnt == 1) | (cnt == 2))[0]
+    if faces is None:
+        inside = np.isfinite(arrival) & (arrival <= now)
+        ins = inside[topo.tri]
+        cnt = ins.sum(axis=1)
+        mf = np.nonzero((cnt == 1) | (cnt == 2))[0]
+    else:
+        inside = arrival <= now                  # (inf compares False)
+        ins = inside[topo.tri[faces]]
+        cnt = ins.sum(axis=1)
+        sub = np.nonzero((cnt == 1) | (cnt == 2))[0]
+        mf = faces[sub]
+        ins, cnt = ins[sub], cnt[sub]
     if mf.size == 0:
         return []
-    insm = ins[mf]
-    single = cnt[mf] == 1
+    if faces is None:
+        insm = ins[mf]
+        cnt = cnt[mf]
+    else:
+        insm = ins
+    single = cnt == 1
     k = np.where(single, np.argmax(insm, axis=1), np.argmin(insm, axis=1))
     start_loc = np.where(single, (k + 2) % 3, (k + 1) % 3)
     end_loc = np.where(single, (k + 1) % 3, (k + 2) % 3)
@@ -509,8 +551,9 @@ def extract_isoline(topo: MeshTopology, arrival: np.ndarray, now: float,
     else:
         lam = np.full(u.size, 0.5)
     cpos = topo.points[u] + lam[:, None] * (topo.points[w] - topo.points[u])
-    epos = np.full((topo.edges.shape[0], 3), np.nan)
-    epos[cross_edges] = cpos
+
+    def epos(eids):
+        return cpos[np.searchsorted(cross_edges, eids)]
     # successor of each segment: the segment starting on its end edge
     order = np.argsort(s_edge, kind="stable")
     ss = s_edge[order]
@@ -553,18 +596,30 @@ def extract_isoline(topo: MeshTopology, arrival: np.ndarray, now: float,
         c = comp[segs[0]]
         if segs.size == 0:
             continue
-        pos = epos[s_edge[segs]]
+        pos = epos(s_edge[segs])
         face = vface[segs]
         if comp_open[c]:
             last = segs[-1]
             efc = topo.edge_face[e_edge[last]]
-            pos = np.vstack([pos, epos[e_edge[last]]])
+            pos = np.vstack([pos, epos(e_edge[last:last + 1])])
             face = np.r_[face, efc if topo.degenerate[seg_face[last]] else seg_face[last]]
+            if faces is not None and not (_on_border(topo, s_edge[segs[0]])
+                                          and _on_border(topo, e_edge[last])):
+                out.append(dict(pos=pos, face=face, pinned=np.zeros(len(face), dtype=bool),
+                                broken=True))
+                continue
             out_open.append(dict(pos=pos, face=face, start=s_edge[segs[0]], end=e_edge[last]))
         else:
             out.append(dict(pos=pos, face=face, pinned=np.zeros(len(face), dtype=bool)))
     out.extend(_close_along_border(topo, inside, out_open))
-    return [c for c in out if len(c["face"]) >= 3 and np.all(c["face"] >= 0)]
+    return [c for c in out if (faces is not None and c.get("broken"))
+            or (len(c["face"]) >= 3 and np.all(c["face"] >= 0))]
+
+
+def _on_border(topo: MeshTopology, eid) -> bool:
+    """Whether undirected edge ``eid`` lies on the open border."""
+    a, b = topo.edges[int(eid)]
+    return bool(topo.border_next[a] == b or topo.border_next[b] == a)
 
 
 def _close_along_border(topo: MeshTopology, inside: np.ndarray, chains: list[dict]) -> list[dict]:
@@ -582,6 +637,7 @@ def _close_along_border(topo: MeshTopology, inside: np.ndarray, chains: list[dic
         if used[i0]:
             continue
         pos_parts, face_parts, pin_parts = [], [], []
+        broken = False
         i = i0
         while True:
             used[i] = True
@@ -614,6 +670,7 @@ def _close_along_border(topo: MeshTopology, inside: np.ndarray, chains: list[dic
                 if eid >= keys.size or keys[eid] != lo * nv_total + hi:
                     eid = -1
                 nxt_chain = by_start.get(eid, -1)
+                broken = eid >= 0 and nxt_chain < 0      # its chain lies outside a subset
                 break
             if bp:
                 pos_parts.append(np.asarray(bp))
@@ -623,5 +680,5 @@ def _close_along_border(topo: MeshTopology, inside: np.ndarray, chains: list[dic
                 break
             i = nxt_chain
         result.append(dict(pos=np.vstack(pos_parts), face=np.concatenate(face_parts),
-                           pinned=np.concatenate(pin_parts)))
+                           pinned=np.concatenate(pin_parts), broken=broken))
     return result
