@@ -106,21 +106,22 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
             t[has_ent, ent[has_ent]] = np.inf
         j = np.argmin(t, axis=1)
         tj = np.take_along_axis(t, j[:, None], axis=1)[:, 0]
-        inside = tj >= r
-        # points that finish inside their face
-        fin = active[inside]
-        pos[fin] = x[inside] + dv[inside] * r[inside, None]
-        rem[fin] = 0.0
+        # every point goes min(t_edge, remaining): to its end point or to the edge
+        tt = np.minimum(tj, r)
+        xe = dv * tt[:, None]
+        xe += x
+        rnew = r - tt                                            # exactly 0 when finishing
+        cr = np.flatnonzero(tj < r)
+        pos[active] = xe
+        rem[active] = rnew
         # points that reach an edge
-        cr = ~inside
         idx = active[cr]
         if idx.size == 0:
             active = idx
             break
-        fj, jj, tt = f[cr], j[cr], tj[cr]
-        xe = x[cr] + dv[cr] * tt[:, None]
-        rem[idx] = r[cr] - tt
-        pos[idx] = xe
+        fj, jj = f[cr], j[cr]
+        xe = xe[cr]
+        dcr = dv[cr]
         nb = topo.adj[fj, jj]
         k = topo.adj_edge[fj, jj]
         # step over degenerate faces: leave through the other edge the point lies on
@@ -151,7 +152,7 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
         if gi.size:
             ng, kg = nb[go], k[go]
             edge_vec = topo.corners[ng, _PREV[kg]] - topo.corners[ng, _NEXT[kg]]
-            d[gi] = cross_edge_direction(topo, fj[go], ng, kg, dv[cr][go], edge_vec)
+            d[gi] = cross_edge_direction(topo, fj[go], ng, kg, dcr[go], edge_vec)
             face[gi] = ng
             entry[gi] = kg
         active = gi[rem[gi] > 0]
