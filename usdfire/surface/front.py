@@ -69,6 +69,9 @@ class FrontSolver:
                  t0: float = 0.0):
         self.topo = topo
         self.fuel = np.asarray(vertex_fuel, dtype=np.float64)   #: F = rho * O per vertex
+        # uniform fuel (the common case): F at a front vertex needs no interpolation
+        self._fuel_uniform = (float(self.fuel[0]) if self.fuel.size and
+                              np.all(self.fuel == self.fuel[0]) else None)
         self.speed_model = speed
         self.t = float(t0)
         self.arrival = np.full(topo.n_vertices, np.inf)
@@ -160,7 +163,10 @@ class FrontSolver:
         """|v| (stage units/s) of every front vertex; 0 for pinned ones."""
         if self.n == 0:
             return np.zeros(0)
-        fuel = fuel_term_at(self.topo, self.fuel, self.face, self.pos)
+        if self._fuel_uniform is not None:
+            fuel = np.full(self.n, self._fuel_uniform)
+        else:
+            fuel = fuel_term_at(self.topo, self.fuel, self.face, self.pos)
         s = self.speed_model.speed(fuel, self.pos, nrm, self.t)
         s[self.pinned] = 0.0
         return s
