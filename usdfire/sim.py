@@ -16,7 +16,45 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm import tqdm
+
 from usdfire.model import OutputSink, SimInputs
+
+
+class _FrameProgress:
+    """An :class:`OutputSink` pass-through that advances a progress bar per new frame written."""
+
+    def __init__(self, sink: OutputSink, desc: str, total: int, enabled: bool):
+        self._sink = sink
+        self._bar = tqdm(total=total, desc=desc, unit="frame", disable=not enabled, leave=False)
+        self._seen: set[float] = set()
+
+    def _tick(self, time) -> None:
+        if time is not None and float(time) not in self._seen:
+            self._seen.add(float(time))
+            self._bar.update(1)
+
+    def curves(self, path, time, *args, **kw):
+        self._sink.curves(path, time, *args, **kw)
+        self._tick(time)
+
+    def points(self, path, time, *args, **kw):
+        self._sink.points(path, time, *args, **kw)
+        self._tick(time)
+
+    def volume(self, path, time, *args, **kw):
+        self._sink.volume(path, time, *args, **kw)
+        self._tick(time)
+
+    def mesh(self, path, time, *args, **kw):
+        self._sink.mesh(path, time, *args, **kw)
+        self._tick(time)
+
+    def vertex_primvar(self, *args, **kw):
+        self._sink.vertex_primvar(*args, **kw)
+
+    def close(self) -> None:
+        self._bar.close()
 
 
 @dataclass
@@ -36,13 +74,19 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
     """Run every enabled solver on ``inputs``, pushing results into ``sink``."""
     report = RunReport()
     s = inputs.settings
+    n_frames = len(inputs.clock.codes)
+
+    def bar(desc: str) -> _FrameProgress:
+        return _FrameProgress(sink, desc, n_frames, progress)
 
     surface_results = {}
     if inputs.fuels:
         from usdfire.surface.pipeline import simulate as simulate_surface
 
         t0 = time.perf_counter()
-        surface_results = simulate_surface(inputs, sink)
+        pb = bar("fronts")
+        surface_results = simulate_surface(inputs, pb)
+        pb.close()
         report.seconds["surface fronts"] = time.perf_counter() - t0
         report.counts["surface fuels"] = len(surface_results)
 
@@ -51,8 +95,10 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         from usdfire.flames.pipeline import simulate as simulate_flames
 
         t0 = time.perf_counter()
-        flames = simulate_flames(inputs, surface_results or None, sink,
+        pb = bar("flames")
+        flames = simulate_flames(inputs, surface_results or None, pb,
                                  buoyancy=s.flames_buoyancy or None)
+        pb.close()
         report.seconds["flames"] = time.perf_counter() - t0
 
     voxel = None
@@ -60,7 +106,9 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         from usdfire.voxel.pipeline import simulate as simulate_voxel
 
         t0 = time.perf_counter()
-        voxel = simulate_voxel(inputs, sink)
+        pb = bar("voxel fire")
+        voxel = simulate_voxel(inputs, pb)
+        pb.close()
         report.seconds["voxel fire"] = time.perf_counter() - t0
         report.counts["voxel fuels"] = len(inputs.volumes)
 
@@ -69,7 +117,9 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         from usdfire.sources import fire_emitters
 
         t0 = time.perf_counter()
-        simulate_fluid(inputs, sink, fire_emitters(inputs, surface_results, flames, voxel))
+        pb = bar("smoke")
+        simulate_fluid(inputs, pb, fire_emitters(inputs, surface_results, flames, voxel))
+        pb.close()
         report.seconds["stable fluids"] = time.perf_counter() - t0
     return report
 
