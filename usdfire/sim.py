@@ -76,51 +76,43 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
     s = inputs.settings
     n_frames = len(inputs.clock.codes)
 
-    def bar(desc: str) -> _FrameProgress:
-        return _FrameProgress(sink, desc, n_frames, progress)
+    def solve(label: str, fn):
+        """Run ``fn(sink)`` behind a progress bar and time it as ``label``."""
+        bar = _FrameProgress(sink, label, n_frames, progress)
+        t0 = time.perf_counter()
+        try:
+            return fn(bar)
+        finally:
+            bar.close()
+            report.seconds[label] = time.perf_counter() - t0
 
     surface_results = {}
     if inputs.fuels:
         from usdfire.surface.pipeline import simulate as simulate_surface
 
-        t0 = time.perf_counter()
-        pb = bar("fronts")
-        surface_results = simulate_surface(inputs, pb)
-        pb.close()
-        report.seconds["surface fronts"] = time.perf_counter() - t0
+        surface_results = solve("surface fronts", lambda out: simulate_surface(inputs, out))
         report.counts["surface fuels"] = len(surface_results)
 
     flames = None
     if s.flames_enabled and inputs.fuels:      # flames grow on surface fuels (voxel fuels emit particles)
         from usdfire.flames.pipeline import simulate as simulate_flames
 
-        t0 = time.perf_counter()
-        pb = bar("flames")
-        flames = simulate_flames(inputs, surface_results or None, pb,
-                                 buoyancy=s.flames_buoyancy or None)
-        pb.close()
-        report.seconds["flames"] = time.perf_counter() - t0
+        flames = solve("flames", lambda out: simulate_flames(
+            inputs, surface_results or None, out, buoyancy=s.flames_buoyancy or None))
 
     voxel = None
     if inputs.volumes:
         from usdfire.voxel.pipeline import simulate as simulate_voxel
 
-        t0 = time.perf_counter()
-        pb = bar("voxel fire")
-        voxel = simulate_voxel(inputs, pb)
-        pb.close()
-        report.seconds["voxel fire"] = time.perf_counter() - t0
+        voxel = solve("voxel fire", lambda out: simulate_voxel(inputs, out))
         report.counts["voxel fuels"] = len(inputs.volumes)
 
     if s.fluid_enabled:
         from usdfire.fluid.pipeline import simulate as simulate_fluid
         from usdfire.sources import fire_emitters
 
-        t0 = time.perf_counter()
-        pb = bar("smoke")
-        simulate_fluid(inputs, pb, fire_emitters(inputs, surface_results, flames, voxel))
-        pb.close()
-        report.seconds["stable fluids"] = time.perf_counter() - t0
+        emitters = fire_emitters(inputs, surface_results, flames, voxel)
+        solve("stable fluids", lambda out: simulate_fluid(inputs, out, emitters))
     return report
 
 
