@@ -92,6 +92,7 @@ class FrontSolver:
                                         np.r_[e[:, 1], e[:, 0]])),
                                        shape=(topo.n_vertices,) * 2).tocsr()
         self._vdeg = np.diff(self._vnbr.indptr)       # one-ring size (edges are unique)
+        self._best_r = np.full(topo.n_vertices, np.inf)  # scratch of _stamp (kept at +inf)
 
     # ------------------------------------------------------------------ layout
     @property
@@ -287,19 +288,20 @@ class FrontSolver:
         rel = np.take(topo.points, v, axis=0)
         rel -= np.take(p, owner, axis=0)
         r = np.einsum("ij,ij->i", rel, rel)
-        # the nearest moved vertex of each candidate (ties: any of them)
-        order = np.lexsort((r, v))
-        v = v[order]
-        first = np.r_[True, v[1:] != v[:-1]]
-        keep = order[first]
-        v, owner, rel = v[first], owner[keep], rel[keep]
-        dsg = np.einsum("ij,ij->i", rel, self.dirv[idx[owner]])
-        inside = dsg < 0
-        if not inside.any():
+        # the nearest moved vertex of each candidate (a scatter-min, no sort)
+        best = self._best_r
+        np.minimum.at(best, v, r)
+        win = np.flatnonzero(r == best[v])
+        best[v] = np.inf
+        v, owner, rel = v[win], owner[win], rel[win]
+        dsg = np.einsum("ij,ij->i", rel, np.take(self.dirv, idx[owner], axis=0))
+        inside = np.flatnonzero(dsg < 0)
+        if inside.size == 0:
             return
         sv = s[owner[inside]]
         T = self.t + np.divide(dsg[inside], sv, out=np.zeros_like(sv), where=sv > 0)
-        self.arrival[v[inside]] = np.clip(T, self.t_floor, self.t)
+        # exact ties: the first owner wins (written last)
+        self.arrival[v[inside][::-1]] = np.clip(T, self.t_floor, self.t)[::-1]
 
     def _dead(self, s: np.ndarray) -> np.ndarray:
         """Front vertices inside ground that burnt clearly earlier (never pinned ones)."""

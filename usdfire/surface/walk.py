@@ -42,20 +42,37 @@ def project_to_face(topo: MeshTopology, face: np.ndarray, v: np.ndarray) -> np.n
     return _unit(t)[0]
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (np.cross has a large fixed cost)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty_like(a)
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np.ndarray,
-                         d: np.ndarray, edge_vec: np.ndarray) -> np.ndarray:
+                         d: np.ndarray, edge_vec: np.ndarray | None = None) -> np.ndarray:
     """Direction (unit) in face ``g`` of a point leaving face ``f`` with unit direction ``d``.
 
-    ``k`` is the local index of the crossed edge in ``g``; ``edge_vec`` its direction.
+    ``k`` is the local index of the crossed edge in ``g``; ``edge_vec`` its direction
+    (computed from the corners of ``g`` where needed if None).
     Paper rule v' = (N x v) x N', normalised; unfolding where that fails to enter ``g``.
     """
-    nf, ng = topo.normal[f], topo.normal[g]
-    dp, ln = _unit(np.cross(np.cross(nf, d), ng))
-    inward = topo.inward[g, k]                         # points from the edge into g
-    enters = (ln > 1e-6) & (np.sum(dp * inward, axis=1) > 1e-9)
+    nf, ng = np.take(topo.normal, f, axis=0), np.take(topo.normal, g, axis=0)
+    dp, ln = _unit(_cross(_cross(nf, d), ng))
+    inward = np.take(topo.inward.reshape(-1, 3), 3 * g + k, axis=0)   # from the edge into g
+    enters = (ln > 1e-6) & (np.einsum("ij,ij->i", dp, inward) > 1e-9)
     if not np.all(enters):
         bad = ~enters
-        e, _ = _unit(edge_vec[bad])
+        if edge_vec is None:
+            gb, kb = g[bad], k[bad]
+            ev = topo.corners[gb, _PREV[kb]] - topo.corners[gb, _NEXT[kb]]
+        else:
+            ev = edge_vec[bad]
+        e, _ = _unit(ev)
         along = np.sum(d[bad] * e, axis=1)
         perp = np.sqrt(np.clip(1.0 - along ** 2, 0.0, 1.0))
         dp[bad] = along[:, None] * e + perp[:, None] * inward[bad]
@@ -80,6 +97,8 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
     entry = np.full(n, -1, dtype=np.int64)
     active = np.nonzero(rem > 0)[0]
     grad, gref = topo.grad, topo.gref
+    adj_flat, adj_edge_flat = topo.adj.ravel(), topo.adj_edge.ravel()
+    any_degenerate = bool(topo.degenerate.any())
     for it in range(max_crossings):
         if active.size == 0:
             break
@@ -122,10 +141,11 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
         fj, jj = f[cr], j[cr]
         xe = xe[cr]
         dcr = dv[cr]
-        nb = topo.adj[fj, jj]
-        k = topo.adj_edge[fj, jj]
+        fk = 3 * fj + jj
+        nb = np.take(adj_flat, fk)
+        k = np.take(adj_edge_flat, fk)
         # step over degenerate faces: leave through the other edge the point lies on
-        for _hop in range(4):
+        for _hop in range(4 if any_degenerate else 0):
             deg = (nb >= 0) & topo.degenerate[np.maximum(nb, 0)]
             if not deg.any():
                 break
@@ -145,14 +165,17 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
                 best_dist = np.where(better, dist, best_dist)
             nb[di] = topo.adj[gd, best_k]
             k[di] = topo.adj_edge[gd, best_k]
-        stop = (nb < 0) | topo.degenerate[np.maximum(nb, 0)]
-        status[idx[stop]] = BORDER
-        go = ~stop
-        gi = idx[go]
+        stop = nb < 0
+        if any_degenerate:
+            stop |= topo.degenerate[np.maximum(nb, 0)]
+        if stop.any():
+            status[idx[stop]] = BORDER
+            go = ~stop
+            gi, ng, kg, fg, dg = idx[go], nb[go], k[go], fj[go], dcr[go]
+        else:
+            gi, ng, kg, fg, dg = idx, nb, k, fj, dcr
         if gi.size:
-            ng, kg = nb[go], k[go]
-            edge_vec = topo.corners[ng, _PREV[kg]] - topo.corners[ng, _NEXT[kg]]
-            d[gi] = cross_edge_direction(topo, fj[go], ng, kg, dcr[go], edge_vec)
+            d[gi] = cross_edge_direction(topo, fg, ng, kg, dg)
             face[gi] = ng
             entry[gi] = kg
         active = gi[rem[gi] > 0]
