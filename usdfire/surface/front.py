@@ -306,8 +306,8 @@ class FrontSolver:
     def _dead(self, s: np.ndarray) -> np.ndarray:
         """Front vertices inside ground that burnt clearly earlier (never pinned ones)."""
         topo = self.topo
-        Tc = self.arrival[topo.tri[self.face]]
-        full = np.all(np.isfinite(Tc), axis=1) & ~self.pinned
+        Tc = np.take(self.arrival, np.take(topo.tri, self.face, axis=0))
+        full = np.isfinite(Tc[:, 0] + Tc[:, 1] + Tc[:, 2]) & ~self.pinned   # (no -inf)
         dead = np.zeros(self.n, dtype=bool)
         if not full.any():
             return dead

@@ -124,15 +124,19 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
             has_ent = np.nonzero(ent >= 0)[0]
             t[has_ent, ent[has_ent]] = np.inf
         j = np.argmin(t, axis=1)
-        tj = np.take_along_axis(t, j[:, None], axis=1)[:, 0]
+        tj = t.min(axis=1)
         # every point goes min(t_edge, remaining): to its end point or to the edge
         tt = np.minimum(tj, r)
         xe = dv * tt[:, None]
         xe += x
         rnew = r - tt                                            # exactly 0 when finishing
         cr = np.flatnonzero(tj < r)
-        pos[active] = xe
-        rem[active] = rnew
+        if it == 0 and active.size == n:
+            pos[...] = xe
+            rem[...] = rnew
+        else:
+            pos[active] = xe
+            rem[active] = rnew
         # points that reach an edge
         idx = active[cr]
         if idx.size == 0:
