@@ -439,18 +439,23 @@ class FrontSolver:
     def resample(self, passes: int = 3) -> None:
         """Insert vertices on long segments, drop vertices on short ones, delete tiny loops."""
         topo = self.topo
+        ln = None                     # segment lengths i -> nxt[i] of the current state
         for _ in range(passes):
             if self.n == 0:
                 return
             prv, nxt = self._links()
-            seg = self.pos[nxt] - self.pos[np.arange(self.n)]
-            ln = np.linalg.norm(seg, axis=1)
-            long = ln > SPACING_MAX * topo.h[self.face]
+            seg = np.take(self.pos, nxt, axis=0)
+            seg -= self.pos
+            ln = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+            hf = np.take(topo.h, self.face)
+            long = ln > SPACING_MAX * hf
             if not long.any():
                 break
+            ln = None
             i = np.nonzero(long)[0]
             dvec = project_to_face(topo, self.face[i], seg[i])
-            f2, p2, _, st, _ = walk(topo, self.face[i], self.pos[i], dvec, 0.5 * ln[i])
+            f2, p2, _, st, _ = walk(topo, self.face[i], self.pos[i], dvec,
+                                    0.5 * np.sqrt(np.einsum("ij,ij->i", seg[i], seg[i])))
             d2 = _unit(self.dirv[i] + self.dirv[nxt[i]])
             pin2 = (self.pinned[i] & self.pinned[nxt[i]]) | (st == BORDER)
             # new vertex after each i (i ascending): it lands at i + 1 + rank
@@ -474,8 +479,17 @@ class FrontSolver:
             if self.n == 0:
                 return
             prv, nxt = self._links()
-            ln = np.linalg.norm(self.pos - self.pos[prv], axis=1)
-            short = ln < SPACING_MIN * topo.h[self.face]
+            if ln is None:
+                seg = np.take(self.pos, prv, axis=0)
+                seg -= self.pos
+                ln_prev = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+                hf = np.take(topo.h, self.face)
+            else:
+                ln_prev = np.take(ln, prv)       # |pos[i] - pos[prv[i]]| from the last pass
+            ln = None
+            short = ln_prev < SPACING_MIN * hf
+            if not short.any():
+                break
             rm = short & ~short[prv]
             if not rm.any():
                 break
