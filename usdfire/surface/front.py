@@ -251,6 +251,25 @@ class FrontSolver:
         nrm, s = self._normals_speeds()
         self._ns_cache = None          # the state is changed in place below
         mv = np.nonzero(~self.pinned & (s > 0))[0]
+        if mv.size == self.n:
+            # every vertex moves: the walk's outputs are the new state
+            want = s * dt
+            f2, p2, d2, st, done = walk(self.topo, self.face, self.pos, nrm, want)
+            self.face, self.pos, self.dirv = f2, p2, d2
+            border = st == BORDER
+            p_eff = p2
+            if border.any():
+                self.pinned = self.pinned | border
+                p_eff = p2 + d2 * (want - done)[:, None]
+            self.t += dt
+            self.vertex_steps += self.n
+            self._stamp(mv, s, p_eff)
+            dead = self._dead(s)
+            if dead.any():
+                self.repair(dead)
+            else:
+                self.resample()
+            return
         self.dirv[~self.pinned] = nrm[~self.pinned]
         if mv.size:
             want = s[mv] * dt
@@ -274,13 +293,8 @@ class FrontSolver:
         """Stamp unreached mesh vertices that the moved vertices ``idx`` (now at ``p``) passed."""
         topo = self.topo
         f = self.face[idx]
-        cand = np.empty((idx.size, 6), dtype=np.int64)
-        cand[:, :3] = np.take(topo.tri, f, axis=0)
-        cand[:, 3:] = np.take(topo.opp, f, axis=0)
-        v = cand.ravel()
-        ok = v >= 0
-        ok[ok] = np.isinf(self.arrival[v[ok]])
-        sel = np.flatnonzero(ok)
+        v = np.take(topo.near6, f, axis=0).ravel()       # 3 corners + 3 opposite vertices
+        sel = np.flatnonzero(np.isinf(np.take(self.arrival, v)))
         if sel.size == 0:
             return
         v = v[sel]
