@@ -1,0 +1,1 @@
+"""USD I/O: the only package that imports pxr (authoring, validation, reading, writing, OpenVDB)."""
