@@ -31,7 +31,10 @@ _PREV = np.array([2, 0, 1])
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    if v.ndim == 2:
+        n = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+    else:
+        n = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-300), n[..., 0]
 
 
@@ -62,7 +65,10 @@ def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np
     Paper rule v' = (N x v) x N', normalised; unfolding where that fails to enter ``g``.
     """
     nf, ng = np.take(topo.normal, f, axis=0), np.take(topo.normal, g, axis=0)
-    dp, ln = _unit(_cross(_cross(nf, d), ng))
+    # (N x v) x N' = v (N . N') - N (v . N')
+    c = d * np.einsum("ij,ij->i", nf, ng)[:, None]
+    c -= nf * np.einsum("ij,ij->i", d, ng)[:, None]
+    dp, ln = _unit(c)
     inward = np.take(topo.inward.reshape(-1, 3), 3 * g + k, axis=0)   # from the edge into g
     enters = (ln > 1e-6) & (np.einsum("ij,ij->i", dp, inward) > 1e-9)
     if not np.all(enters):
@@ -118,12 +124,11 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
         rate = np.einsum("nij,nj->ni", g, dv)
         np.maximum(lam, 0.0, out=lam)
         neg = rate < -1e-15
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(neg, lam / -rate, np.inf)
+        np.negative(rate, out=rate)
+        t = np.divide(lam, rate, out=np.full_like(lam, np.inf), where=neg)
         if it > 0:
             has_ent = np.nonzero(ent >= 0)[0]
             t[has_ent, ent[has_ent]] = np.inf
-        j = np.argmin(t, axis=1)
         tj = t.min(axis=1)
         # every point goes min(t_edge, remaining): to its end point or to the edge
         tt = np.minimum(tj, r)
@@ -142,7 +147,7 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
         if idx.size == 0:
             active = idx
             break
-        fj, jj = f[cr], j[cr]
+        fj, jj = f[cr], np.argmin(t[cr], axis=1)
         xe = xe[cr]
         dcr = dv[cr]
         fk = 3 * fj + jj
