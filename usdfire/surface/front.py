@@ -453,23 +453,28 @@ class FrontSolver:
     def resample(self, passes: int = 3) -> None:
         """Insert vertices on long segments, drop vertices on short ones, delete tiny loops."""
         topo = self.topo
-        ln = None                     # segment lengths i -> nxt[i] of the current state
+        ln = hf = None                # segment lengths i -> nxt[i], h of each vertex's face
         for _ in range(passes):
             if self.n == 0:
                 return
             prv, nxt = self._links()
-            seg = np.take(self.pos, nxt, axis=0)
-            seg -= self.pos
-            ln = np.sqrt(np.einsum("ij,ij->i", seg, seg))
-            hf = np.take(topo.h, self.face)
+            if ln is None:
+                seg = np.take(self.pos, nxt, axis=0)
+                seg -= self.pos
+                ln = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+                hf = np.take(topo.h, self.face)
             long = ln > SPACING_MAX * hf
             if not long.any():
                 break
-            ln = None
             i = np.nonzero(long)[0]
-            dvec = project_to_face(topo, self.face[i], seg[i])
-            f2, p2, _, st, _ = walk(topo, self.face[i], self.pos[i], dvec,
-                                    0.5 * np.sqrt(np.einsum("ij,ij->i", seg[i], seg[i])))
+            pos_i, pos_n = self.pos[i], self.pos[nxt[i]]
+            dvec = project_to_face(topo, self.face[i], pos_n - pos_i)
+            f2, p2, _, st, _ = walk(topo, self.face[i], pos_i, dvec, 0.5 * ln[i])
+            # only the split segments change length: i -> new, new -> nxt[i]
+            sa, sb = p2 - pos_i, pos_n - p2
+            ln = ln.copy()
+            ln[i] = np.sqrt(np.einsum("ij,ij->i", sa, sa))
+            ln_new = np.sqrt(np.einsum("ij,ij->i", sb, sb))
             d2 = _unit(self.dirv[i] + self.dirv[nxt[i]])
             pin2 = (self.pinned[i] & self.pinned[nxt[i]]) | (st == BORDER)
             # new vertex after each i (i ascending): it lands at i + 1 + rank
@@ -484,6 +489,8 @@ class FrontSolver:
                 out[new_at] = b
                 return out
             loop_i = self.loop[i]
+            ln = merged(ln, ln_new)
+            hf = merged(hf, np.take(topo.h, f2))
             self.pos = merged(self.pos, p2)
             self.face = merged(self.face, f2)
             self.dirv = merged(self.dirv, d2)
