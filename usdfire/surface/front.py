@@ -20,13 +20,23 @@ One step (:meth:`FrontSolver.step`), following ../shared/design/FRONTS.md:
 5. kill front vertices that entered a face that burnt earlier (every corner
    stamped, interpolated arrival more than half an edge's travel before now);
 6. if any vertex died, rebuild the touched polylines from the arrival field (the
-   isoline "arrival = now" by marching triangles, closed along open borders),
+   isoline "arrival = now" by marching triangles, closed along open borders;
+   marched over LOCAL_REPAIR_RINGS face rings around the touched polylines, the
+   whole mesh only when a rebuilt chain runs out of that band),
    otherwise resample: insert vertices where neighbours are more than
    ``SPACING_MAX * h`` apart (walking half way along the chord), drop vertices
    closer than ``SPACING_MIN * h`` (h = the face's mean edge length).
 
 Merges of fronts, splits, closing at a sphere's antipode and burnt holes that
-must not be re-entered all go through 5-6.
+must not be re-entered all go through 5-6. Separate fronts never lose vertices:
+a vertex only dies once the interpolated arrival of its face is KILL_MARGIN edge
+lengths of travel earlier than now, i.e. where another front burnt that ground
+(tests/surface/test_surface_repair.py).
+
+Cost per step is a fixed number of array passes over the front: normals and
+speeds are computed once (shared by :meth:`FrontSolver.max_dt` and
+:meth:`FrontSolver.step`), the walk and the stamping use precomputed per-face
+tables (``MeshTopology.gref``, ``near6``, ``inward``).
 """
 from __future__ import annotations
 
