@@ -103,6 +103,7 @@ class FrontSolver:
                                        shape=(topo.n_vertices,) * 2).tocsr()
         self._vdeg = np.diff(self._vnbr.indptr)       # one-ring size (edges are unique)
         self._best_r = np.full(topo.n_vertices, np.inf)  # scratch of _stamp (kept at +inf)
+        self._first_i = np.full(topo.n_vertices, np.iinfo(np.int64).max)  # scratch of _stamp
 
     # ------------------------------------------------------------------ layout
     @property
@@ -317,15 +318,24 @@ class FrontSolver:
         np.minimum.at(best, v, r)
         win = np.flatnonzero(r == best[v])
         best[v] = np.inf
-        v, owner, rel = v[win], owner[win], rel[win]
+        v = v[win]
+        if v.size > 1:
+            # exact ties: the first pair (lowest moved-vertex index) wins
+            first = self._first_i
+            k = np.arange(v.size)
+            np.minimum.at(first, v, k)
+            keep = first[v] == k
+            first[v] = np.iinfo(np.int64).max
+            if not keep.all():
+                win, v = win[keep], v[keep]
+        owner, rel = owner[win], rel[win]
         dsg = np.einsum("ij,ij->i", rel, np.take(self.dirv, idx[owner], axis=0))
         inside = np.flatnonzero(dsg < 0)
         if inside.size == 0:
             return
         sv = s[owner[inside]]
         T = self.t + np.divide(dsg[inside], sv, out=np.zeros_like(sv), where=sv > 0)
-        # exact ties: the first owner wins (written last)
-        self.arrival[v[inside][::-1]] = np.clip(T, self.t_floor, self.t)[::-1]
+        self.arrival[v[inside]] = np.clip(T, self.t_floor, self.t)
 
     def _dead(self, s: np.ndarray) -> np.ndarray:
         """Front vertices inside ground that burnt clearly earlier (never pinned ones)."""
