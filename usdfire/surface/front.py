@@ -161,8 +161,7 @@ class FrontSolver:
         tau = np.take(pos, nxt, axis=0)
         tau -= np.take(pos, prv, axis=0)
         fn = np.take(self.topo.normal, self.face, axis=0)
-        tau -= np.einsum("ij,ij->i", tau, fn)[:, None] * fn        # in the face's plane
-        c = _cross(tau, fn)                                        # |c| = |tau in plane|
+        c = _cross(tau, fn)          # = (tau projected to the face) x N; |c| = |projected tau|
         ln = np.sqrt(np.einsum("ij,ij->i", c, c))
         bad = ln <= 1e-300
         ln[bad] = 1.0
