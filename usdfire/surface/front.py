@@ -607,8 +607,10 @@ def extract_isoline(topo: MeshTopology, arrival: np.ndarray, now: float,
     w = np.where(u_in, ev[:, 1], ev[:, 0])
     if front_pos.shape[0]:
         tree = cKDTree(front_pos)
-        du, _ = tree.query(topo.points[u])
-        dw, _ = tree.query(topo.points[w])
+        # each mesh vertex once (it ends several straddling edges)
+        uv, inv = np.unique(np.r_[u, w], return_inverse=True)
+        dist, _ = tree.query(topo.points[uv])
+        du, dw = dist[inv[:u.size]], dist[inv[u.size:]]
         lam = np.clip(du / np.maximum(du + dw, 1e-300), 0.02, 0.98)
     else:
         lam = np.full(u.size, 0.5)
