@@ -104,7 +104,7 @@ def run(quick: bool = False) -> list[dict]:
     rows = []
 
     # ---- separate fronts, 10k+ vertices ----
-    k = 4 if quick else 7
+    k = 2 if quick else 7                         # quick: coarser steps, fewer fronts
     steps = 10
     solver = _seeded(topo, fuel, k, s)
     _grow(solver, 0.714 * (0.5 / k) / s)
