@@ -63,3 +63,38 @@ def build_example(here: Path, make_asset, make_scene) -> None:
     make_asset(asset)
     make_scene(scene, asset)
     print(f"wrote {asset} and {scene}")
+
+
+def add_camera(stage: Usd.Stage, eye, target, up, focal: float, h_aperture: float,
+               v_aperture: float, clip=(0.05, 100.0), path: str = "/World/Camera"):
+    """A UsdGeom.Camera at ``eye`` looking at ``target`` (focal length and apertures in mm)."""
+    from pxr import UsdGeom
+
+    cam = UsdGeom.Camera.Define(stage, path)
+    cam.CreateFocalLengthAttr(float(focal))
+    cam.CreateHorizontalApertureAttr(float(h_aperture))
+    cam.CreateVerticalApertureAttr(float(v_aperture))
+    cam.CreateClippingRangeAttr(Gf.Vec2f(*map(float, clip)))
+    view = Gf.Matrix4d().SetLookAt(Gf.Vec3d(*eye), Gf.Vec3d(*target), Gf.Vec3d(*up))
+    cam.AddTransformOp().Set(view.GetInverse())
+    return cam
+
+
+def add_floor(stage: Usd.Stage, path: str, half: float, height: float, up: str, color):
+    """A square floor quad of side 2·half at ``height`` along the up axis ("Y" or "Z"), facing up."""
+    from pxr import UsdGeom
+
+    if up == "Y":
+        pts = [(-half, height, -half), (half, height, -half), (half, height, half), (-half, height, half)]
+        order = [0, 3, 2, 1]
+    else:
+        pts = [(-half, -half, height), (half, -half, height), (half, half, height), (-half, half, height)]
+        order = [0, 1, 2, 3]
+    floor = UsdGeom.Mesh.Define(stage, path)
+    floor.CreatePointsAttr(pts)
+    floor.CreateFaceVertexCountsAttr([4])
+    floor.CreateFaceVertexIndicesAttr(order)
+    floor.CreateExtentAttr([pts[0], pts[2]])
+    floor.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    bind(floor.GetPrim(), material(stage, f"/World/Looks/{floor.GetPrim().GetName()}", color))
+    return floor

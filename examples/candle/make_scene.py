@@ -17,7 +17,8 @@ from pxr import Gf, UsdGeom, UsdLux
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
-from examples.common import bind, build_example, fire_layer_over, material, new_asset_stage  # noqa: E402
+from examples.common import (add_camera, add_floor, bind, build_example, fire_layer_over, material,  # noqa: E402
+                             new_asset_stage)  # noqa: E402
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
 
 
@@ -53,17 +54,8 @@ def make_asset(path: Path) -> None:
     bind(body.GetPrim(), material(stage, "/World/Looks/Wax", (0.9, 0.85, 0.75)))
     wick = _mesh(stage, "/World/Wick", *cylinder(0.0015, 0.012, 8), translate=(0, 0.12, 0))
     bind(wick.GetPrim(), material(stage, "/World/Looks/Wick", (0.05, 0.04, 0.03)))
-    g = 0.5
-    table = _mesh(stage, "/World/Table", np.array([(-g, 0, -g), (g, 0, -g), (g, 0, g), (-g, 0, g)]),
-                  [4], [0, 3, 2, 1])
-    bind(table.GetPrim(), material(stage, "/World/Looks/Table", (0.3, 0.2, 0.12)))
-    cam = UsdGeom.Camera.Define(stage, "/World/Camera")
-    cam.CreateFocalLengthAttr(50.0)
-    cam.CreateHorizontalApertureAttr(24.0)
-    cam.CreateVerticalApertureAttr(24.0)
-    cam.CreateClippingRangeAttr(Gf.Vec2f(0.01, 10))
-    view = Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 0.16, 0.42), Gf.Vec3d(0, 0.14, 0), Gf.Vec3d(0, 1, 0))
-    cam.AddTransformOp().Set(view.GetInverse())
+    add_floor(stage, "/World/Table", 0.5, 0.0, "Y", (0.3, 0.2, 0.12))
+    add_camera(stage, (0, 0.16, 0.42), (0, 0.14, 0), (0, 1, 0), 50.0, 24.0, 24.0, clip=(0.01, 10))
     sky = UsdLux.DomeLight.Define(stage, "/World/Sky")
     sky.CreateIntensityAttr(0.02)
     stage.GetRootLayer().Save()

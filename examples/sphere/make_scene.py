@@ -19,7 +19,8 @@ from pxr import Gf, UsdGeom, UsdLux
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
-from examples.common import bind, build_example, fire_layer_over, material, new_asset_stage  # noqa: E402
+from examples.common import (add_camera, add_floor, bind, build_example, fire_layer_over, material,  # noqa: E402
+                             new_asset_stage)  # noqa: E402
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
 
 RADIUS = 0.5
@@ -58,23 +59,8 @@ def make_asset(path: Path) -> None:
     sphere.AddTranslateOp().Set(Gf.Vec3d(0, RADIUS, 0))
     bind(sphere.GetPrim(), material(stage, "/World/Looks/Wood", (0.55, 0.36, 0.2)))
 
-    ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
-    g = 3.0
-    ground.CreatePointsAttr([(-g, 0, -g), (g, 0, -g), (g, 0, g), (-g, 0, g)])
-    ground.CreateFaceVertexCountsAttr([4])
-    ground.CreateFaceVertexIndicesAttr([0, 3, 2, 1])
-    ground.CreateExtentAttr([(-g, 0, -g), (g, 0, g)])
-    ground.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    bind(ground.GetPrim(), material(stage, "/World/Looks/Stone", (0.35, 0.35, 0.38)))
-
-    cam = UsdGeom.Camera.Define(stage, "/World/Camera")
-    cam.CreateFocalLengthAttr(35.0)
-    cam.CreateHorizontalApertureAttr(36.0)
-    cam.CreateVerticalApertureAttr(20.25)
-    cam.CreateClippingRangeAttr(Gf.Vec2f(0.05, 100))
-    eye, target = Gf.Vec3d(0.0, 1.1, 3.4), Gf.Vec3d(0, 0.65, 0)
-    view = Gf.Matrix4d().SetLookAt(eye, target, Gf.Vec3d(0, 1, 0))
-    cam.AddTransformOp().Set(view.GetInverse())
+    add_floor(stage, "/World/Ground", 3.0, 0.0, "Y", (0.35, 0.35, 0.38))
+    add_camera(stage, (0.0, 1.1, 3.4), (0, 0.65, 0), (0, 1, 0), 35.0, 36.0, 20.25)
 
     sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
     sun.CreateIntensityAttr(0.6)

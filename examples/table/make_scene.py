@@ -19,7 +19,7 @@ from pxr import Gf, Sdf, UsdGeom, UsdLux, UsdVol
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
-from examples.common import bind, build_example, fire_layer_over, material  # noqa: E402
+from examples.common import add_camera, add_floor, build_example, fire_layer_over  # noqa: E402
 from examples.table.table import SIZE, table_grids  # noqa: E402
 from usdfire.model import Grid  # noqa: E402
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel  # noqa: E402
@@ -54,22 +54,9 @@ def make_asset(path: Path) -> None:
     UsdGeom.Xform.Define(stage, "/World/Table")
     _volume(stage, "/World/Table/Wood", "wood.vdb", lo, hi)
     _volume(stage, "/World/Table/Metal", "metal.vdb", lo, hi)
-    floor = UsdGeom.Mesh.Define(stage, "/World/Floor")
-    g = 3.0
-    floor.CreatePointsAttr([(-g, -g, -0.04), (g, -g, -0.04), (g, g, -0.04), (-g, g, -0.04)])
-    floor.CreateFaceVertexCountsAttr([4])
-    floor.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
-    floor.CreateExtentAttr([(-g, -g, -0.04), (g, g, -0.04)])
-    floor.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    bind(floor.GetPrim(), material(stage, "/World/Looks/Floor", (0.3, 0.3, 0.32)))
-    cam = UsdGeom.Camera.Define(stage, "/World/Camera")
-    cam.CreateFocalLengthAttr(30.0)
-    cam.CreateHorizontalApertureAttr(36.0)
-    cam.CreateVerticalApertureAttr(24.0)
-    cam.CreateClippingRangeAttr(Gf.Vec2f(0.05, 50))
-    centre = Gf.Vec3d(SIZE[0] / 2, SIZE[1] / 2, 0.35)
-    view = Gf.Matrix4d().SetLookAt(Gf.Vec3d(-0.55, -1.35, 1.05), centre, Gf.Vec3d(0, 0, 1))
-    cam.AddTransformOp().Set(view.GetInverse())
+    add_floor(stage, "/World/Floor", 3.0, -0.04, "Z", (0.3, 0.3, 0.32))
+    add_camera(stage, (-0.55, -1.35, 1.05), (SIZE[0] / 2, SIZE[1] / 2, 0.35), (0, 0, 1),
+               30.0, 36.0, 24.0, clip=(0.05, 50))
     sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
     sun.CreateIntensityAttr(0.5)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(40, 0, 30))
