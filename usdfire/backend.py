@@ -76,9 +76,3 @@ ad = _admod
 #: Mitsuba variant matching this backend (used only by ``render/``).
 MITSUBA_VARIANT: str = "cuda_ad_rgb" if BACKEND == "cuda" else "llvm_ad_rgb"
 
-
-def to_numpy(x):
-    """Evaluate a Dr.Jit array and return it as a numpy array (copy)."""
-    import numpy as np
-
-    return np.array(x)

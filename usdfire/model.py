@@ -190,14 +190,6 @@ class Settings:
     fluid_domain_max: np.ndarray | None = None
     look: Look = field(default_factory=Look)
 
-    @property
-    def start_seconds(self) -> float:
-        return self.start_time_code / self.time_codes_per_second
-
-    @property
-    def end_seconds(self) -> float:
-        return self.end_time_code / self.time_codes_per_second
-
 
 @dataclass
 class FrameClock:
