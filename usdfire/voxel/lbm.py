@@ -153,6 +153,7 @@ def _make_step(cfg: LatticeConfig):
         i = idx // (ny * nz)
         coord = (i, j, k)
         pulled = []
+        movings = [None]
         for q in range(Q):
             if q == 0:
                 pulled.append(Float(f[0]))
@@ -189,52 +190,84 @@ def _make_step(cfg: LatticeConfig):
                 uu = ux * ux + uy * uy + uz * uz
                 feq_in = w[q] * (3.0 * eu + 4.5 * eu * eu - 1.5 * uu)   # f_eq − w
                 val = dr.select(inlet, feq_in, val)
-            bb = (links & UInt32(1 << q)) != UInt32(0)
-            back = f[opp[q]]
-            if moving is not None:
-                back = back + moving
-            val = dr.select(bb, back, val)
+            movings.append(moving)
             pulled.append(val)
 
+        def bounce_back(links, *vals):
+            res = [vals[0]]
+            for q in range(1, Q):
+                bb = (links & UInt32(1 << q)) != UInt32(0)
+                back = f[opp[q]]
+                if movings[q] is not None:
+                    back = back + movings[q]
+                res.append(dr.select(bb, back, vals[q]))
+            return tuple(res)
+
+        # Most cells have no wall link: a symbolic if lets packets of such cells
+        # skip the 18 loads of f*_q̄(x) and selects (bit-identical to selecting
+        # everywhere, since a cell without links keeps its pulled values).
+        pulled = list(dr.if_stmt(args=(links, *pulled), cond=links != UInt32(0),
+                                 true_fn=bounce_back, false_fn=lambda links, *vals: tuple(vals)))
+
+        # moments from opposite pairs (q, q+1): sums give rho, differences momentum
+        psum = {q: pulled[q] + pulled[q + 1] for q in range(1, Q, 2)}
+        pdif = {q: pulled[q] - pulled[q + 1] for q in range(1, Q, 2)}
         drho = pulled[0]
-        for q in range(1, Q):
-            drho = drho + pulled[q]
-        rho = 1.0 + drho
-        mx = Float(0.0)
-        my = Float(0.0)
-        mz = Float(0.0)
-        for q in range(1, Q):
+        for q in range(1, Q, 2):
+            drho = drho + psum[q]
+        mom = [None, None, None]
+        for q in range(1, Q, 2):
             e = E[q]
-            if e[0]:
-                mx = mx + pulled[q] if e[0] > 0 else mx - pulled[q]
-            if e[1]:
-                my = my + pulled[q] if e[1] > 0 else my - pulled[q]
-            if e[2]:
-                mz = mz + pulled[q] if e[2] > 0 else mz - pulled[q]
+            for a in range(3):
+                if e[a]:
+                    if mom[a] is None:
+                        mom[a] = pdif[q] if e[a] > 0 else -pdif[q]
+                    else:
+                        mom[a] = mom[a] + pdif[q] if e[a] > 0 else mom[a] - pdif[q]
+        mx, my, mz = mom
+        rho = 1.0 + drho
         if cfg.forcing:
             fx, fy, fz = fscale * fvec[0], fscale * fvec[1], fscale * fvec[2]
-            mx, my, mz = mx + 0.5 * fx, my + 0.5 * fy, mz + 0.5 * fz
+            mx, my, mz = dr.fma(fx, 0.5, mx), dr.fma(fy, 0.5, my), dr.fma(fz, 0.5, mz)
         inv_rho = dr.rcp(rho)
         ux, uy, uz = mx * inv_rho, my * inv_rho, mz * inv_rho
-        uu15 = 1.5 * (ux * ux + uy * uy + uz * uz)
+        uvec = (ux, uy, uz)
+        uu = dr.fma(ux, ux, dr.fma(uy, uy, uz * uz))
+        # f_eq − w = w (drho + rho (3 eu + 4.5 eu² − 1.5 uu)); q and q̄ share all
+        # but the sign of eu, so each pair takes one symmetric and one odd part.
+        base = dr.fma(rho * uu, -1.5, drho)
+        keep = 1.0 - inv_tau
+        if cfg.forcing:
+            uF = dr.fma(ux, fx, dr.fma(uy, fy, uz * fz))
+            fv = (fx, fy, fz)
         solid = (links & UInt32(SOLID_BIT)) != UInt32(0)
-        out = []
-        for q in range(Q):
+        zero = Float(0.0)
+        out = [None] * Q
+        sym0 = base * inv_tau
+        if cfg.forcing:
+            sym0 = dr.fma(uF, -3.0 * src_coef, sym0)
+        out[0] = dr.select(solid, zero, dr.fma(pulled[0], keep, w[0] * sym0))
+        for q in range(1, Q, 2):
             e = E[q]
-            eu = Float(0.0)
-            for a, ua in enumerate((ux, uy, uz)):
+            eu = None
+            eF = None
+            for a in range(3):
                 if e[a]:
-                    eu = eu + ua if e[a] > 0 else eu - ua
-            feq = w[q] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu15))   # f_eq − w
-            new = pulled[q] + (feq - pulled[q]) * inv_tau
+                    eu = (uvec[a] if e[a] > 0 else -uvec[a]) if eu is None else \
+                        (eu + uvec[a] if e[a] > 0 else eu - uvec[a])
+                    if cfg.forcing:
+                        eF = (fv[a] if e[a] > 0 else -fv[a]) if eF is None else \
+                            (eF + fv[a] if e[a] > 0 else eF - fv[a])
+            rho_eu = rho * eu
+            sym = dr.fma(rho_eu * eu, 4.5, base) * inv_tau       # even in e
+            odd = rho_eu * (3.0 * inv_tau)                        # odd in e
             if cfg.forcing:
-                eF = Float(0.0)
-                uF = ux * fx + uy * fy + uz * fz
-                for a, fa in enumerate((fx, fy, fz)):
-                    if e[a]:
-                        eF = eF + fa if e[a] > 0 else eF - fa
-                new = new + (src_coef * w[q]) * (3.0 * (eF - uF) + 9.0 * eu * eF)
-            out.append(dr.select(solid, Float(0.0), new))
+                sym = dr.fma((9.0 * src_coef) * eu, eF, dr.fma(uF, -3.0 * src_coef, sym))
+                odd = dr.fma(eF, 3.0 * src_coef, odd)
+            sym = w[q] * sym
+            odd = w[q] * odd
+            out[q] = dr.select(solid, zero, dr.fma(pulled[q], keep, sym + odd))
+            out[q + 1] = dr.select(solid, zero, dr.fma(pulled[q + 1], keep, sym - odd))
         return out
 
     return step
