@@ -146,7 +146,7 @@ def _make_step(cfg: LatticeConfig):
     w = [float(x) for x in W]      # Python floats: a numpy scalar times a Dr.Jit array
     opp = [int(x) for x in OPP]    # would pull the array back to the host
 
-    def step(f, links, u_in, fscale, fvec):
+    def step(f, links, feq_in, fscale, fvec):
         idx = dr.arange(UInt32, n)
         k = idx % nz
         j = (idx // nz) % ny
@@ -185,11 +185,7 @@ def _make_step(cfg: LatticeConfig):
             sidx = (src[0] * ny + src[1]) * nz + src[2]
             val = dr.gather(Float, f[q], sidx)
             if inlet is not None:
-                ux, uy, uz = u_in
-                eu = float(e[0]) * ux + float(e[1]) * uy + float(e[2]) * uz
-                uu = ux * ux + uy * uy + uz * uz
-                feq_in = w[q] * (3.0 * eu + 4.5 * eu * eu - 1.5 * uu)   # f_eq − w
-                val = dr.select(inlet, feq_in, val)
+                val = dr.select(inlet, feq_in[q], val)   # f_eq(1, u_in) − w, from the host
             movings.append(moving)
             pulled.append(val)
 
@@ -346,10 +342,14 @@ class Lattice:
     # -- stepping -----------------------------------------------------------
     def step(self, count: int = 1) -> None:
         """Advance ``count`` lattice time steps (one fused kernel launch each)."""
-        u_in = [dr.opaque(Float, float(c)) for c in self.inlet_velocity]
+        # inlet equilibrium f_eq(ρ = 1, u_in) − w per direction, once on the host
+        u = np.asarray(self.inlet_velocity, float)
+        eu = E.astype(float) @ u
+        feq = W * (3.0 * eu + 4.5 * eu * eu - 1.5 * float(u @ u))
+        feq_in = [dr.opaque(Float, float(np.float32(v))) for v in feq]
         fvec = [dr.opaque(Float, float(c)) for c in self.force_vector]
         for _ in range(int(count)):
-            self.f = self._step(self.f, self._links, u_in, self._fscale, fvec)
+            self.f = self._step(self.f, self._links, feq_in, self._fscale, fvec)
             dr.eval(self.f)
         self.steps_done += int(count)
 
