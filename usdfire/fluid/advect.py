@@ -80,10 +80,21 @@ def advect_velocity(g: FluidGrid, vel: Vel, dt: float,
     if dt == 0.0:
         return tuple(Float(v) for v in vel)  # type: ignore[return-value]
     if scheme == "semi-lagrangian":
-        out = []
-        for c in range(3):
-            P = _departure(g, vel, c, dt, trace)
-            out.append(st.zero_walls(g, st.sample(g, vel[c], c, P), c))
+        if trace == "euler":
+            # one fused kernel: the three lattices share their face-velocity fetches
+            us = st.face_velocities(g, vel)
+            ijk = [Float(x) for x in st.coords(g)]
+            s = dt / g.h
+            out = []
+            for c in range(3):
+                o = st.offsets(c)
+                Xc = Array3f(*(ijk[a] + o[a] for a in range(3)))
+                out.append(st.zero_walls(g, st.sample(g, vel[c], c, Xc - s * us(c)), c))
+        else:
+            out = []
+            for c in range(3):
+                P = _departure(g, vel, c, dt, trace)
+                out.append(st.zero_walls(g, st.sample(g, vel[c], c, P), c))
         dr.eval(*out)
         return tuple(out)  # type: ignore[return-value]
     return tuple(advect_field(g, vel[c], c, vel, dt, scheme, trace) for c in range(3))  # type: ignore[return-value]

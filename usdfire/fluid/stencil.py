@@ -77,6 +77,12 @@ def fetch(g: FluidGrid, field: Float, lattice: int | None, i: Int, j: Int, k: In
     return dr.gather(Float, field, idx, valid)
 
 
+def _clampf(x: Float, lo: float, hi: float) -> Float:
+    """``dr.clip`` for floats as two compare/selects (NaN passes through, as with clip);
+    cheaper than the IEEE minimum/maximum that ``dr.clip`` lowers to on the CPU."""
+    return dr.select(x < lo, lo, dr.select(x > hi, hi, x))
+
+
 def _axis_weights(g: FluidGrid, a: int, x: Float, lattice: int | None):
     """Lower/upper integer coordinate, the fraction, and validity of the upper one."""
     n = g.shape[a]
@@ -84,16 +90,16 @@ def _axis_weights(g: FluidGrid, a: int, x: Float, lattice: int | None):
     if g.periodic:
         s = s - n * dr.floor(s / n)
         i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)   # clip: a NaN/Inf position never indexes out of range
-        f = dr.clip(s - Float(i0), 0.0, 1.0)
+        f = _clampf(s - Float(i0), 0.0, 1.0)
         i1 = dr.select(i0 + 1 >= n, 0, i0 + 1)
         return i0, i1, f, None
     if a == lattice:
-        s = dr.clip(s, 0.0, float(n))
+        s = _clampf(s, 0.0, float(n))
         i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
         f = s - Float(i0)
         i1 = i0 + 1
         return i0, dr.minimum(i1, n - 1), f, i1 < n
-    s = dr.clip(s, 0.0, float(n - 1))
+    s = _clampf(s, 0.0, float(n - 1))
     i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
     f = s - Float(i0)
     return i0, dr.minimum(i0 + 1, n - 1), f, None
@@ -107,25 +113,36 @@ def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
     range, i.e. values are extended with zero gradient; the normal velocity on
     the wall faces is 0. With ``bounds=True`` also returns the min and max of
     the 8 corner values (for clamped MacCormack).
+
+    The upper wall face (index ``n`` on the face axis, which reads 0) is
+    folded into the weights (upper weight 0) instead of masking the gathers,
+    unless the corner values themselves are needed (``bounds``). The storage
+    index of each corner is the sum of per-axis strided offsets computed once.
     """
     ax = [_axis_weights(g, a, X[a], lattice) for a in range(3)]
     _, ny, nz = g.shape
+    strides = (ny * nz, nz, 1)
+    offs, wts, msk = [], [], []
+    for a in range(3):
+        i0, i1, f, m = ax[a]
+        if strides[a] == 1:
+            offs.append((i0, i1))
+        else:
+            offs.append((i0 * strides[a], i1 * strides[a]))
+        w1 = f
+        if m is not None and not bounds:
+            w1 = dr.select(m, f, 0.0)
+        wts.append((1.0 - f, w1))
+        msk.append((None, m if bounds else None))
     val = Float(0.0)
     lo = hi = None
     for ci in range(2):
-        i = ax[0][ci]
-        wi = ax[0][2] if ci else 1.0 - ax[0][2]
-        mi = ax[0][3] if ci else None
         for cj in range(2):
-            j = ax[1][cj]
-            wj = ax[1][2] if cj else 1.0 - ax[1][2]
-            mj = ax[1][3] if cj else None
+            oij = offs[0][ci] + offs[1][cj]
+            wij = wts[0][ci] * wts[1][cj]
             for ck in range(2):
-                k = ax[2][ck]
-                wk = ax[2][2] if ck else 1.0 - ax[2][2]
-                mk = ax[2][3] if ck else None
-                masks = [m for m in (mi, mj, mk) if m is not None]
-                idx = UInt((i * ny + j) * nz + k)
+                idx = UInt(oij + offs[2][ck])
+                masks = [m for m in (msk[0][ci], msk[1][cj], msk[2][ck]) if m is not None]
                 if masks:
                     m = masks[0]
                     for mm in masks[1:]:
@@ -133,7 +150,7 @@ def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
                     v = dr.gather(Float, field, idx, m)
                 else:
                     v = dr.gather(Float, field, idx)
-                val = dr.fma(wi * wj * wk, v, val)
+                val = dr.fma(wij * wts[2][ck], v, val)
                 if bounds:
                     lo = v if lo is None else dr.minimum(lo, v)
                     hi = v if hi is None else dr.maximum(hi, v)
@@ -176,6 +193,73 @@ def velocity_on_lattice(g: FluidGrid, vel: tuple[Float, Float, Float],
                 acc += fetch(g, vel[d], d, *q)
         out.append(0.25 * acc)
     return Array3f(*out)
+
+
+def face_velocities(g: FluidGrid, vel: tuple[Float, Float, Float]):
+    """A function ``c -> velocity_on_lattice(g, vel, c)`` for the face lattices of one kernel.
+
+    Call it for c = 0, 1, 2 in the order the samples are built (that keeps
+    the live ranges of the fetched values short inside the fused kernel).
+    Same values and summation order, but the three lattices share their
+    fetches: the stored value at the sample itself is a direct load, and each
+    face of component d is gathered once although it enters the 4-face means
+    of both other lattices (5 gathers per component instead of 8); the
+    per-axis index terms (clamped / wrapped coordinate times stride, and the
+    validity of the upper wall face) are computed once.
+    """
+    ijk = coords(g)
+    _, ny, nz = g.shape
+    strides = (ny * nz, nz, 1)
+    terms: dict = {}
+
+    def term(a: int, o: int, d: int):
+        face = a == d and not g.periodic
+        key = (a, o, face)
+        if key not in terms:
+            if o == 0:
+                ii, v = ijk[a], None
+            else:
+                ii, v = _fix_index(g, a, ijk[a] + o, d)
+            terms[key] = (ii * strides[a] if strides[a] != 1 else ii, v)
+        return terms[key]
+
+    cache: dict = {}
+
+    def get(d: int, off: tuple[int, int, int]) -> Float:
+        key = (d, off)
+        if key not in cache:
+            if not any(off):
+                cache[key] = Float(vel[d])
+            else:
+                t = [term(a, off[a], d) for a in range(3)]
+                idx = UInt(t[0][0] + t[1][0] + t[2][0])
+                masks = [v for _, v in t if v is not None]
+                if masks:
+                    m = masks[0]
+                    for mm in masks[1:]:
+                        m = m & mm
+                    cache[key] = dr.gather(Float, vel[d], idx, m)
+                else:
+                    cache[key] = dr.gather(Float, vel[d], idx)
+        return cache[key]
+
+    def lattice(c: int) -> Array3f:
+        comps = []
+        for d in range(3):
+            if d == c:
+                comps.append(get(d, (0, 0, 0)))
+                continue
+            vals = []
+            for oc in (-1, 0):
+                for od in (0, 1):
+                    q = [0, 0, 0]
+                    q[c] = oc
+                    q[d] = od
+                    vals.append(get(d, tuple(q)))
+            comps.append(0.25 * (((vals[0] + vals[1]) + vals[2]) + vals[3]))
+        return Array3f(*comps)
+
+    return lattice
 
 
 def wall_mask(g: FluidGrid, c: int) -> Bool | None:
