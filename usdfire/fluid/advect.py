@@ -87,9 +87,9 @@ def advect_velocity(g: FluidGrid, vel: Vel, dt: float,
             s = dt / g.h
             out = []
             for c in range(3):
-                o = st.offsets(c)
-                Xc = Array3f(*(ijk[a] + o[a] for a in range(3)))
-                out.append(st.zero_walls(g, st.sample(g, vel[c], c, Xc - s * us(c)), c))
+                u = us(c)
+                S = Array3f(*(ijk[a] - s * u[a] for a in range(3)))   # lattice-local departure
+                out.append(st.zero_walls(g, st.sample(g, vel[c], c, S, local=True), c))
         else:
             out = []
             for c in range(3):

@@ -83,10 +83,12 @@ def _clampf(x: Float, lo: float, hi: float) -> Float:
     return dr.select(x < lo, lo, dr.select(x > hi, hi, x))
 
 
-def _axis_weights(g: FluidGrid, a: int, x: Float, lattice: int | None):
-    """Lower/upper integer coordinate, the fraction, and validity of the upper one."""
+def _axis_weights(g: FluidGrid, a: int, s: Float, lattice: int | None):
+    """Lower/upper integer coordinate, the fraction, and validity of the upper one.
+
+    ``s`` is the lattice-local coordinate (grid units minus the lattice offset).
+    """
     n = g.shape[a]
-    s = x - offsets(lattice)[a]
     if g.periodic:
         s = s - n * dr.floor(s / n)
         i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)   # clip: a NaN/Inf position never indexes out of range
@@ -105,44 +107,43 @@ def _axis_weights(g: FluidGrid, a: int, x: Float, lattice: int | None):
     return i0, dr.minimum(i0 + 1, n - 1), f, None
 
 
+def _lerp(a: Float, b: Float, f: Float) -> Float:
+    """(1 - f) a + f b as two fmas: exact at f = 0 and f = 1."""
+    return dr.fma(f, b, dr.fma(-f, a, a))
+
+
 def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
-           bounds: bool = False):
+           bounds: bool = False, local: bool = False):
     """Trilinear interpolation of a lattice field at grid-unit positions ``X``.
 
     Outside the box (fixed walls) the position is clamped onto the sample
     range, i.e. values are extended with zero gradient; the normal velocity on
     the wall faces is 0. With ``bounds=True`` also returns the min and max of
-    the 8 corner values (for clamped MacCormack).
+    the 8 corner values (for clamped MacCormack). ``local=True``: ``X`` is
+    already lattice-local (the lattice offsets subtracted).
 
-    The upper wall face (index ``n`` on the face axis, which reads 0) is
-    folded into the weights (upper weight 0) instead of masking the gathers,
-    unless the corner values themselves are needed (``bounds``). The storage
-    index of each corner is the sum of per-axis strided offsets computed once.
+    The storage index of each corner is the sum of per-axis strided offsets
+    computed once; the interpolation is 7 fma lerps (k, then j, then i).
     """
-    ax = [_axis_weights(g, a, X[a], lattice) for a in range(3)]
+    o = offsets(lattice)
+    S = [X[a] if (local or o[a] == 0.0) else X[a] - o[a] for a in range(3)]
+    ax = [_axis_weights(g, a, S[a], lattice) for a in range(3)]
     _, ny, nz = g.shape
     strides = (ny * nz, nz, 1)
-    offs, wts, msk = [], [], []
+    offs = []
     for a in range(3):
-        i0, i1, f, m = ax[a]
-        if strides[a] == 1:
-            offs.append((i0, i1))
-        else:
-            offs.append((i0 * strides[a], i1 * strides[a]))
-        w1 = f
-        if m is not None and not bounds:
-            w1 = dr.select(m, f, 0.0)
-        wts.append((1.0 - f, w1))
-        msk.append((None, m if bounds else None))
-    val = Float(0.0)
+        i0, i1, _, _ = ax[a]
+        offs.append((i0, i1) if strides[a] == 1 else (i0 * strides[a], i1 * strides[a]))
     lo = hi = None
+    vi = []
     for ci in range(2):
+        vj = []
         for cj in range(2):
             oij = offs[0][ci] + offs[1][cj]
-            wij = wts[0][ci] * wts[1][cj]
+            vk = []
             for ck in range(2):
                 idx = UInt(oij + offs[2][ck])
-                masks = [m for m in (msk[0][ci], msk[1][cj], msk[2][ck]) if m is not None]
+                masks = [ax[a][3] for a, c in ((0, ci), (1, cj), (2, ck)) if c and ax[a][3] is not None]
                 if masks:
                     m = masks[0]
                     for mm in masks[1:]:
@@ -150,10 +151,13 @@ def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
                     v = dr.gather(Float, field, idx, m)
                 else:
                     v = dr.gather(Float, field, idx)
-                val = dr.fma(wij * wts[2][ck], v, val)
+                vk.append(v)
                 if bounds:
                     lo = v if lo is None else dr.minimum(lo, v)
                     hi = v if hi is None else dr.maximum(hi, v)
+            vj.append(_lerp(vk[0], vk[1], ax[2][2]))
+        vi.append(_lerp(vj[0], vj[1], ax[1][2]))
+    val = _lerp(vi[0], vi[1], ax[0][2])
     if bounds:
         return val, lo, hi
     return val
