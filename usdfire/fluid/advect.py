@@ -87,8 +87,8 @@ def advect_velocity(g: FluidGrid, vel: Vel, dt: float,
             s = dt / g.h
             out = []
             for c in range(3):
-                u = us(c)
-                S = Array3f(*(ijk[a] - s * u[a] for a in range(3)))   # lattice-local departure
+                # lattice-local departure ijk - s u, the MAC-average weight folded into one fma
+                S = Array3f(*(dr.fma(v, -s * w, ijk[a]) for a, (v, w) in enumerate(us(c, raw=True))))
                 out.append(st.zero_walls(g, st.sample(g, vel[c], c, S, local=True), c))
         else:
             out = []

@@ -203,7 +203,9 @@ def face_velocities(g: FluidGrid, vel: tuple[Float, Float, Float]):
     """A function ``c -> velocity_on_lattice(g, vel, c)`` for the face lattices of one kernel.
 
     Call it for c = 0, 1, 2 in the order the samples are built (that keeps
-    the live ranges of the fetched values short inside the fused kernel).
+    the live ranges of the fetched values short inside the fused kernel);
+    ``raw=True`` gives ``(sum, weight)`` per axis so a caller can fold the
+    weight into its own fma.
     Same values and summation order, but the three lattices share their
     fetches: the stored value at the sample itself is a direct load, and each
     face of component d is gathered once although it enters the 4-face means
@@ -247,11 +249,11 @@ def face_velocities(g: FluidGrid, vel: tuple[Float, Float, Float]):
                     cache[key] = dr.gather(Float, vel[d], idx)
         return cache[key]
 
-    def lattice(c: int) -> Array3f:
+    def lattice(c: int, raw: bool = False):
         comps = []
         for d in range(3):
             if d == c:
-                comps.append(get(d, (0, 0, 0)))
+                comps.append((get(d, (0, 0, 0)), 1.0))
                 continue
             vals = []
             for oc in (-1, 0):
@@ -260,8 +262,10 @@ def face_velocities(g: FluidGrid, vel: tuple[Float, Float, Float]):
                     q[c] = oc
                     q[d] = od
                     vals.append(get(d, tuple(q)))
-            comps.append(0.25 * (((vals[0] + vals[1]) + vals[2]) + vals[3]))
-        return Array3f(*comps)
+            comps.append((((vals[0] + vals[1]) + vals[2]) + vals[3], 0.25))
+        if raw:
+            return comps
+        return Array3f(*(v if w == 1.0 else w * v for v, w in comps))
 
     return lattice
 
