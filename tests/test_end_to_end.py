@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import pyopenvdb
 import trimesh
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol
+from pxr import Sdf, Usd, UsdGeom, UsdVol
 
-from usd_helpers import new_stage
+from usd_helpers import add_trimesh, new_stage
 from usdfire.cli import main
 from usdfire.model import Grid
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
@@ -28,11 +28,7 @@ def _sphere_stage(path, fluid: bool):
     stage = new_stage(path)
     stage.SetEndTimeCode(12)
     tm = trimesh.creation.icosphere(subdivisions=3, radius=0.3)
-    mesh = UsdGeom.Mesh.Define(stage, "/World/Ball")
-    mesh.CreatePointsAttr([Gf.Vec3f(*p) for p in tm.vertices])
-    mesh.CreateFaceVertexCountsAttr([3] * len(tm.faces))
-    mesh.CreateFaceVertexIndicesAttr(tm.faces.reshape(-1).tolist())
-    mesh.AddTranslateOp().Set(Gf.Vec3d(0, 0.3, 0))
+    mesh = add_trimesh(stage, "/World/Ball", tm, translate=(0, 0.3, 0))
     apply_fuel(mesh.GetPrim(), burn_duration=2.0)
     add_ignition(stage, "/World/Fire/Ignite", target="/World/Ball", points=[(0.3, 0.3, 0)])
     add_wind(stage, "/World/Fire/Breeze", type="uniform", direction=(1, 0, 0), speed=0.3)

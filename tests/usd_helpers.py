@@ -37,3 +37,13 @@ def new_stage(path=None, meters_per_unit=1.0, up="Y"):
     world = UsdGeom.Xform.Define(stage, "/World")
     stage.SetDefaultPrim(world.GetPrim())
     return stage
+
+
+def add_trimesh(stage, path, tm, translate=(0.0, 0.0, 0.0)):
+    """Define a triangle UsdGeom.Mesh from a trimesh.Trimesh, moved by ``translate``."""
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr([Gf.Vec3f(*p) for p in tm.vertices])
+    mesh.CreateFaceVertexCountsAttr([3] * len(tm.faces))
+    mesh.CreateFaceVertexIndicesAttr(tm.faces.reshape(-1).tolist())
+    mesh.AddTranslateOp().Set(Gf.Vec3d(*map(float, translate)))
+    return mesh

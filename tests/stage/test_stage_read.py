@@ -6,7 +6,7 @@ import pytest
 import trimesh
 from pxr import Gf, UsdGeom
 
-from usd_helpers import make_grid_mesh, new_stage
+from usd_helpers import add_trimesh, make_grid_mesh, new_stage
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
 from usdfire.stage.read import read, read_mesh, triangulate
 
@@ -66,11 +66,7 @@ def test_vertex_primvars_and_constant_fallback():
 def test_ignition_projected_onto_sphere_surface():
     stage = new_stage()
     tm = trimesh.creation.icosphere(subdivisions=3, radius=2.0)
-    mesh = UsdGeom.Mesh.Define(stage, "/World/Ball")
-    mesh.CreatePointsAttr([Gf.Vec3f(*p) for p in tm.vertices])
-    mesh.CreateFaceVertexCountsAttr([3] * len(tm.faces))
-    mesh.CreateFaceVertexIndicesAttr(tm.faces.reshape(-1).tolist())
-    mesh.AddTranslateOp().Set(Gf.Vec3d(0, 3, 0))
+    mesh = add_trimesh(stage, "/World/Ball", tm, translate=(0, 3, 0))
     apply_fuel(mesh.GetPrim())
     add_ignition(stage, "/World/Ign", target="/World/Ball", points=[(0, 0, 5), (0.1, -0.2, 0.3)],
                  translate=(0, 3, 0))

@@ -478,9 +478,7 @@ class FrontSolver:
                 return
             prv, nxt = self._links()
             if ln is None:
-                seg = np.take(self.pos, nxt, axis=0)
-                seg -= self.pos
-                ln = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+                ln = _seg_lengths(self.pos, nxt)
                 hf = np.take(topo.h, self.face)
             long = ln > SPACING_MAX * hf
             if not long.any():
@@ -520,9 +518,7 @@ class FrontSolver:
                 return
             prv, nxt = self._links()
             if ln is None:
-                seg = np.take(self.pos, prv, axis=0)
-                seg -= self.pos
-                ln_prev = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+                ln_prev = _seg_lengths(self.pos, prv)
                 hf = np.take(topo.h, self.face)
             else:
                 ln_prev = np.take(ln, prv)       # |pos[i] - pos[prv[i]]| from the last pass
@@ -546,6 +542,13 @@ class FrontSolver:
 
 
 # ---------------------------------------------------------------- isolines
+def _seg_lengths(pos: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """|pos[other[i]] - pos[i]| for every front vertex i (stage units)."""
+    seg = np.take(pos, other, axis=0)
+    seg -= pos
+    return np.sqrt(np.einsum("ij,ij->i", seg, seg))
+
+
 def _list_rank(nxt: np.ndarray) -> np.ndarray:
     """Distance to the end of each chain of the successor array ``nxt`` (-1 = end)."""
     n = nxt.size
