@@ -8,7 +8,8 @@ Order of the solvers (one-way coupling, each reads what the previous wrote):
 1. ``surface``: fronts on every surface fuel -> ``Fronts/<fuel>``, ignitionTime;
 2. ``flames``: skeletons planted on the burning regions -> ``Flames``;
 3. ``voxel``: Voxel-on-Fire on every volume fuel -> ``Burn/<fuel>``, ``Particles``;
-4. ``fluid``: stable-fluids smoke/heat driven by the flames -> ``Smoke``.
+4. ``fluid``: stable-fluids smoke/heat driven by the flames and the voxel-fire
+   particles (:func:`usdfire.sources.fire_emitters`) -> ``Smoke``.
 """
 from __future__ import annotations
 

@@ -66,7 +66,8 @@ def params_from_inputs(inputs: SimInputs, **overrides) -> FluidParams:
         if not (np.isfinite(v) and v >= 0):
             raise ValueError(f"{s.path}: {name} = {v!r} must be finite and >= 0")
     p = FluidParams(viscosity=float(s.fluid_viscosity), buoyancy=float(s.fluid_buoyancy),
-                    cooling=float(s.fluid_cooling), gravity=tuple(np.asarray(inputs.gravity, dtype=float)))
+                    cooling=float(s.fluid_cooling), ambient=float(s.fluid_ambient_temperature),
+                    gravity=tuple(np.asarray(inputs.gravity, dtype=float)))
     p = replace(p, **overrides)
     p.validate(s.path)
     return p

@@ -12,6 +12,11 @@
   excess left at the end of life;
 * particles die at the end of life, outside the domain or inside material.
 Random choices use one numpy Generator seeded from ``fire:seed``.
+
+Once per written frame the pipeline keeps a :class:`ParticleFrame` (float32
+copies of positions, velocities and temperatures), which
+:func:`usdfire.sources.fire_emitters` turns into heat/smoke emitters for the
+fluid solver.
 """
 from __future__ import annotations
 
@@ -37,6 +42,40 @@ class Particles:
 
     def temperature(self, t_amb: float) -> np.ndarray:
         return t_amb + (self.t0 - t_amb) * np.exp(-3.0 * self.age / np.maximum(self.life, 1e-9))
+
+
+@dataclass(frozen=True)
+class ParticleFrame:
+    """The flame particles of one written frame, as the fluid coupling reads them.
+
+    Arrays are read-only float32 copies (not views of the live particle state).
+    """
+
+    seconds: float              #: time of the frame, s
+    time_code: float            #: the frame's time code
+    positions: np.ndarray       #: (N, 3) world, stage units
+    velocities: np.ndarray      #: (N, 3) stage units / s
+    temperatures: np.ndarray    #: (N,) K
+    flame_temperature: float    #: K, the particles' temperature at birth
+    ambient_temperature: float  #: K, what the particles cool toward
+
+    def __len__(self) -> int:
+        return int(self.temperatures.shape[0])
+
+
+def snapshot(p: Particles, seconds: float, time_code: float, t_amb: float,
+             t_flame: float) -> ParticleFrame:
+    """A :class:`ParticleFrame` of ``p`` now (float32 copies, read-only)."""
+    def frozen(a):
+        a = np.array(a, dtype=np.float32)     # always a copy
+        a.setflags(write=False)
+        return a
+
+    return ParticleFrame(seconds=float(seconds), time_code=float(time_code),
+                         positions=frozen(p.pos.reshape(-1, 3)),
+                         velocities=frozen(p.vel.reshape(-1, 3)),
+                         temperatures=frozen(p.temperature(t_amb)),
+                         flame_temperature=float(t_flame), ambient_temperature=float(t_amb))
 
 
 def emit(p: Particles, rng: np.random.Generator, x: np.ndarray, normal: np.ndarray,

@@ -17,7 +17,10 @@ Once per frame: the distance field is updated locally where material changed,
 the LBM solids follow the material, and the outputs are written:
 ``Burn/<volume>`` (remaining density, in the volume's own density units, on
 the simulation grid), ``Particles`` (widths, ``fire:age`` s,
-``fire:temperature`` K) and ``FrontPoints/<volume>``.
+``fire:temperature`` K) and ``FrontPoints/<volume>``. The particles of every
+written frame are also kept in ``VoxelResult.particle_frames`` (one
+:class:`usdfire.voxel.particles.ParticleFrame` per frame, float32 copies) so the
+smoke/heat solver can use them as emitters (:mod:`usdfire.sources`).
 """
 from __future__ import annotations
 
@@ -66,6 +69,9 @@ class VoxelResult:
     particle_counts: list[int] = field(default_factory=list)
     lbm_steps: int = 0
     max_wind: float = 0.0              #: largest |u| seen, stage units/s
+    #: one per written frame, in clock order: the flame particles then (world
+    #: positions in stage units, velocities in stage units/s, temperatures in K)
+    particle_frames: list[pt.ParticleFrame] = field(default_factory=list)
 
 
 def _uniform_wind(inputs: SimInputs, t: float) -> np.ndarray:
@@ -212,6 +218,8 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
         _write_frame(sink, float(code), dom, front, parts, prm, h)
         res.front_counts.append(len(front))
         res.particle_counts.append(len(parts))
+        res.particle_frames.append(pt.snapshot(parts, t_end, float(code), prm.t_ambient,
+                                               prm.t_flame))
     return res
 
 
