@@ -12,6 +12,10 @@ noisy, shared machine even when absolute numbers drift.
   Inside ``python -m bench`` the parent measures it once and hands it to every
   benchmark subprocess through ``USDFIRE_BENCH_TRIAD_GBS``; the function then
   returns that value instead of measuring again.
+* :class:`TriadProbe` / :func:`interleaved_fraction` — the triad re-measured
+  right before every timed block of a kernel, and the median of the per-round
+  fractions: the bound the kernel actually had, on a machine whose bandwidth
+  drifts within seconds.
 * :func:`timeit` — ``(median, spread)`` of repeated calls after warm-up.
 * :class:`PeakMemory` / :func:`peak_memory_mb` — resident-set high-water mark
   from ``/proc/self/status`` (VmHWM), reset per section through
@@ -225,6 +229,73 @@ def measure_triad_gbs(n: int = TRIAD_N) -> float:
         except ValueError:
             pass
     return float(measure_triad_all(n)["bound_gbs"])
+
+
+class TriadProbe:
+    """A resident Dr.Jit triad that re-measures the bound between kernel blocks.
+
+    The shared machines' memory bandwidth drifts by ±30 % within seconds (other
+    tenants), so a bound measured once, a minute before the kernel, can be far
+    from the bandwidth the kernel actually had. :func:`interleaved_fraction`
+    measures this probe right before each timed block instead. It holds
+    ``3·n`` float32 (768 MiB at the default n); the arrays exceed the L3, so
+    each pass streams from memory as the STREAM triad does.
+    """
+
+    def __init__(self, n: int = TRIAD_N) -> None:
+        from usdfire.backend import Float, dr
+        self._dr = dr
+        self.n = int(n)
+        self.b = dr.arange(Float, self.n) * 1e-9
+        self.c = dr.full(Float, 2.0, self.n) + self.b
+        self.s = dr.opaque(Float, 1.5)
+        dr.eval(self.b, self.c)
+        self.gbs()                       # compile + first touch
+
+    def gbs(self, passes: int = 2) -> float:
+        """Best of ``passes`` triad passes now, GB/s (12 B per element)."""
+        dr = self._dr
+        best = float("inf")
+        for _ in range(max(1, passes)):
+            dr.sync_thread()
+            t0 = time.perf_counter()
+            a = dr.fma(self.s, self.c, self.b)
+            dr.eval(a)
+            dr.sync_thread()
+            best = min(best, time.perf_counter() - t0)
+            del a
+        return TRIAD_BYTES_PER_ELEM * self.n / best / 1e9
+
+
+def interleaved_fraction(run_block: Callable[[], object], bytes_per_block: float,
+                         rounds: int = 9, probe: "TriadProbe | None" = None) -> dict:
+    """Fraction of the bound with the bound re-measured next to every timed block.
+
+    Each of ``rounds`` rounds measures the triad (:class:`TriadProbe`, best of
+    2 passes) and then times one call of ``run_block`` (which must finish its
+    work: ``dr.eval`` + ``dr.sync_thread``); the round's fraction is
+    ``bytes_per_block / t / triad``. Returns ``{"fraction"`` (median over
+    rounds), ``"fractions"`` (each round), ``"q25"``, ``"q75"``,
+    ``"seconds"`` (median block time), ``"triad_gbs"`` (median triad)``}``.
+    ``run_block`` is called once first as a warm-up (compile, first touch).
+    """
+    import numpy as np
+    probe = probe if probe is not None else TriadProbe()
+    run_block()
+    fr, secs, tri = [], [], []
+    for _ in range(max(1, rounds)):
+        g = probe.gbs()
+        dr_sync()
+        t0 = time.perf_counter()
+        run_block()
+        dr_sync()
+        sec = time.perf_counter() - t0
+        fr.append(bytes_per_block / sec / 1e9 / g)
+        secs.append(sec)
+        tri.append(g)
+    return {"fraction": float(np.median(fr)), "fractions": [round(float(f), 3) for f in fr],
+            "q25": float(np.percentile(fr, 25)), "q75": float(np.percentile(fr, 75)),
+            "seconds": float(np.median(secs)), "triad_gbs": float(np.median(tri))}
 
 
 def bound_fraction(items_per_s: float, bytes_per_item: float, bound_gbs: float | None = None) -> float:

@@ -152,6 +152,7 @@ def _make_step(cfg: LatticeConfig):
         j = (idx // nz) % ny
         i = idx // (ny * nz)
         coord = (i, j, k)
+        strides = (ny * nz, nz, 1)
         pulled = []
         movings = [None]
         for q in range(Q):
@@ -159,51 +160,55 @@ def _make_step(cfg: LatticeConfig):
                 pulled.append(Float(f[0]))
                 continue
             e = E[q]
-            src = list(coord)
+            # flat pull source x − e_q, corrected per axis where x sits on the face
+            # the source lies beyond: + e·dims·stride wraps (periodic), + e·stride
+            # clamps back into the domain (outflow copies; wall/inlet override below)
+            sidx = idx - UInt32(int(e @ np.array(strides)) % (1 << 32))
             inlet = None
             moving = None
             for a in range(3):
                 if e[a] == 0:
                     continue
                 side = -1 if e[a] > 0 else 1          # the face the source lies beyond
-                shifted = coord[a] - UInt32(1) if e[a] > 0 else coord[a] + UInt32(1)
                 at_edge = (coord[a] == 0) if e[a] > 0 else (coord[a] == dims[a] - 1)
                 mode = faces[_face_of(a, side)]
-                if mode == "periodic":
-                    wrap = dims[a] - 1 if e[a] > 0 else 0
-                    src[a] = dr.select(at_edge, UInt32(wrap), shifted)
-                else:
-                    # clamp (outflow copies from inside; wall/inlet override below)
-                    src[a] = dr.select(at_edge, coord[a], shifted)
-                    if mode == "inlet":
-                        inlet = at_edge if inlet is None else (inlet | at_edge)
-                    elif mode == "wall" and _face_of(a, side) in wallv:
-                        corr = 6.0 * w[q] * float(E[q] @ wallv[_face_of(a, side)])
-                        if corr != 0.0:
-                            term = dr.select(at_edge, Float(corr), Float(0.0))
-                            moving = term if moving is None else moving + term
-            sidx = (src[0] * ny + src[1]) * nz + src[2]
+                corr = int(e[a]) * strides[a] * (dims[a] if mode == "periodic" else 1)
+                sidx = sidx + dr.select(at_edge, UInt32(corr % (1 << 32)), UInt32(0))
+                if mode == "inlet":
+                    inlet = at_edge if inlet is None else (inlet | at_edge)
+                elif mode == "wall" and _face_of(a, side) in wallv:
+                    corr = 6.0 * w[q] * float(E[q] @ wallv[_face_of(a, side)])
+                    if corr != 0.0:
+                        term = dr.select(at_edge, Float(corr), Float(0.0))
+                        moving = term if moving is None else moving + term
             val = dr.gather(Float, f[q], sidx)
             if inlet is not None:
                 val = dr.select(inlet, feq_in[q], val)   # f_eq(1, u_in) − w, from the host
             movings.append(moving)
             pulled.append(val)
 
-        def bounce_back(links, *vals):
-            res = [vals[0]]
+        def bounce_back(links, fs, *vals):
+            solid = (links & UInt32(SOLID_BIT)) != UInt32(0)
+            res = [dr.select(solid, zero, vals[0])]
             for q in range(1, Q):
                 bb = (links & UInt32(1 << q)) != UInt32(0)
                 back = f[opp[q]]
                 if movings[q] is not None:
                     back = back + movings[q]
-                res.append(dr.select(bb, back, vals[q]))
-            return tuple(res)
+                res.append(dr.select(solid, zero, dr.select(bb, back, vals[q])))
+            if cfg.forcing:
+                fs = dr.select(solid, zero, fs)
+            return (links, fs, *res)
 
-        # Most cells have no wall link: a symbolic if lets packets of such cells
-        # skip the 18 loads of f*_q̄(x) and selects (bit-identical to selecting
-        # everywhere, since a cell without links keeps its pulled values).
-        pulled = list(dr.if_stmt(args=(links, *pulled), cond=links != UInt32(0),
-                                 true_fn=bounce_back, false_fn=lambda links, *vals: tuple(vals)))
+        # Most cells have no wall link and are not solid: a symbolic if lets
+        # packets of such cells skip the 18 loads of f*_q̄(x) and the selects
+        # (bit-identical to selecting everywhere). Solid cells leave it with all
+        # populations and the force 0, so the collision below writes exactly 0
+        # (the rest equilibrium) for them without a select per population.
+        zero = Float(0.0)
+        fs = fscale if cfg.forcing else zero
+        links, fs, *pulled = dr.if_stmt(args=(links, fs, *pulled), cond=links != UInt32(0),
+                                        true_fn=bounce_back, false_fn=lambda *args: args)
 
         # moments from opposite pairs (q, q+1): sums give rho, differences momentum
         psum = {q: pulled[q] + pulled[q + 1] for q in range(1, Q, 2)}
@@ -223,26 +228,28 @@ def _make_step(cfg: LatticeConfig):
         mx, my, mz = mom
         rho = 1.0 + drho
         if cfg.forcing:
-            fx, fy, fz = fscale * fvec[0], fscale * fvec[1], fscale * fvec[2]
+            fx, fy, fz = fs * fvec[0], fs * fvec[1], fs * fvec[2]
             mx, my, mz = dr.fma(fx, 0.5, mx), dr.fma(fy, 0.5, my), dr.fma(fz, 0.5, mz)
         inv_rho = dr.rcp(rho)
         ux, uy, uz = mx * inv_rho, my * inv_rho, mz * inv_rho
         uvec = (ux, uy, uz)
         uu = dr.fma(ux, ux, dr.fma(uy, uy, uz * uz))
-        # f_eq − w = w (drho + rho (3 eu + 4.5 eu² − 1.5 uu)); q and q̄ share all
-        # but the sign of eu, so each pair takes one symmetric and one odd part.
+        # f*_q − w_q = (1 − 1/τ) g_q + w_q [ (drho + rho (3 eu + 4.5 eu² − 1.5 uu))/τ
+        #              + (1 − 1/2τ)(3 (e − u)·F + 9 eu eF) ]; q and q̄ share all but
+        # the sign of eu and eF, so each pair takes one symmetric and one odd part,
+        # with w_q and 1/τ folded into per-direction constants. The part without
+        # eu is the same for every direction of one weight class.
         base = dr.fma(rho * uu, -1.5, drho)
         keep = 1.0 - inv_tau
         if cfg.forcing:
             uF = dr.fma(ux, fx, dr.fma(uy, fy, uz * fz))
             fv = (fx, fy, fz)
-        solid = (links & UInt32(SOLID_BIT)) != UInt32(0)
-        zero = Float(0.0)
+            base_f = dr.fma(uF, -3.0 * src_coef * cfg.tau, base)     # (base − 3τ src uF)
+        else:
+            base_f = base
+        class_part = {wq: base_f * (wq * inv_tau) for wq in sorted(set(w))}
         out = [None] * Q
-        sym0 = base * inv_tau
-        if cfg.forcing:
-            sym0 = dr.fma(uF, -3.0 * src_coef, sym0)
-        out[0] = dr.select(solid, zero, dr.fma(pulled[0], keep, w[0] * sym0))
+        out[0] = dr.fma(pulled[0], keep, class_part[w[0]])
         for q in range(1, Q, 2):
             e = E[q]
             eu = None
@@ -255,15 +262,13 @@ def _make_step(cfg: LatticeConfig):
                         eF = (fv[a] if e[a] > 0 else -fv[a]) if eF is None else \
                             (eF + fv[a] if e[a] > 0 else eF - fv[a])
             rho_eu = rho * eu
-            sym = dr.fma(rho_eu * eu, 4.5, base) * inv_tau       # even in e
-            odd = rho_eu * (3.0 * inv_tau)                        # odd in e
+            sym = dr.fma(rho_eu * eu, 4.5 * w[q] * inv_tau, class_part[w[q]])   # even in e
+            odd = rho_eu * (3.0 * w[q] * inv_tau)                               # odd in e
             if cfg.forcing:
-                sym = dr.fma((9.0 * src_coef) * eu, eF, dr.fma(uF, -3.0 * src_coef, sym))
-                odd = dr.fma(eF, 3.0 * src_coef, odd)
-            sym = w[q] * sym
-            odd = w[q] * odd
-            out[q] = dr.select(solid, zero, dr.fma(pulled[q], keep, sym + odd))
-            out[q + 1] = dr.select(solid, zero, dr.fma(pulled[q + 1], keep, sym - odd))
+                sym = dr.fma(eu * eF, 9.0 * src_coef * w[q], sym)
+                odd = dr.fma(eF, 3.0 * src_coef * w[q], odd)
+            out[q] = dr.fma(pulled[q], keep, sym + odd)
+            out[q + 1] = dr.fma(pulled[q + 1], keep, sym - odd)
         return out
 
     return step
