@@ -83,10 +83,19 @@ def _clampf(x: Float, lo: float, hi: float) -> Float:
     return dr.select(x < lo, lo, dr.select(x > hi, hi, x))
 
 
-def _axis_weights(g: FluidGrid, a: int, s: Float, lattice: int | None):
+def _axis_weights(g: FluidGrid, a: int, s: Float, lattice: int | None, exact_corners: bool = False):
     """Lower/upper integer coordinate, the fraction, and validity of the upper one.
 
     ``s`` is the lattice-local coordinate (grid units minus the lattice offset).
+    With fixed walls and ``n >= 2`` the upper coordinate is always ``i0 + 1``
+    (returned as the int ``1``: a constant offset from the lower one): the
+    position is clamped to the sample range first (a NaN position lands on 0),
+    so truncation is the floor and ``i0 <= n - 2`` (cell axis; the fraction
+    reaches 1 at the last sample) or ``i0 <= n - 1`` (face axis, where
+    ``i0 + 1 = n`` is the upper wall and reads 0 through the validity mask).
+    ``exact_corners``: keep the upper coordinate clamped to the last sample
+    instead (both corners are the sample actually interpolated, so the min/max
+    that clamped MacCormack takes covers only values with weight).
     """
     n = g.shape[a]
     if g.periodic:
@@ -95,16 +104,18 @@ def _axis_weights(g: FluidGrid, a: int, s: Float, lattice: int | None):
         f = _clampf(s - Float(i0), 0.0, 1.0)
         i1 = dr.select(i0 + 1 >= n, 0, i0 + 1)
         return i0, i1, f, None
-    if a == lattice:
-        s = _clampf(s, 0.0, float(n))
-        i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
+    face = a == lattice
+    top = float(n) if face else float(n - 1)
+    if n < 2 or exact_corners:
+        s = _clampf(s, 0.0, top)
+        i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)   # clip: a NaN position never indexes out of range
         f = s - Float(i0)
         i1 = i0 + 1
-        return i0, dr.minimum(i1, n - 1), f, i1 < n
-    s = _clampf(s, 0.0, float(n - 1))
-    i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
+        return (i0, dr.minimum(i1, n - 1), f, i1 < n) if face else (i0, dr.minimum(i1, n - 1), f, None)
+    s = dr.select(s > 0.0, dr.select(s < top, s, top), 0.0)   # NaN fails both tests: 0
+    i0 = dr.minimum(Int(s), n - 1 if face else n - 2)
     f = s - Float(i0)
-    return i0, dr.minimum(i0 + 1, n - 1), f, None
+    return i0, 1, f, (i0 < n - 1) if face else None
 
 
 def _lerp(a: Float, b: Float, f: Float) -> Float:
@@ -123,17 +134,25 @@ def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
     already lattice-local (the lattice offsets subtracted).
 
     The storage index of each corner is the sum of per-axis strided offsets
-    computed once; the interpolation is 7 fma lerps (k, then j, then i).
+    computed once (with fixed walls: one base index plus a constant per
+    corner); the interpolation is 7 fma lerps (k, then j, then i).
     """
     o = offsets(lattice)
     S = [X[a] if (local or o[a] == 0.0) else X[a] - o[a] for a in range(3)]
-    ax = [_axis_weights(g, a, S[a], lattice) for a in range(3)]
+    ax = [_axis_weights(g, a, S[a], lattice, exact_corners=bounds) for a in range(3)]
     _, ny, nz = g.shape
     strides = (ny * nz, nz, 1)
-    offs = []
-    for a in range(3):
-        i0, i1, _, _ = ax[a]
-        offs.append((i0, i1) if strides[a] == 1 else (i0 * strides[a], i1 * strides[a]))
+    const = all(isinstance(ax[a][1], int) for a in range(3))
+    if const:
+        # upper corners at constant offsets: one base index, then one add per corner
+        base = ax[0][0] * strides[0] + ax[1][0] * strides[1] + ax[2][0]
+        offs = [(0, strides[a]) for a in range(3)]
+    else:
+        offs = []
+        for a in range(3):
+            i0, i1, _, _ = ax[a]
+            i1 = i0 + i1 if isinstance(i1, int) else i1
+            offs.append((i0, i1) if strides[a] == 1 else (i0 * strides[a], i1 * strides[a]))
     lo = hi = None
     vi = []
     for ci in range(2):
@@ -142,7 +161,7 @@ def sample(g: FluidGrid, field: Float, lattice: int | None, X: Array3f,
             oij = offs[0][ci] + offs[1][cj]
             vk = []
             for ck in range(2):
-                idx = UInt(oij + offs[2][ck])
+                idx = UInt(base + (oij + offs[2][ck]) if const else oij + offs[2][ck])
                 masks = [ax[a][3] for a, c in ((0, ci), (1, cj), (2, ck)) if c and ax[a][3] is not None]
                 if masks:
                     m = masks[0]
