@@ -181,3 +181,46 @@ def test_multigrid_pcg_agrees_with_plain_cg(bc):
     assert s2.iterations < s1.iterations / 4
     a, b = np.array(q1), np.array(q2)
     assert np.abs(a - b).max() < 1e-3 * np.abs(a).max()
+
+
+def _reference_trilinear(field: np.ndarray, lattice, X: np.ndarray) -> np.ndarray:
+    """scipy trilinear on the padded lattice: cell axes extend with zero gradient,
+    the face axis of a velocity component reads 0 on the upper wall."""
+    from scipy.ndimage import map_coordinates
+    shape = field.shape
+    o = np.array([0.0 if a == lattice else 0.5 for a in range(3)])
+    S = X - o
+    data = field
+    for a in range(3):
+        top = shape[a] if a == lattice else shape[a] - 1
+        S[:, a] = np.clip(S[:, a], 0.0, top)
+    if lattice is not None:
+        pad = [(0, 0)] * 3
+        pad[lattice] = (0, 1)
+        data = np.pad(field, pad)                 # the upper wall face, 0
+    return map_coordinates(data.astype(np.float64), S.T, order=1, mode="nearest")
+
+
+@pytest.mark.parametrize("shape", [(9, 7, 6), (5, 1, 4), (2, 3, 2)])
+@pytest.mark.parametrize("lattice", [None, 0, 1, 2])
+def test_trilinear_sample_matches_scipy_inside_and_outside_the_box(shape, lattice):
+    g = FluidGrid(shape, 0.1, (0.0, 0.0, 0.0), "fixed")
+    rng = np.random.default_rng(3)
+    field = rng.random(shape).astype(np.float32)
+    if lattice is not None:
+        sl = [slice(None)] * 3
+        sl[lattice] = 0
+        field[tuple(sl)] = 0.0                    # the stored wall face
+    X = rng.uniform(-1.5, 1.5, (4000, 3)) + rng.uniform(0, 1, (4000, 3)) * np.array(shape)
+    X[:50] = np.floor(X[:50])                     # exactly on samples and cell corners
+    Xf = np.ascontiguousarray(X.astype(np.float32))
+    P = st.Array3f(*(Float(Xf[:, a]) for a in range(3)))
+    got = np.asarray(st.sample(g, Float(field.ravel()), lattice, P))
+    ref = _reference_trilinear(field, lattice, Xf.astype(np.float64))
+    np.testing.assert_allclose(got, ref, atol=2e-6)
+    val, lo, hi = (np.asarray(v) for v in st.sample(g, Float(field.ravel()), lattice, P, bounds=True))
+    np.testing.assert_array_equal(val, got)
+    assert np.all(lo <= val + 1e-6) and np.all(val <= hi + 1e-6)
+    # a NaN position stays inside the grid (no out-of-range gather) and gives a finite value
+    nanP = st.Array3f(Float([np.nan]), Float([0.5]), Float([0.5]))
+    assert np.isfinite(np.asarray(st.sample(g, Float(field.ravel()), lattice, nanP))).all()
