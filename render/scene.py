@@ -26,7 +26,8 @@ What is translated (world transforms applied, at ``time``):
   light emitting along −Z; DomeLight → ``constant`` environment.
 * **Flames**: the ``Flames`` BasisCurves of each ``FireSimulation`` prim
   (fallback: any BasisCurves whose path ends in ``/Flames``), with the sim
-  prim's ``fire:look:*`` attributes (see :class:`RenderLook`).
+  prim's ``fire:look:*`` attributes, read by
+  :func:`usdfire.stage.read.read_look`.
 """
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 
 from render.field import FlameSkeletons
-from usdfire.stage.read import triangulate
+from usdfire.model import Look
+from usdfire.stage.read import read_look, triangulate
 
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdShade  # noqa: E402
 
@@ -55,77 +57,6 @@ def ensure_variant(variant: str | None = None) -> str:
     if mi.variant() != want:
         mi.set_variant(want)
     return want
-
-
-@dataclass
-class RenderLook:
-    """Flame look (``fire:look:*`` on the FireSimulation prim), innermost layer first.
-
-    isovalue v > 0 (outer flame surface I = v); layer_thresholds (K,) field
-    values, strictly decreasing from innermost to outermost when sorted
-    innermost first; layer_colors (K, 3) linear RGB ≥ 0; intensity ≥ 0.
-    """
-
-    isovalue: float = 4.0
-    layer_colors: np.ndarray = field(default_factory=lambda: np.array(
-        [[1.0, 0.88, 0.42], [1.0, 0.5, 0.1], [0.75, 0.14, 0.02]]))
-    layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([16.0, 8.0, 4.0]))
-    intensity: float = 1.0
-    source: str = "defaults"
-
-    def validate(self) -> None:
-        src = self.source
-        if not (np.isfinite(self.isovalue) and self.isovalue > 0):
-            raise ValueError(f"{src}: fire:look:isovalue must be > 0, got {self.isovalue}")
-        th = np.asarray(self.layer_thresholds, dtype=np.float64)
-        col = np.asarray(self.layer_colors, dtype=np.float64)
-        if th.ndim != 1 or th.size == 0 or np.any(~np.isfinite(th)) or np.any(th <= 0):
-            raise ValueError(f"{src}: fire:look:layerThresholds must be positive, got {th.tolist()}")
-        if col.shape != (th.size, 3) or np.any(col < 0):
-            raise ValueError(f"{src}: fire:look:layerColors must be {th.size} colours >= 0, "
-                             f"got shape {col.shape}")
-        if not (np.isfinite(self.intensity) and self.intensity >= 0):
-            raise ValueError(f"{src}: fire:look:intensity must be >= 0, got {self.intensity}")
-
-
-def look_from_prim(prim: Usd.Prim | None) -> RenderLook:
-    """Read ``fire:look:*``; thresholds are sorted innermost (highest) first, colours
-    follow the schema's "innermost first" order."""
-    lk = RenderLook()
-    if prim is None:
-        return lk
-    lk.source = str(prim.GetPath())
-
-    def get(name):
-        a = prim.GetAttribute(name)
-        return a.Get() if a and a.HasAuthoredValue() else None
-
-    v = get("fire:look:isovalue")
-    if v is not None:
-        lk.isovalue = float(v)
-    c = get("fire:look:layerColors")
-    t = get("fire:look:layerThresholds")
-    if t is not None:
-        t = np.asarray(t, dtype=np.float64)
-        if c is None:
-            c = np.resize(lk.layer_colors, (t.size, 3))
-        c = np.asarray(c, dtype=np.float64).reshape(-1, 3)
-        if c.shape[0] != t.size:
-            raise ValueError(f"{prim.GetPath()}: fire:look:layerColors has {c.shape[0]} colours "
-                             f"but fire:look:layerThresholds has {t.size} values")
-        lk.layer_thresholds = np.sort(t)[::-1].copy()   # innermost (highest) first
-        lk.layer_colors = c
-    elif c is not None:
-        c = np.asarray(c, dtype=np.float64).reshape(-1, 3)
-        if c.shape[0] != lk.layer_thresholds.size:
-            raise ValueError(f"{prim.GetPath()}: fire:look:layerColors has {c.shape[0]} colours, "
-                             f"expected {lk.layer_thresholds.size} (no layerThresholds authored)")
-        lk.layer_colors = c
-    i = get("fire:look:intensity")
-    if i is not None:
-        lk.intensity = float(i)
-    lk.validate()
-    return lk
 
 
 # --------------------------------------------------------------------------- helpers
@@ -199,7 +130,7 @@ class FrameScene:
 
     scene_dict: dict
     flames: FlameSkeletons
-    look: RenderLook
+    look: Look
     bounds: tuple[np.ndarray, np.ndarray]          #: world bbox of the geometry
     camera_path: str = ""
     prim_keys: dict = field(default_factory=dict)  #: prim path -> key in scene_dict
@@ -338,7 +269,7 @@ def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None
                           detached=np.concatenate(det_all)), sim
 
 
-def flame_lights(flames: FlameSkeletons, look: RenderLook, scale: float = 1.0,
+def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
                  max_lights: int = 24) -> list[dict]:
     """Point emitters that let flames light the scene.
 
@@ -458,7 +389,7 @@ def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (64
             d[key] = {"type": "constant", "radiance": _rgb(_light_radiance(prim, tc))}
             n += 1
     flames, sim = read_flames(stage, tc)
-    look = look_from_prim(sim)
+    look = read_look(sim)
     if len(flames):
         lo = np.minimum(lo, flames.points.min(0)); hi = np.maximum(hi, flames.points.max(0))
     if not np.all(np.isfinite(lo)):

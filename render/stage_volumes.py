@@ -23,6 +23,7 @@ from pxr import Usd, UsdGeom, UsdVol
 
 import usdfire  # noqa: F401
 from usdfire import tokens as T
+from usdfire.stage.read import read_look
 from usdfire.stage.vdb import read_vdb
 from render.volumes import EmissiveVolume
 
@@ -55,8 +56,7 @@ def smoke_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
         density, temperature = _field_grid(vol, "density", t), _field_grid(vol, "temperature", t)
         if density is None or temperature is None:
             continue
-        exposure = sim.GetAttribute(T.LOOK_EXPOSURE).Get() or 0.0
-        ev = smoke_volume(density, temperature, float(exposure))
+        ev = smoke_volume(density, temperature, read_look(sim, validate=False).exposure)
         ev.name = str(prim.GetPath())
         out.append(ev)
     return out
@@ -124,8 +124,9 @@ def voxel_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
         shape = tuple(int(v) for v in np.ceil((pts.max(axis=0) + widths.max() - lo) / voxel) + 1)
         # splat emission is radiance per stage unit: scale by 1/width so one particle's
         # path (~ its width) carries radiance ~PARTICLE_GLOW × fire:look:intensity
-        look = sim.GetAttribute(T.LOOK_INTENSITY).Get() or 1.0
-        gain = PARTICLE_GLOW * float(look) / float(np.median(widths))
+        # (as before read_look: an intensity of 0 glows as 1)
+        intensity = read_look(sim, validate=False).intensity or 1.0
+        gain = PARTICLE_GLOW * intensity / float(np.median(widths))
         out.append(splat_particles(pts, widths, temp, lo, voxel, shape, intensity=gain,
                                    name=str(parts.GetPath())))
     return out

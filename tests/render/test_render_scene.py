@@ -7,6 +7,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 from render import demo_stages as ds
 from render.frame import render_frame
 from render import scene as sc
+from usdfire.stage.read import read_look
 
 
 def _cube_stage(offset, eye, target, focal=50.0, h_ap=36.0):
@@ -83,12 +84,12 @@ def test_look_validation_names_prim_and_attribute():
     sim.CreateAttribute("fire:look:layerColors", Sdf.ValueTypeNames.Color3fArray).Set(
         [(1, 1, 1), (1, 0.5, 0), (1, 0, 0)])
     with pytest.raises(ValueError, match=r"/World/Fire.*layerColors"):
-        sc.look_from_prim(sim)
+        read_look(sim)
     sim.CreateAttribute("fire:look:isovalue", Sdf.ValueTypeNames.Float).Set(-1.0)
     sim.GetAttribute("fire:look:layerThresholds").Clear()
     sim.GetAttribute("fire:look:layerColors").Clear()
     with pytest.raises(ValueError, match=r"/World/Fire.*isovalue"):
-        sc.look_from_prim(sim)
+        read_look(sim)
 
 
 def test_flames_read_from_stage():

@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from pxr import Gf, UsdGeom
+from pxr import Gf, Sdf, UsdGeom
 
 from usd_helpers import add_trimesh, make_grid_mesh, new_stage
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
-from usdfire.stage.read import read, read_mesh, triangulate
+from usdfire.stage.read import read, read_look, read_mesh, triangulate
 
 
 def _transform(mesh):
@@ -114,6 +114,25 @@ def test_frame_clock_and_defaults_from_stage(fire_stage):
     assert inputs.clock.seconds[0] == pytest.approx(1 / 24)
     assert inputs.settings.flames_segments == 8 and inputs.settings.seed == 0
     assert inputs.settings.look.layer_thresholds.tolist() == [16, 8, 4]
+
+
+def test_read_look_fallbacks_order_and_untyped_prims():
+    stage = new_stage()
+    sim = add_simulation(stage, "/World/Fire")
+    for lk in (read_look(None), read_look(sim), read_look(stage.DefinePrim("/World/Plain"))):
+        assert lk.isovalue == 4 and lk.intensity == 1 and lk.exposure == 0
+        assert lk.layer_thresholds.tolist() == [16, 8, 4]
+        np.testing.assert_allclose(lk.layer_colors, [[1, 0.88, 0.42], [1, 0.5, 0.1], [0.75, 0.14, 0.02]],
+                                   rtol=1e-6)
+    # thresholds without colours: sorted innermost first, fallback colours cut to fit
+    plain = stage.DefinePrim("/World/Plain")
+    plain.CreateAttribute("fire:look:layerThresholds", Sdf.ValueTypeNames.FloatArray).Set([2.0, 9.0])
+    lk = read_look(plain)
+    assert lk.layer_thresholds.tolist() == [9, 2]
+    np.testing.assert_allclose(lk.layer_colors, [[1, 0.88, 0.42], [1, 0.5, 0.1]], rtol=1e-6)
+    sim.CreateAttribute("fire:look:intensity", Sdf.ValueTypeNames.Float).Set(-2.0)
+    with pytest.raises(ValueError, match=r"/World/Fire.*intensity.*-2"):
+        read_look(sim)
 
 
 def test_relationship_selects_participants():
