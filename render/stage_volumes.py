@@ -124,8 +124,8 @@ def voxel_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
         shape = tuple(int(v) for v in np.ceil((pts.max(axis=0) + widths.max() - lo) / voxel) + 1)
         # splat emission is radiance per stage unit: scale by 1/width so one particle's
         # path (~ its width) carries radiance ~PARTICLE_GLOW × fire:look:intensity
-        # (as before read_look: an intensity of 0 glows as 1)
-        intensity = read_look(sim, validate=False).intensity or 1.0
+        # (0 is allowed by the schema and turns the particles' glow off, as for flames)
+        intensity = read_look(sim, validate=False).intensity
         gain = PARTICLE_GLOW * intensity / float(np.median(widths))
         out.append(splat_particles(pts, widths, temp, lo, voxel, shape, intensity=gain,
                                    name=str(parts.GetPath())))
