@@ -13,6 +13,13 @@ than the nominal bytes; their fractions are quoted on the same nominal bytes
 Peak memory: the process's peak RSS (``resource.getrusage``) after each size,
 and the solver's state footprint (3 face velocities, density, temperature, q).
 
+The kernel rows above are *warm*: best of repeated calls, so at 128³ the
+fields (24 MB a velocity) sit in this machine's large L3. The ``(cold)``
+rows time the 128³ semi-Lagrangian advections right after a triad pass that
+evicts the caches, each call against that triad
+(:func:`bench.common.interleaved_fraction`), next to the same kernel's 39
+gathers with no arithmetic (the floor the gathers put on it).
+
 Run: ``.venv/bin/python -m bench.bench_fluid`` (``--quick``: 64³ and 128³ only,
 fewer repeats; the full run adds 256³ kernels and a 256³ step).
 """
@@ -32,7 +39,7 @@ from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 from usdfire.fluid.solver import FluidParams, FluidSolver
 from usdfire.fluid.sources import Emitters
-from bench.common import measure_triad_gbs
+from bench.common import TriadProbe, interleaved_fraction, measure_triad_gbs
 
 
 def _peak_rss_mb() -> float:
@@ -67,6 +74,62 @@ def _row(kernel, size, n, sec, bytes_per_cell, triad, notes="", unit="Mcell/s"):
         bf = bytes_per_cell * n / sec / 1e9 / triad
     return {"kernel": kernel, "size": size, "throughput": n / sec / 1e6, "unit": unit, "seconds": sec,
             "peak_mem_mb": _peak_rss_mb(), "bound_fraction": bf, "notes": notes}
+
+
+def _vector_gathers_only(g: FluidGrid, vel):
+    """The 39 gathers of the fused SL/euler vector self-advection with none of its arithmetic.
+
+    Per face lattice: the 5 face-velocity fetches of :func:`stencil.face_velocities`
+    (real indices) and the 8 trilinear corners around the sample, the lower
+    corner moved by -1 on each axis where that axis' velocity component is
+    negative (the cell a backtrace lands in at CFL < 1); the fetched values
+    are summed. The kernel's floor: what the gathers alone cost.
+    """
+    us = st.face_velocities(g, vel)
+    i, j, k = st.coords(g)
+    _, ny, nz = g.shape
+    idx = st.linear(g, i, j, k)
+    out = []
+    for c in range(3):
+        comps = us(c, raw=True)
+        acc = Float(0.0)
+        for v, _w in comps:
+            acc += v
+        lo = idx
+        for a, stride in enumerate((ny * nz, nz, 1)):
+            lo = dr.select((comps[a][0] < 0) & ((i, j, k)[a] > 0), lo - stride, lo)
+        for off in (0, 1, nz, nz + 1, ny * nz, ny * nz + 1, ny * nz + nz, ny * nz + nz + 1):
+            acc += dr.gather(Float, vel[c], dr.minimum(lo + off, g.n - 1))
+        out.append(acc)
+    dr.eval(*out)
+    return out
+
+
+def _interleaved_row(kernel, size, n, block, bytes_per_cell, probe, notes=""):
+    r = interleaved_fraction(block, bytes_per_cell * n, 7, probe)
+    return {"kernel": kernel, "size": size, "throughput": n / r["seconds"] / 1e6, "unit": "Mcell/s",
+            "seconds": r["seconds"], "peak_mem_mb": _peak_rss_mb(), "bound_fraction": r["fraction"],
+            "fractions": r["fractions"],
+            "notes": f"{notes}; cold: median of 7 calls, each right after a triad that evicts the "
+                     f"caches (IQR {r['q25']:.2f}-{r['q75']:.2f}, triad median {r['triad_gbs']:.1f} GB/s)"}
+
+
+def bench_vector_advection_bound(res: int, probe: TriadProbe) -> list[dict]:
+    """SL vector self-advection against the triad re-measured before every call, and its gather floor."""
+    g = FluidGrid((res, res, res), 1.0 / res, (0.0, 0.0, 0.0), "fixed")
+    vel, q = _fields(g)
+    dt = 0.5 / res
+    size = f"{res}^3"
+    sync = dr.sync_thread
+    return [
+        _interleaved_row("advect_velocity (cold)", size, g.n,
+                         lambda: (adv.advect_velocity(g, vel, dt), sync()), 36, probe, "SL/euler (Stam)"),
+        _interleaved_row("advect_scalar (cold)", size, g.n,
+                         lambda: (adv.advect_scalar(g, q, vel, dt), sync()), 20, probe, "SL/euler (Stam)"),
+        _interleaved_row("advect_velocity gathers only (floor)", size, g.n,
+                         lambda: (_vector_gathers_only(g, vel), sync()), 36, probe,
+                         "the 39 gathers of the fused kernel, no weights or lerps"),
+    ]
 
 
 def bench_kernels(res: int, triad: float, repeats: int) -> list[dict]:
@@ -131,6 +194,8 @@ def run(quick: bool = False) -> list[dict]:
         rows += bench_kernels(r, triad, repeats=2 if quick else 4)
     for r in sizes:
         rows.append(bench_step(r, triad, steps=1 if (quick or r == 256) else 3))
+    rows += bench_vector_advection_bound(64 if quick else 128,
+                                         TriadProbe(16 * 1024 * 1024 if quick else 64 * 1024 * 1024))
     return rows
 
 
