@@ -15,8 +15,6 @@ Run: ``.venv/bin/python -m bench.bench_voxel``.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from usdfire.backend import dr

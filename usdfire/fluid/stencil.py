@@ -111,7 +111,7 @@ def _axis_weights(g: FluidGrid, a: int, s: Float, lattice: int | None, exact_cor
         i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)   # clip: a NaN position never indexes out of range
         f = s - Float(i0)
         i1 = i0 + 1
-        return (i0, dr.minimum(i1, n - 1), f, i1 < n) if face else (i0, dr.minimum(i1, n - 1), f, None)
+        return i0, dr.minimum(i1, n - 1), f, (i1 < n) if face else None
     s = dr.select(s > 0.0, dr.select(s < top, s, top), 0.0)   # NaN fails both tests: 0
     i0 = dr.minimum(Int(s), n - 1 if face else n - 2)
     f = s - Float(i0)

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usdfire.backend import Array3f, Float, UInt32, dr
+from usdfire.backend import Float, UInt32, dr
 
 #: D3Q19 velocities: rest, 6 faces, 12 edges; opposite pairs are adjacent.
 E = np.array([
