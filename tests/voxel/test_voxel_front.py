@@ -14,27 +14,42 @@ def _sphere(n=40, r=0.3):
     return dens, h, c, r
 
 
+class _StillAirSphere:
+    """Front points on the voxelized sphere of :func:`_sphere`, constant speed, no wind."""
+
+    def __init__(self, seeds_of_centre_radius, s0: float):
+        self.dens, self.h, self.c, self.r = _sphere()
+        self.F = compute_distance(self.dens, 0.5, self.h, band=4 * self.h)
+        shape = self.dens.shape
+        self.t_ign = np.full(shape, np.inf)
+        self.owner = np.full(shape, -1, np.int64)
+        self.fuel = self.dens > 0
+        self.surface = self.F.cls == 1
+        self.front = fr.FrontPoints.empty()
+        self.s0 = s0
+        seeds = seeds_of_centre_radius(self.c, self.r / self.h)
+        fr.ignite(self.front, self.F.D, self.h, seeds, 0.0, self.t_ign, self.owner, self.fuel)
+
+    def step(self, dt: float, t: float) -> None:
+        """One front step ending at time t (s): advance, fill holes, respawn, thin."""
+        away = fr.away_from_burnt(np.isfinite(self.t_ign))
+        fr.advance(self.front, self.F.D, self.h, dt, t, lambda p: np.zeros_like(p),
+                   lambda p, d: np.full(p.shape[0], self.s0), self.t_ign, self.owner, self.fuel,
+                   away, 1.0, 1.0)
+        fr.fill_holes(self.t_ign, self.surface, self.fuel, t)
+        fr.respawn(self.front, self.F.D, self.h, self.t_ign, self.surface, self.fuel, away)
+        fr.thin(self.front)
+
+
 def test_front_points_stay_on_isosurface_and_spread_geodesically():
-    dens, h, c, r = _sphere()
-    F = compute_distance(dens, 0.5, h, band=4 * h)
-    shape = dens.shape
-    t_ign = np.full(shape, np.inf)
-    owner = np.full(shape, -1, np.int64)
-    fuel = dens > 0
-    front = fr.FrontPoints.empty()
-    top = np.array([[c, c, c + r / h + 0.3]])
-    fr.ignite(front, F.D, h, top, 0.0, t_ign, owner, fuel)
-    s0, dt, t = 0.25, 0.02, 0.0
-    surface = F.cls == 1
+    sim = _StillAirSphere(lambda c, rv: np.array([[c, c, c + rv + 0.3]]), s0=0.25)
+    h, c, r, s0 = sim.h, sim.c, sim.r, sim.s0
+    front, t_ign, surface = sim.front, sim.t_ign, sim.surface
+    dt, t = 0.02, 0.0
     worst = 0.0
     for _ in range(40):
         t += dt
-        away = fr.away_from_burnt(np.isfinite(t_ign))
-        fr.advance(front, F.D, h, dt, t, lambda p: np.zeros_like(p),
-                   lambda p, d: np.full(p.shape[0], s0), t_ign, owner, fuel, away, 1.0, 1.0)
-        fr.fill_holes(t_ign, surface, fuel, t)
-        fr.respawn(front, F.D, h, t_ign, surface, fuel, away)
-        fr.thin(front)
+        sim.step(dt, t)
         rad = np.linalg.norm(front.pos - c, axis=1) * h
         worst = max(worst, np.abs(rad - r).max())
     # exact sphere |x| = r: every point within half a voxel of it (the brief's bound)
@@ -55,27 +70,15 @@ def test_front_points_stay_on_isosurface_and_spread_geodesically():
 
 
 def test_two_seeds_merge_and_points_die_where_fronts_meet():
-    dens, h, c, r = _sphere()
-    F = compute_distance(dens, 0.5, h, band=4 * h)
-    shape = dens.shape
-    t_ign = np.full(shape, np.inf)
-    owner = np.full(shape, -1, np.int64)
-    fuel = dens > 0
-    front = fr.FrontPoints.empty()
-    seeds = np.array([[c, c, c + r / h], [c, c, c - r / h]])
-    fr.ignite(front, F.D, h, seeds, 0.0, t_ign, owner, fuel)
-    surface = F.cls == 1
-    t, dt, s0 = 0.0, 0.02, 0.25
+    sim = _StillAirSphere(lambda c, rv: np.array([[c, c, c + rv], [c, c, c - rv]]), s0=0.25)
+    c, r, s0 = sim.c, sim.r, sim.s0
+    t_ign, surface = sim.t_ign, sim.surface
+    t, dt = 0.0, 0.02
     counts = []
     for _ in range(160):                      # the caps meet at 1.9 s; run to 3.2 s
         t += dt
-        away = fr.away_from_burnt(np.isfinite(t_ign))
-        fr.advance(front, F.D, h, dt, t, lambda p: np.zeros_like(p),
-                   lambda p, d: np.full(p.shape[0], s0), t_ign, owner, fuel, away, 1.0, 1.0)
-        fr.fill_holes(t_ign, surface, fuel, t)
-        fr.respawn(front, F.D, h, t_ign, surface, fuel, away)
-        fr.thin(front)
-        counts.append(len(front))
+        sim.step(dt, t)
+        counts.append(len(sim.front))
     # the two caps meet at the equator at t = (pi r / 2) / s0 = 1.9 s: the
     # surface is burnt (measured 99.2%: a few SNB voxels 0.6 h off the surface
     # are never nearest to a point nor surrounded enough to be filled, hence
