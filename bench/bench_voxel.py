@@ -3,13 +3,17 @@
 Bound: 152 B per cell update (19 float32 read + 19 written, VALIDATION.md)
 against the machine's fused-triad bandwidth. The bandwidth of these shared
 machines drifts by tens of percent within seconds, so each row is timed in
-rounds (10 steps each), every round against a triad measured right before it
-(:func:`bench.common.interleaved_fraction`); the row's fraction is the median
-over the rounds and ``fractions`` lists them all.
-A third row times the pull streaming alone (19 gathers from the neighbours and
-19 stores, no collision, no boundaries): the ceiling that Dr.Jit's gathers put on
-any pull-scheme D3Q19 kernel on this backend, against which the fused
-stream-collide kernel can be read.
+rounds (10 steps each), every block against a triad measured right before it;
+the kernels take turns within each round
+(:func:`bench.common.interleaved_fractions`), so they share the drift and the
+same mix of reused buffers. A row's fraction is the median over the rounds and
+``fractions`` lists them all.
+Rows: the default (compressible) equilibrium periodic and with
+inlet/outflow + forcing, the incompressible (He-Luo) equilibrium, and the pull
+streaming alone (19 gathers from the neighbours and 19 stores, no collision,
+no boundaries): the ceiling that Dr.Jit's gathers put on any pull-scheme
+D3Q19 kernel on this backend. Each collision row's notes give its ratio to
+that ceiling in the same rounds.
 
 Run: ``.venv/bin/python -m bench.bench_voxel``.
 """
@@ -20,7 +24,7 @@ import numpy as np
 from usdfire.backend import dr
 from usdfire.backend import Float, UInt32
 from usdfire.voxel.lbm import FACES, E, Q, Lattice, LatticeConfig
-from bench.common import TRIAD_N, TriadProbe, interleaved_fraction, peak_memory_mb as _peak_mb
+from bench.common import TRIAD_N, TriadProbe, interleaved_fractions, peak_memory_mb as _peak_mb
 
 BYTES_PER_UPDATE = 152.0
 
@@ -43,10 +47,8 @@ def _stream_only(n: int):
     return step, f
 
 
-def _fraction_row(kernel: str, n: int, steps: int, block, probe: TriadProbe, rounds: int,
-                  notes: str) -> dict:
-    """Time ``block`` (``steps`` lattice updates) in ``rounds`` rounds, each against a fresh triad."""
-    res = interleaved_fraction(block, BYTES_PER_UPDATE * n ** 3 * steps, rounds, probe)
+def _fraction_row(kernel: str, n: int, steps: int, res: dict, rounds: int, notes: str) -> dict:
+    """One row from an :func:`bench.common.interleaved_fractions` result (``steps`` updates per block)."""
     sec = res["seconds"] / steps
     return {"kernel": kernel, "size": f"{n}^3", "throughput": n ** 3 / sec / 1e6, "unit": "MLUPS",
             "seconds": sec, "peak_mem_mb": _peak_mb(), "bound_fraction": res["fraction"],
@@ -80,23 +82,36 @@ def run(quick: bool = False) -> list[dict]:
     rows = [{"kernel": "triad a=b+s*c", "size": "16M" if quick else "64M", "throughput": gbs,
              "unit": "GB/s", "seconds": 0.0, "peak_mem_mb": _peak_mb(), "bound_fraction": None,
              "notes": "Dr.Jit fused kernel, best of 5 (each row re-measures it per round)"}]
-    for label, faces, forcing in (("periodic", {f: "periodic" for f in FACES}, False),
-                                  ("inlet/outflow+forcing",
-                                   {"-x": "inlet", "+x": "outflow", "-y": "inlet", "+y": "inlet",
-                                    "-z": "inlet", "+z": "outflow"}, True)):
-        lat = Lattice(LatticeConfig((n, n, n), tau=0.6, faces=faces, forcing=forcing))
+    periodic = {f: "periodic" for f in FACES}
+    inlet = {"-x": "inlet", "+x": "outflow", "-y": "inlet", "+y": "inlet", "-z": "inlet",
+             "+z": "outflow"}
+    bound = f"bound {gbs * 1e9 / BYTES_PER_UPDATE / 1e6:.0f} MLUPS at 152 B/update"
+    cases = {"lbm d3q19 bgk (periodic)": (periodic, False, "compressible", bound),
+             "lbm d3q19 bgk (inlet/outflow+forcing)": (inlet, True, "compressible", bound),
+             "lbm d3q19 bgk (periodic, incompressible equilibrium)":
+                 (periodic, False, "incompressible", bound + "; He-Luo equilibrium, no 1/rho")}
+    nbytes = BYTES_PER_UPDATE * n ** 3 * steps
+    blocks, notes = {}, {}
+    for name, (faces, forcing, model, note) in cases.items():
+        lat = Lattice(LatticeConfig((n, n, n), tau=0.6, faces=faces, forcing=forcing,
+                                    equilibrium=model))
         lat.inlet_velocity = np.array([0.05, 0, 0])
 
         def block(lat=lat):
             lat.step(steps)
             dr.sync_thread()
-        rows.append(_fraction_row(f"lbm d3q19 bgk ({label})", n, steps, block, probe, rounds,
-                                  f"bound {gbs * 1e9 / BYTES_PER_UPDATE / 1e6:.0f} MLUPS at 152 B/update"))
-        del lat
-    rows.append(_fraction_row("d3q19 pull streaming only (gather ceiling)", n, steps,
-                              _stream_block(n, steps), probe, rounds,
-                              "19 gathers + 19 stores per cell, no collision: the most a pull kernel "
-                              "can reach"))
+        blocks[name], notes[name] = (block, nbytes), note
+    ceiling = "d3q19 pull streaming only (gather ceiling)"
+    blocks[ceiling] = (_stream_block(n, steps), nbytes)
+    notes[ceiling] = ("19 gathers + 19 stores per cell, no collision: the most a pull kernel can "
+                      "reach")
+    # all four kernels in turn within each round: same bandwidth drift, same page mix
+    results = interleaved_fractions(blocks, rounds, probe)
+    for name, res in results.items():
+        if name != ceiling:
+            notes[name] += (f"; {res['fraction'] / results[ceiling]['fraction']:.2f} of the "
+                            f"streaming ceiling in the same rounds")
+        rows.append(_fraction_row(name, n, steps, res, rounds, notes[name]))
     return rows
 
 

@@ -15,7 +15,8 @@ noisy, shared machine even when absolute numbers drift.
 * :class:`TriadProbe` / :func:`interleaved_fraction` — the triad re-measured
   right before every timed block of a kernel, and the median of the per-round
   fractions: the bound the kernel actually had, on a machine whose bandwidth
-  drifts within seconds.
+  drifts within seconds. :func:`interleaved_fractions` does the same for
+  several kernels taken in turn within each round.
 * :func:`timeit` — ``(median, spread)`` of repeated calls after warm-up.
 * :class:`PeakMemory` / :func:`peak_memory_mb` — resident-set high-water mark
   from ``/proc/self/status`` (VmHWM), reset per section through
@@ -279,23 +280,44 @@ def interleaved_fraction(run_block: Callable[[], object], bytes_per_block: float
     ``"seconds"`` (median block time), ``"triad_gbs"`` (median triad)``}``.
     ``run_block`` is called once first as a warm-up (compile, first touch).
     """
+    return interleaved_fractions({"block": (run_block, bytes_per_block)}, rounds, probe)["block"]
+
+
+def interleaved_fractions(blocks: "dict[str, tuple[Callable[[], object], float]]",
+                          rounds: int = 9, probe: "TriadProbe | None" = None) -> dict:
+    """:func:`interleaved_fraction` for several kernels, taken in turn within each round.
+
+    ``blocks`` maps a name to ``(run_block, bytes_per_block)``. Every round
+    runs each block once, each right after its own triad measurement, so all
+    kernels share the same stretch of the machine's drifting bandwidth and the
+    same mix of reused buffers (Dr.Jit's allocator hands a kernel's outputs the
+    pages another one just freed; the same kernel on fresh pages can differ by
+    15 % here). Rows measured one after another, each on its own pages, do
+    not compare as well. Returns ``{name: result}`` with the keys of
+    :func:`interleaved_fraction`.
+    """
     import numpy as np
     probe = probe if probe is not None else TriadProbe()
-    run_block()
-    fr, secs, tri = [], [], []
-    for _ in range(max(1, rounds)):
-        g = probe.gbs()
-        dr_sync()
-        t0 = time.perf_counter()
+    for run_block, _ in blocks.values():
         run_block()
-        dr_sync()
-        sec = time.perf_counter() - t0
-        fr.append(bytes_per_block / sec / 1e9 / g)
-        secs.append(sec)
-        tri.append(g)
-    return {"fraction": float(np.median(fr)), "fractions": [round(float(f), 3) for f in fr],
-            "q25": float(np.percentile(fr, 25)), "q75": float(np.percentile(fr, 75)),
-            "seconds": float(np.median(secs)), "triad_gbs": float(np.median(tri))}
+    fr = {k: [] for k in blocks}
+    secs = {k: [] for k in blocks}
+    tri = {k: [] for k in blocks}
+    for _ in range(max(1, rounds)):
+        for name, (run_block, nbytes) in blocks.items():
+            g = probe.gbs()
+            dr_sync()
+            t0 = time.perf_counter()
+            run_block()
+            dr_sync()
+            sec = time.perf_counter() - t0
+            fr[name].append(nbytes / sec / 1e9 / g)
+            secs[name].append(sec)
+            tri[name].append(g)
+    return {k: {"fraction": float(np.median(fr[k])), "fractions": [round(float(f), 3) for f in fr[k]],
+                "q25": float(np.percentile(fr[k], 25)), "q75": float(np.percentile(fr[k], 75)),
+                "seconds": float(np.median(secs[k])), "triad_gbs": float(np.median(tri[k]))}
+            for k in blocks}
 
 
 def bound_fraction(items_per_s: float, bytes_per_item: float, bound_gbs: float | None = None) -> float:

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from usdfire.voxel.lbm import E, OPP, W, Lattice, LatticeConfig, equilibrium
+from usdfire.voxel.lbm import EQUILIBRIA, E, OPP, W, Lattice, LatticeConfig, equilibrium
 
 MAGIC_TAU = 0.5 + np.sqrt(3.0 / 16.0)
 
@@ -14,8 +14,9 @@ def test_lattice_constants():
     np.testing.assert_array_equal(E[OPP], -E)
 
 
-def _poiseuille(tau, force=1e-4, ny=16, steps=8000):
-    cfg = LatticeConfig((1, ny, 1), tau=tau, faces={"-y": "wall", "+y": "wall"}, forcing=True)
+def _poiseuille(tau, force=1e-4, ny=16, steps=8000, model="compressible"):
+    cfg = LatticeConfig((1, ny, 1), tau=tau, faces={"-y": "wall", "+y": "wall"}, forcing=True,
+                        equilibrium=model)
     y = np.arange(ny) + 0.5                      # half-way walls at y = 0 and y = ny
     exact = force / (2 * cfg.nu) * y * (ny - y)
     u0 = np.zeros((1, ny, 1, 3))
@@ -28,12 +29,13 @@ def _poiseuille(tau, force=1e-4, ny=16, steps=8000):
     return np.linalg.norm(num - exact) / np.linalg.norm(exact), u, rho
 
 
-def test_poiseuille_magic_tau_is_exact_to_float32():
+@pytest.mark.parametrize("model", EQUILIBRIA)
+def test_poiseuille_magic_tau_is_exact_to_float32(model):
     # With tau = 1/2 + sqrt(3/16) half-way bounce-back + Guo forcing is exact
     # (VALIDATION.md: ~1e-12 in float64). The populations are float32 (stored
     # shifted by w_q); measured 9.5e-6 at u_max = 0.022, so 3e-5 is the
     # float32 tolerance -- two orders below the discretisation error of other taus.
-    err, u, rho = _poiseuille(MAGIC_TAU)
+    err, u, rho = _poiseuille(MAGIC_TAU, model=model)
     assert err < 3e-5
     assert np.abs(u[..., 1:]).max() < 1e-7       # no cross-flow
     np.testing.assert_allclose(rho, 1.0, atol=1e-5)
@@ -53,11 +55,11 @@ GHIA_RE100 = np.array([
     [0.0703, -0.04775], [0.0625, -0.04192], [0.0547, -0.03717]])
 
 
-def _cavity(n, lid=0.1, steps=10000):
+def _cavity(n, lid=0.1, steps=10000, model="compressible"):
     nu = lid * n / 100.0                          # Re = U L / nu = 100, L = n cells
     cfg = LatticeConfig((n, n, 1), tau=3 * nu + 0.5,
                         faces={"-x": "wall", "+x": "wall", "-y": "wall", "+y": "wall"},
-                        wall_velocity={"+y": (lid, 0.0, 0.0)})
+                        wall_velocity={"+y": (lid, 0.0, 0.0)}, equilibrium=model)
     lat = Lattice(cfg)
     lat.step(steps)
     _, u = lat.macroscopic()
@@ -66,11 +68,12 @@ def _cavity(n, lid=0.1, steps=10000):
     return np.interp(GHIA_RE100[:, 0], y, centre)
 
 
-def test_cavity_re100_centreline_32():
+@pytest.mark.parametrize("model", EQUILIBRIA)
+def test_cavity_re100_centreline_32(model):
     # thin periodic slab (nz = 1). Measured max |u - Ghia| = 0.0094 U at 32^2
-    # (steady after ~8000 steps); 0.02 U allows for the 32-cell resolution
-    # against Ghia's 129^2 reference.
-    u = _cavity(32)
+    # (steady after ~8000 steps; both equilibria); 0.02 U allows for the
+    # 32-cell resolution against Ghia's 129^2 reference.
+    u = _cavity(32, model=model)
     assert np.abs(u - GHIA_RE100[:, 1]).max() < 0.02
 
 
@@ -87,6 +90,13 @@ def test_equilibrium_moments_and_rest_state():
     f = equilibrium(rho, u)
     np.testing.assert_allclose(f.sum(0), rho, rtol=1e-14)
     np.testing.assert_allclose(np.einsum("qa,qn->na", E, f), rho[:, None] * u, atol=1e-14)
+    f = equilibrium(rho, u, "incompressible")         # He & Luo: momentum u, not rho u
+    np.testing.assert_allclose(f.sum(0), rho, rtol=1e-14)
+    np.testing.assert_allclose(np.einsum("qa,qn->na", E, f), u, atol=1e-14)
+    with pytest.raises(ValueError, match="equilibrium 'bgk'"):
+        equilibrium(rho, u, "bgk")
+    with pytest.raises(ValueError, match="equilibrium 'bgk'"):
+        LatticeConfig((2, 2, 2), equilibrium="bgk")
     # a closed box at rest stays at rest, solids included
     solid = np.zeros((6, 6, 6), bool)
     solid[2:4, 2:4, 2:4] = True
@@ -113,3 +123,40 @@ def test_inlet_drives_flow_around_obstacle_and_conserves_mass_flux():
     assert u[12, 6, 6, 0] < 0.5 * 0.05
     assert abs(u[3, 1, 1, 0] - 0.05) < 0.01
     assert np.all(u[solid] == 0)
+
+
+def _reference_step(f, tau, force, model):
+    """One pull-stream + BGK/Guo collision of a periodic lattice in float64 numpy."""
+    pulled = np.stack([np.roll(f[q], shift=tuple(E[q]), axis=(0, 1, 2)) for q in range(19)])
+    rho = pulled.sum(0)
+    j = np.einsum("qa,q...->...a", E.astype(float), pulled) + 0.5 * force
+    u = j if model == "incompressible" else j / rho[..., None]
+    feq = equilibrium(rho, u, model)
+    eu = np.einsum("qa,...a->q...", E.astype(float), u)
+    eF = E.astype(float) @ force
+    uF = u @ force
+    src = (1 - 0.5 / tau) * W[:, None, None, None] * (3 * (eF[:, None, None, None] - uF) + 9 * eu
+                                                      * eF[:, None, None, None])
+    return pulled - (pulled - feq) / tau + src
+
+
+@pytest.mark.parametrize("model", EQUILIBRIA)
+def test_fused_kernel_matches_numpy_stream_and_collide(model):
+    # random near-equilibrium state on a periodic lattice with a body force:
+    # one kernel step against numpy's roll + collision (float32 storage)
+    shape, tau, force = (6, 5, 4), 0.7, np.array([2e-4, -1e-4, 3e-4])
+    rng = np.random.default_rng(3)
+    u0 = 0.04 * rng.standard_normal(shape + (3,))
+    rho0 = 1 + 0.01 * rng.standard_normal(shape)
+    f0 = equilibrium(rho0, u0, model) + 1e-3 * W[:, None, None, None] * rng.standard_normal((19,) + shape)
+    lat = Lattice(LatticeConfig(shape, tau=tau, forcing=True, equilibrium=model))
+    from usdfire.backend import Float
+    lat.f = [Float((f0[q] - W[q]).ravel().astype(np.float32)) for q in range(19)]
+    lat.force_vector = force
+    lat.step(1)
+    got = np.stack([np.asarray(lat.f[q]).reshape(shape) + W[q] for q in range(19)])
+    want = _reference_step(f0, tau, force, model)
+    np.testing.assert_allclose(got, want, atol=1e-7)      # measured 2.8e-8
+    # and the other model differs by far more than that tolerance
+    other = [m for m in EQUILIBRIA if m != model][0]
+    assert np.abs(_reference_step(f0, tau, force, other) - want).max() > 1e-5

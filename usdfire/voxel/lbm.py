@@ -7,8 +7,15 @@ Scheme (lattice units: spacing 1, time step 1, c_s² = 1/3):
   then collides at x and writes the post-collision populations to the second
   lattice. Stored values are post-collision.
 * BGK collision with relaxation time ``tau`` (ν = (τ − ½)/3, τ > ½) and Guo's
-  forcing: u = (Σ f e + F/2)/ρ and the source term (1 − 1/2τ) w_q
-  [3(e_q − u) + 9 (e_q·u) e_q]·F. Keep |u| ≲ 0.1.
+  forcing: the source term (1 − 1/2τ) w_q [3(e_q − u) + 9 (e_q·u) e_q]·F. Keep
+  |u| ≲ 0.1. Two equilibria (``LatticeConfig.equilibrium``):
+
+  - ``"incompressible"`` (He & Luo 1997, J. Stat. Phys. 88):
+    f_eq = w (ρ + 3 e·u + 4.5 (e·u)² − 1.5 u²) with u = Σ f e + F/2 (ρ₀ = 1).
+    The low-Mach wind this solver is for is incompressible; this model drops
+    the O(Ma²) compressibility error of the standard one and needs no 1/ρ;
+  - ``"compressible"`` (default): the standard
+    f_eq = w ρ (1 + 3 e·u + 4.5 (e·u)² − 1.5 u²) with u = (Σ f e + F/2)/ρ.
 * **half-way bounce-back** for solid cells and wall faces: if x − e_q is a wall,
   f_q(x) = f*_{q̄}(x) + 6 w_q ρ₀ (e_q·u_w) (ρ₀ = 1; u_w = 0 for solids). The wall
   sits half a cell beyond the last fluid cell.
@@ -52,11 +59,33 @@ MODES = ("periodic", "wall", "inlet", "outflow")
 SOLID_BIT = 1 << 19
 
 
-def equilibrium(rho: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Second-order equilibrium, numpy: rho (...,), u (..., 3) -> (19, ...)."""
+EQUILIBRIA = ("incompressible", "compressible")
+
+
+def equilibrium(rho: np.ndarray, u: np.ndarray, model: str = "compressible") -> np.ndarray:
+    """Second-order equilibrium, numpy: rho (...,), u (..., 3) -> (19, ...).
+
+    ``model`` is one of :data:`EQUILIBRIA`: ``"compressible"`` is
+    w ρ (1 + 3 e·u + 4.5 (e·u)² − 1.5 u²), ``"incompressible"`` (He & Luo) is
+    w (ρ + 3 e·u + 4.5 (e·u)² − 1.5 u²). Both have Σ f = ρ; the first has
+    Σ f e = ρu, the second Σ f e = u.
+    """
+    if model not in EQUILIBRIA:
+        raise ValueError(f"LBM equilibrium {model!r}: expected one of {EQUILIBRIA}")
     eu = np.einsum("qa,...a->q...", E.astype(float), u)
     uu = np.sum(u * u, axis=-1)
-    return W.reshape((Q,) + (1,) * np.ndim(rho)) * rho * (1 + 3 * eu + 4.5 * eu ** 2 - 1.5 * uu)
+    w = W.reshape((Q,) + (1,) * np.ndim(rho))
+    if model == "incompressible":
+        return w * (rho + 3 * eu + 4.5 * eu ** 2 - 1.5 * uu)
+    return w * rho * (1 + 3 * eu + 4.5 * eu ** 2 - 1.5 * uu)
+
+
+def _tree_sum(terms: list):
+    """Pairwise sum (depth log2 n instead of n): the collision waits on this chain."""
+    while len(terms) > 1:
+        terms = [terms[i] + terms[i + 1] if i + 1 < len(terms) else terms[i]
+                 for i in range(0, len(terms), 2)]
+    return terms[0]
 
 
 def _face_of(axis: int, sign: int) -> str:
@@ -102,6 +131,7 @@ class LatticeConfig:
     ``faces`` maps each of ``FACES`` to one of ``MODES`` (default all periodic).
     ``wall_velocity`` maps wall faces to a lattice velocity (moving lid).
     ``forcing``: apply a body force F(x) = force_scale(x) · force_vector.
+    ``equilibrium``: one of :data:`EQUILIBRIA` (see the module docstring).
     """
 
     shape: tuple[int, int, int]
@@ -109,6 +139,7 @@ class LatticeConfig:
     faces: dict[str, str] = field(default_factory=lambda: {f: "periodic" for f in FACES})
     wall_velocity: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     forcing: bool = False
+    equilibrium: str = "compressible"
 
     def __post_init__(self) -> None:
         self.shape = tuple(int(s) for s in self.shape)
@@ -117,6 +148,8 @@ class LatticeConfig:
             raise ValueError(f"LBM shape must be three positive sizes, got {self.shape}")
         if not self.tau > 0.5:
             raise ValueError(f"LBM tau must be > 0.5 (nu = (tau - 1/2)/3 > 0), got {self.tau}")
+        if self.equilibrium not in EQUILIBRIA:
+            raise ValueError(f"LBM equilibrium {self.equilibrium!r}: expected one of {EQUILIBRIA}")
         for f in FACES:
             self.faces.setdefault(f, "periodic")
         for f, m in self.faces.items():
@@ -141,6 +174,7 @@ def _make_step(cfg: LatticeConfig):
     inv_tau = 1.0 / cfg.tau
     src_coef = 1.0 - 0.5 / cfg.tau
     faces = cfg.faces
+    incompressible = cfg.equilibrium == "incompressible"
     wallv = {f: np.asarray(v, float) for f, v in cfg.wall_velocity.items()}
     dims = (nx, ny, nz)
     w = [float(x) for x in W]      # Python floats: a numpy scalar times a Dr.Jit array
@@ -213,33 +247,30 @@ def _make_step(cfg: LatticeConfig):
         # moments from opposite pairs (q, q+1): sums give rho, differences momentum
         psum = {q: pulled[q] + pulled[q + 1] for q in range(1, Q, 2)}
         pdif = {q: pulled[q] - pulled[q + 1] for q in range(1, Q, 2)}
-        drho = pulled[0]
-        for q in range(1, Q, 2):
-            drho = drho + psum[q]
-        mom = [None, None, None]
-        for q in range(1, Q, 2):
-            e = E[q]
-            for a in range(3):
-                if e[a]:
-                    if mom[a] is None:
-                        mom[a] = pdif[q] if e[a] > 0 else -pdif[q]
-                    else:
-                        mom[a] = mom[a] + pdif[q] if e[a] > 0 else mom[a] - pdif[q]
+        # Every output waits on all 19 gathers, and while a 16-cell packet's
+        # collision waits, the core issues few gathers of the next one: the
+        # kernel is bound by that chain's latency more than by its arithmetic.
+        # Pairwise sums shorten the chain from 10 adds to 4 (kernel time −6 to
+        # −9 % against sequential sums, same data, alternating launches).
+        drho = _tree_sum([pulled[0]] + [psum[q] for q in range(1, Q, 2)])
+        mom = []
+        for a in range(3):
+            pos = _tree_sum([pdif[q] for q in range(1, Q, 2) if E[q, a] > 0])
+            neg = [pdif[q] for q in range(1, Q, 2) if E[q, a] < 0]
+            mom.append(pos - _tree_sum(neg) if neg else pos)
         mx, my, mz = mom
         rho = 1.0 + drho
         if cfg.forcing:
             fx, fy, fz = fs * fvec[0], fs * fvec[1], fs * fvec[2]
             mx, my, mz = dr.fma(fx, 0.5, mx), dr.fma(fy, 0.5, my), dr.fma(fz, 0.5, mz)
-        inv_rho = dr.rcp(rho)
-        ux, uy, uz = mx * inv_rho, my * inv_rho, mz * inv_rho
+        if incompressible:
+            ux, uy, uz = mx, my, mz          # ρ₀ = 1
+        else:
+            inv_rho = dr.rcp(rho)
+            ux, uy, uz = mx * inv_rho, my * inv_rho, mz * inv_rho
         uvec = (ux, uy, uz)
         uu = dr.fma(ux, ux, dr.fma(uy, uy, uz * uz))
-        # f*_q − w_q = (1 − 1/τ) g_q + w_q [ (drho + rho (3 eu + 4.5 eu² − 1.5 uu))/τ
-        #              + (1 − 1/2τ)(3 (e − u)·F + 9 eu eF) ]; q and q̄ share all but
-        # the sign of eu and eF, so each pair takes one symmetric and one odd part,
-        # with w_q and 1/τ folded into per-direction constants. The part without
-        # eu is the same for every direction of one weight class.
-        base = dr.fma(rho * uu, -1.5, drho)
+        base = dr.fma(uu if incompressible else rho * uu, -1.5, drho)
         keep = 1.0 - inv_tau
         if cfg.forcing:
             uF = dr.fma(ux, fx, dr.fma(uy, fy, uz * fz))
@@ -261,7 +292,7 @@ def _make_step(cfg: LatticeConfig):
                     if cfg.forcing:
                         eF = (fv[a] if e[a] > 0 else -fv[a]) if eF is None else \
                             (eF + fv[a] if e[a] > 0 else eF - fv[a])
-            rho_eu = rho * eu
+            rho_eu = eu if incompressible else rho * eu
             sym = dr.fma(rho_eu * eu, 4.5 * w[q] * inv_tau, class_part[w[q]])   # even in e
             odd = rho_eu * (3.0 * w[q] * inv_tau)                               # odd in e
             if cfg.forcing:
@@ -275,7 +306,10 @@ def _make_step(cfg: LatticeConfig):
 
 
 def _moments_fn(cfg: LatticeConfig):
-    """ρ and u = (Σ f* e − F/2)/ρ from stored populations, 0 velocity in solids (one kernel)."""
+    """ρ and u = (Σ f* e − F/2)/ρ (incompressible: no /ρ) from stored populations.
+
+    0 velocity in solid cells; one kernel.
+    """
 
     def moments(f, links, fscale, fvec):
         rho = 1.0 + f[0]
@@ -289,8 +323,11 @@ def _moments_fn(cfg: LatticeConfig):
         if cfg.forcing:
             m = [m[a] - 0.5 * fscale * fvec[a] for a in range(3)]
         solid = (links & UInt32(SOLID_BIT)) != UInt32(0)
-        inv = dr.rcp(rho)
-        u = [dr.select(solid, Float(0.0), m[a] * inv) for a in range(3)]
+        if cfg.equilibrium == "incompressible":
+            u = [dr.select(solid, Float(0.0), m[a]) for a in range(3)]
+        else:
+            inv = dr.rcp(rho)
+            u = [dr.select(solid, Float(0.0), m[a] * inv) for a in range(3)]
         out = [rho] + u
         dr.eval(out)
         return out
@@ -318,7 +355,7 @@ class Lattice:
         self._links = UInt32(link_mask(self.solid, cfg.faces).ravel())
         rho0 = np.ones(cfg.shape) if rho0 is None else rho0
         u0 = np.zeros(cfg.shape + (3,)) if u0 is None else u0
-        feq = equilibrium(np.asarray(rho0, float), np.asarray(u0, float))
+        feq = equilibrium(np.asarray(rho0, float), np.asarray(u0, float), cfg.equilibrium)
         feq[:, self.solid] = W[:, None]
         # stored shifted, g_q = f_q − w_q: float32 then resolves small deviations
         self.f = [Float((feq[q] - W[q]).ravel().astype(np.float32)) for q in range(Q)]
@@ -364,7 +401,8 @@ class Lattice:
 
         The stored populations are post-collision: collision keeps ρ and, with
         Guo's source, turns the momentum into Σ f* e = ρu + F/2, so the velocity
-        used in the last step is u = (Σ f* e − F/2)/ρ.
+        used in the last step is u = (Σ f* e − F/2)/ρ (with ρ → 1 for the
+        incompressible equilibrium, whose momentum is u + F/2).
         """
         if self._moments is None:
             self._moments = dr.freeze(_moments_fn(self.cfg))
