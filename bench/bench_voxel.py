@@ -8,8 +8,9 @@ the kernels take turns within each round
 (:func:`bench.common.interleaved_fractions`), so they share the drift and the
 same mix of reused buffers. A row's fraction is the median over the rounds and
 ``fractions`` lists them all.
-Rows: the default (compressible) equilibrium periodic and with
-inlet/outflow + forcing, the incompressible (He-Luo) equilibrium, and the pull
+Rows: the default (incompressible, He-Luo) equilibrium periodic and with
+inlet/outflow + forcing, the same two with the standard compressible
+equilibrium, and the pull
 streaming alone (19 gathers from the neighbours and 19 stores, no collision,
 no boundaries): the ceiling that Dr.Jit's gathers put on any pull-scheme
 D3Q19 kernel on this backend. Each collision row's notes give its ratio to
@@ -86,10 +87,12 @@ def run(quick: bool = False) -> list[dict]:
     inlet = {"-x": "inlet", "+x": "outflow", "-y": "inlet", "+y": "inlet", "-z": "inlet",
              "+z": "outflow"}
     bound = f"bound {gbs * 1e9 / BYTES_PER_UPDATE / 1e6:.0f} MLUPS at 152 B/update"
-    cases = {"lbm d3q19 bgk (periodic)": (periodic, False, "compressible", bound),
-             "lbm d3q19 bgk (inlet/outflow+forcing)": (inlet, True, "compressible", bound),
-             "lbm d3q19 bgk (periodic, incompressible equilibrium)":
-                 (periodic, False, "incompressible", bound + "; He-Luo equilibrium, no 1/rho")}
+    cases = {"lbm d3q19 bgk (periodic)": (periodic, False, "incompressible", bound),
+             "lbm d3q19 bgk (inlet/outflow+forcing)": (inlet, True, "incompressible", bound),
+             "lbm d3q19 bgk (periodic, compressible equilibrium)":
+                 (periodic, False, "compressible", bound + "; the standard equilibrium, with 1/rho"),
+             "lbm d3q19 bgk (inlet/outflow+forcing, compressible equilibrium)":
+                 (inlet, True, "compressible", bound + "; the standard equilibrium, with 1/rho")}
     nbytes = BYTES_PER_UPDATE * n ** 3 * steps
     blocks, notes = {}, {}
     for name, (faces, forcing, model, note) in cases.items():

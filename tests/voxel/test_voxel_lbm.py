@@ -14,7 +14,7 @@ def test_lattice_constants():
     np.testing.assert_array_equal(E[OPP], -E)
 
 
-def _poiseuille(tau, force=1e-4, ny=16, steps=8000, model="compressible"):
+def _poiseuille(tau, force=1e-4, ny=16, steps=8000, model="incompressible"):
     cfg = LatticeConfig((1, ny, 1), tau=tau, faces={"-y": "wall", "+y": "wall"}, forcing=True,
                         equilibrium=model)
     y = np.arange(ny) + 0.5                      # half-way walls at y = 0 and y = ny
@@ -55,7 +55,7 @@ GHIA_RE100 = np.array([
     [0.0703, -0.04775], [0.0625, -0.04192], [0.0547, -0.03717]])
 
 
-def _cavity(n, lid=0.1, steps=10000, model="compressible"):
+def _cavity(n, lid=0.1, steps=10000, model="incompressible"):
     nu = lid * n / 100.0                          # Re = U L / nu = 100, L = n cells
     cfg = LatticeConfig((n, n, 1), tau=3 * nu + 0.5,
                         faces={"-x": "wall", "+x": "wall", "-y": "wall", "+y": "wall"},

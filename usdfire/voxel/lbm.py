@@ -10,11 +10,12 @@ Scheme (lattice units: spacing 1, time step 1, c_s² = 1/3):
   forcing: the source term (1 − 1/2τ) w_q [3(e_q − u) + 9 (e_q·u) e_q]·F. Keep
   |u| ≲ 0.1. Two equilibria (``LatticeConfig.equilibrium``):
 
-  - ``"incompressible"`` (He & Luo 1997, J. Stat. Phys. 88):
+  - ``"incompressible"`` (default; He & Luo 1997, J. Stat. Phys. 88):
     f_eq = w (ρ + 3 e·u + 4.5 (e·u)² − 1.5 u²) with u = Σ f e + F/2 (ρ₀ = 1).
     The low-Mach wind this solver is for is incompressible; this model drops
-    the O(Ma²) compressibility error of the standard one and needs no 1/ρ;
-  - ``"compressible"`` (default): the standard
+    the O(Ma²) compressibility error of the standard one and needs no 1/ρ
+    (in bench_voxel its speed is within the run-to-run noise of the other);
+  - ``"compressible"``: the standard
     f_eq = w ρ (1 + 3 e·u + 4.5 (e·u)² − 1.5 u²) with u = (Σ f e + F/2)/ρ.
 * **half-way bounce-back** for solid cells and wall faces: if x − e_q is a wall,
   f_q(x) = f*_{q̄}(x) + 6 w_q ρ₀ (e_q·u_w) (ρ₀ = 1; u_w = 0 for solids). The wall
@@ -139,7 +140,7 @@ class LatticeConfig:
     faces: dict[str, str] = field(default_factory=lambda: {f: "periodic" for f in FACES})
     wall_velocity: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     forcing: bool = False
-    equilibrium: str = "compressible"
+    equilibrium: str = "incompressible"
 
     def __post_init__(self) -> None:
         self.shape = tuple(int(s) for s in self.shape)
