@@ -19,16 +19,16 @@ def _sphere(n, ramp=True):
 
 @pytest.mark.parametrize("n", [32, 64])
 def test_fast_marching_error_on_sphere(n):
-    # VALIDATION.md: first-order FMM L1 ~0.17-0.18 h, Linf ~0.7-0.9 h. Measured
-    # here: L1 over the ball R < 1 0.20 h (0.32 h over the whole cube, where the
-    # corners are 1.2 away), Linf 0.77 h (n=32) / 0.97 h (n=64). Tolerances:
-    # L1(R<1) <= 0.22 h, Linf <= 1.0 h, and no better than 0.1 h (so a test of
-    # a second-order or exact field would fail loudly).
+    # VALIDATION.md: second-order FMM L1 ~0.05-0.06 h (first order 0.17-0.18 h).
+    # Measured here: L1 over the ball R < 1 0.064 h (n=32) / 0.059 h (n=64),
+    # Linf 0.19 h / 0.22 h. Tolerances: L1(R<1) <= 0.07 h, Linf <= 0.3 h, and
+    # no better than 0.03 h (an exact field would fail loudly). With
+    # FMM_ORDER = 1 the same field has L1 0.19 h, so the test needs order 2.
     dens, exact, R, h = _sphere(n)
     F = dd.compute_distance(dens, 0.5, h)
     err = np.abs(F.D - exact) / h
-    assert 0.1 < err[R < 1].mean() <= 0.22
-    assert err.max() <= 1.0
+    assert 0.03 < err[R < 1].mean() <= 0.07
+    assert err.max() <= 0.3
 
 
 def test_shell_is_subvoxel_and_beats_fmm_initialisation():

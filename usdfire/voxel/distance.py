@@ -23,8 +23,10 @@ offsets):
    surface: the foot of the perpendicular on the tangent plane of its nearest
    samples (k-d tree, scipy), falling back to the sample itself when the foot
    leaves the sample's patch or the normal disagrees (sharp features).
-5. the rest of the grid by first-order fast marching (scikit-fmm), the shell
-   voxels then carrying the sub-voxel shell values.
+5. the rest of the grid by second-order fast marching (scikit-fmm,
+   :data:`FMM_ORDER`), the shell voxels then carrying the sub-voxel shell
+   values. On a voxelized sphere the L1 error is 0.06 h (first order: 0.19 h;
+   VALIDATION.md gives 0.05–0.06 h and 0.17–0.18 h).
 
 :func:`update_distance` redoes steps 1–5 only in a box around voxels whose
 density changed (as material burns away) and pastes the result back.
@@ -41,6 +43,8 @@ from scipy.spatial import cKDTree
 SNB, INB, ONB = 1, 2, 3
 _OFFSETS = [o for o in product((-1, 0, 1), repeat=3) if o != (0, 0, 0)]
 _LINKS = _OFFSETS[13:]      # one of each ± pair: the 13 link directions of the 26-neighbourhood
+#: scikit-fmm's finite-difference order away from the shell (1 or 2)
+FMM_ORDER = 2
 
 
 def _shift(a: np.ndarray, o) -> np.ndarray:
@@ -194,13 +198,13 @@ class DistanceField:
 
 
 def _fmm(phi: np.ndarray, h: float, band: float | None) -> np.ndarray:
-    """First-order fast marching from the phi = 0 contour (scikit-fmm)."""
+    """Fast marching (order :data:`FMM_ORDER`) from the phi = 0 contour (scikit-fmm)."""
     if not np.any(phi > 0) or not np.any(phi < 0):
         big = band if band is not None else h * float(sum(phi.shape))
         return np.where(phi > 0, big, -big)
     if band is None:
-        return np.asarray(skfmm.distance(phi, dx=h, order=1), dtype=np.float64)
-    d = skfmm.distance(phi, dx=h, order=1, narrow=band + 2 * h)
+        return np.asarray(skfmm.distance(phi, dx=h, order=FMM_ORDER), dtype=np.float64)
+    d = skfmm.distance(phi, dx=h, order=FMM_ORDER, narrow=band + 2 * h)
     d = np.ma.filled(d, np.nan) if np.ma.isMaskedArray(d) else np.asarray(d)
     d = np.where(np.isnan(d), np.sign(phi) * band, d)
     return np.clip(d, -band, band)
