@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from usdfire.model import MemorySink
+from usdfire.model import MemorySink, WindBasis
 from usdfire.voxel.pipeline import VoxelParams, simulate
 
 from voxel_helpers import box_density, inputs, volume
@@ -53,11 +53,12 @@ def test_material_only_decreases_and_metal_never_changes():
     assert np.isfinite(res.max_wind)
 
 
-def _plate_spread(wind):
+def _plate_spread(wind, extra_winds=()):
     n = (8, 14, 44)
     plate = box_density(n, H, (0.06, 0.04, 0.04), (0.1, 0.22, 0.82))
     vol = volume("Plate", plate, H, burn=5.0)
     inp = inputs([vol], seeds=[[0.12, 0.13, 0.43]], frames=18, speed=0.3, wind=wind, slope=0.0)
+    inp.winds.extend(extra_winds)
     res = simulate(inp, MemorySink(), VoxelParams(padding=3, buoyancy=0.0))
     ign = np.argwhere(np.isfinite(res.ignition_time))
     z = res.domain.to_world(ign)[:, 2]
@@ -77,3 +78,15 @@ def test_upward_wind_keeps_fire_from_spreading_down():
     print("no wind up/down", up0, down0, "updraft up/down", up1, down1)
     assert down1 < 0.5 * up1
     assert up1 > 1.3 * up0 and down1 < 0.8 * down0
+
+
+def test_local_wind_bases_reach_the_voxel_fire():
+    # A radial FireWind from a point far below the plate blows (almost) straight
+    # up along it. The lattice's faces can only carry a free stream, so this
+    # basis is superposed on the LBM wind: the front must feel it like the
+    # uniform updraft above (before, non-uniform bases were ignored: symmetric).
+    radial = WindBasis(path="/World/Radial", type="radial", origin=np.array([0.08, 0.13, -1.0]),
+                       direction=np.array([0.0, 0.0, 1.0]), speed_times=np.array([0.0]),
+                       speed_values=np.array([2.0]), radius=0.0, frequency=1.0)
+    up, down = _plate_spread(None, [radial])
+    assert down < 0.5 * up

@@ -3,7 +3,9 @@
 Per sub-step (the front moves at most half a voxel per sub-step), in order:
 
 1. LBM wind: the heat field's buoyancy and the current solids, advance the
-   lattice by dt (usdfire.voxel.wind);
+   lattice by dt (usdfire.voxel.wind). Unbounded uniform ``FireWind`` prims
+   are its free stream through the domain faces; the other wind bases are
+   superposed on its velocity wherever the wind is read (:func:`_local_wind`);
 2. ignitions due in this sub-step (``FireIgnition`` prims targeting a volume);
 3. front points: move on the isosurface, stamp burn times, die on merging,
    respawn on the burnt region's boundary, thin (usdfire.voxel.front);
@@ -29,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import map_coordinates
 
+from usdfire.flames.wind import evaluate_basis
 from usdfire.model import OutputSink, SimInputs
 from usdfire.surface.speed import SpeedModel
 from usdfire.voxel import consume as cons
@@ -74,11 +77,32 @@ class VoxelResult:
     particle_frames: list[pt.ParticleFrame] = field(default_factory=list)
 
 
+def _is_free_stream(w) -> bool:
+    """An unbounded uniform ``FireWind``: it drives the lattice through the domain faces."""
+    return w.type == "uniform" and not w.radius > 0
+
+
 def _uniform_wind(inputs: SimInputs, t: float) -> np.ndarray:
+    """The free stream u∞(t), stage units/s: the sum of the unbounded uniform winds."""
     u = np.zeros(3)
     for w in inputs.winds:
-        if w.type == "uniform":
+        if _is_free_stream(w):
             u += np.asarray(w.direction, float) * float(w.strength(t))
+    return u
+
+
+def _local_wind(winds: list, x: np.ndarray, t: float) -> np.ndarray:
+    """Σ b_i V_i(x, t) of the other winds (vortex, radial, turbulence, field, bounded
+    uniform), stage units/s at world points x (N, 3).
+
+    The lattice's inflow can only carry a free stream, so these bases are
+    superposed on the LBM velocity where the fire reads the wind (front speed,
+    particles, heat advection). They do not see the obstacles: near a surface
+    they blow through it where the LBM wind would go around.
+    """
+    u = np.zeros((x.shape[0], 3))
+    for w in winds:
+        u += evaluate_basis(w, x, t)
     return u
 
 
@@ -125,7 +149,18 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
     speed_scale = max(wind_peak, prm.buoyant_speed / mpu)
     lbm = LBMWind(shape, h, dom.solid(), u_inf, g, speed_scale, tau=prm.tau,
                   u_lat_max=prm.u_lattice_max, buoyancy=prm.buoyancy)
-    speed_model.wind = lambda x, t: lbm.sample(dom.to_index(x))
+    local = [w for w in inputs.winds if not _is_free_stream(w)]
+
+    def wind_at(idx):
+        """LBM wind + the local winds (stage units/s) at fractional voxel indices (N, 3)."""
+        u = lbm.sample(idx)
+        if local and idx.shape[0]:
+            u = u + _local_wind(local, dom.to_world(idx), t_now)
+        return u
+
+    grid_world = dom.to_world(np.indices(shape).reshape(3, -1).T) if local else None
+    local_grid = None
+    speed_model.wind = lambda x, t: wind_at(dom.to_index(x))
 
     def speed_fn(pos, dirs):
         vox = np.clip(np.rint(pos).astype(np.int64), 0, np.array(shape) - 1)
@@ -156,6 +191,8 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
         span = t_end - t_now
         nsub = int(np.clip(np.ceil(span * s_cap / (0.5 * h)), 1 if span > 0 else 0,
                            prm.max_substeps))
+        if local:       # the heat field's share of the local winds, once per frame
+            local_grid = _local_wind(local, grid_world, t_now).reshape(shape + (3,))
         for _ in range(nsub):
             dt = span / nsub
             # 1. wind
@@ -171,7 +208,7 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
             # 3. front
             ignited = np.isfinite(t_ign)
             away = fr.away_from_burnt(ignited)
-            fr.advance(front, dfield.D, h, dt, t_now, lbm.sample, speed_fn, t_ign, stamp_owner,
+            fr.advance(front, dfield.D, h, dt, t_now, wind_at, speed_fn, t_ign, stamp_owner,
                        fuel_mask, away, speed_model.wind_factor, speed_model.wind_ref)
             surface = dfield.cls == 1
             fr.fill_holes(t_ign, surface, fuel_mask, t_now)
@@ -184,7 +221,8 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
             # 5. heat
             burn = cons.burning(dom.material, t_ign, t_now)
             src = _neighbours6(burn) & ~dom.solid()
-            T = _advect_heat(T, lbm.velocity, dt, h)
+            u_heat = lbm.velocity if local_grid is None else lbm.velocity + local_grid
+            T = _advect_heat(T, u_heat, dt, h)
             T = prm.t_ambient + (T - prm.t_ambient) * np.exp(-prm.cooling * dt)
             T[src] = prm.t_flame
             # 6. particles
@@ -195,7 +233,7 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
                 ev = np.clip(np.rint(emitters).astype(np.int64), 0, np.array(shape) - 1)
                 fuel_e = dom.fuel[ev[:, 0], ev[:, 1], ev[:, 2]].astype(float)
                 x = dom.to_world(emitters + 0.5 * nrm)
-                pt.emit(parts, rng, x, nrm, fuel_e, lbm.sample(emitters), dt, prm.particle_rate,
+                pt.emit(parts, rng, x, nrm, fuel_e, wind_at(emitters), dt, prm.particle_rate,
                         s.flames_lifetime, prm.particle_rise / mpu, prm.t_flame, 0.5 * h,
                         prm.max_particles)
             solid_now = dom.solid()
@@ -206,7 +244,7 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
                 v = np.clip(np.rint(idx).astype(np.int64), 0, np.array(shape) - 1)
                 return inside & ~solid_now[v[:, 0], v[:, 1], v[:, 2]]
 
-            pt.advance(parts, dt, lambda x: lbm.sample(dom.to_index(x)), prm.particle_drag_time,
+            pt.advance(parts, dt, lambda x: wind_at(dom.to_index(x)), prm.particle_drag_time,
                        alive)
         # per frame: distance field and solids follow the material
         changed = np.abs(dom.material - d_ref) > 0.02
