@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from usdfire.backend import Float
 from usdfire.voxel.lbm import EQUILIBRIA, E, OPP, W, Lattice, LatticeConfig, equilibrium
 
 MAGIC_TAU = 0.5 + np.sqrt(3.0 / 16.0)
@@ -87,10 +88,10 @@ def test_equilibrium_moments_and_rest_state():
     rng = np.random.default_rng(1)
     rho = 1 + 0.01 * rng.standard_normal(5)
     u = 0.05 * rng.standard_normal((5, 3))
-    f = equilibrium(rho, u)
+    f = equilibrium(rho, u, "compressible")
     np.testing.assert_allclose(f.sum(0), rho, rtol=1e-14)
     np.testing.assert_allclose(np.einsum("qa,qn->na", E, f), rho[:, None] * u, atol=1e-14)
-    f = equilibrium(rho, u, "incompressible")         # He & Luo: momentum u, not rho u
+    f = equilibrium(rho, u)                            # He & Luo (default): momentum u, not rho u
     np.testing.assert_allclose(f.sum(0), rho, rtol=1e-14)
     np.testing.assert_allclose(np.einsum("qa,qn->na", E, f), u, atol=1e-14)
     with pytest.raises(ValueError, match="equilibrium 'bgk'"):
@@ -150,7 +151,6 @@ def test_fused_kernel_matches_numpy_stream_and_collide(model):
     rho0 = 1 + 0.01 * rng.standard_normal(shape)
     f0 = equilibrium(rho0, u0, model) + 1e-3 * W[:, None, None, None] * rng.standard_normal((19,) + shape)
     lat = Lattice(LatticeConfig(shape, tau=tau, forcing=True, equilibrium=model))
-    from usdfire.backend import Float
     lat.f = [Float((f0[q] - W[q]).ravel().astype(np.float32)) for q in range(19)]
     lat.force_vector = force
     lat.step(1)

@@ -63,7 +63,7 @@ SOLID_BIT = 1 << 19
 EQUILIBRIA = ("incompressible", "compressible")
 
 
-def equilibrium(rho: np.ndarray, u: np.ndarray, model: str = "compressible") -> np.ndarray:
+def equilibrium(rho: np.ndarray, u: np.ndarray, model: str = "incompressible") -> np.ndarray:
     """Second-order equilibrium, numpy: rho (...,), u (..., 3) -> (19, ...).
 
     ``model`` is one of :data:`EQUILIBRIA`: ``"compressible"`` is
@@ -271,6 +271,12 @@ def _make_step(cfg: LatticeConfig):
             ux, uy, uz = mx * inv_rho, my * inv_rho, mz * inv_rho
         uvec = (ux, uy, uz)
         uu = dr.fma(ux, ux, dr.fma(uy, uy, uz * uz))
+        # f*_q − w_q = (1 − 1/τ) g_q + w_q [ (drho + ρ' (3 eu + 4.5 eu² − 1.5 uu))/τ
+        #              + (1 − 1/2τ)(3 (e − u)·F + 9 eu eF) ], ρ' = ρ (compressible) or
+        # 1 (incompressible); q and q̄ share all but the sign of eu and eF, so each
+        # pair takes one symmetric and one odd part, with w_q and 1/τ folded into
+        # per-direction constants. The part without eu is the same for every
+        # direction of one weight class.
         base = dr.fma(uu if incompressible else rho * uu, -1.5, drho)
         keep = 1.0 - inv_tau
         if cfg.forcing:
