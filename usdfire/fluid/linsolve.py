@@ -27,23 +27,33 @@ from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 
 
-def neg_laplacian(g: FluidGrid, x: Float, lattice: int | None) -> Float:
-    """``Σ_neighbours (x − x_n)`` on a lattice (expression; ``x`` must be evaluated)."""
+def _neighbours(g: FluidGrid, x: Float, lattice: int | None):
+    """The 6 face neighbours of every sample: yields ``(x_n, inside)``.
+
+    ``inside`` is the mask of samples whose neighbour lies in the domain, or
+    ``None`` where every neighbour counts: periodic grids, and the face axis of
+    a velocity component, where a fetch beyond the wall reads the wall's zero
+    normal velocity (Dirichlet; :mod:`usdfire.fluid.stencil`).
+    """
     i, j, k = st.coords(g)
     ijk = [i, j, k]
-    acc = Float(0.0)
     for a in range(3):
-        n = g.shape[a]
         for o in (-1, 1):
             q = list(ijk)
             q[a] = ijk[a] + o
             xn = st.fetch(g, x, lattice, *q)
             if g.periodic or a == lattice:
-                acc += x - xn
+                yield xn, None
             else:
-                # zero normal gradient: a neighbour beyond the wall is the sample itself
-                inside = (ijk[a] + o >= 0) & (ijk[a] + o < n)
-                acc += dr.select(inside, x - xn, 0.0)
+                yield xn, (ijk[a] + o >= 0) & (ijk[a] + o < g.shape[a])
+
+
+def neg_laplacian(g: FluidGrid, x: Float, lattice: int | None) -> Float:
+    """``Σ_neighbours (x − x_n)`` on a lattice (expression; ``x`` must be evaluated)."""
+    acc = Float(0.0)
+    for xn, inside in _neighbours(g, x, lattice):
+        # zero normal gradient: a neighbour beyond the wall is the sample itself
+        acc += x - xn if inside is None else dr.select(inside, x - xn, 0.0)
     return acc
 
 
@@ -126,23 +136,15 @@ def jacobi_sweep(g: FluidGrid, x: Float, b: Float, lattice: int | None = None) -
     """
     if lattice is not None:
         raise ValueError("jacobi_sweep: only cell-centred (pressure) fields are supported")
-    i, j, k = st.coords(g)
-    ijk = [i, j, k]
     acc = Float(b)
     diag = Float(0.0)
-    for a in range(3):
-        n = g.shape[a]
-        for o in (-1, 1):
-            q = list(ijk)
-            q[a] = ijk[a] + o
-            xn = st.fetch(g, x, None, *q)
-            if g.periodic:
-                acc += xn
-                diag += 1.0
-            else:
-                inside = (ijk[a] + o >= 0) & (ijk[a] + o < n)
-                acc += dr.select(inside, xn, 0.0)
-                diag += dr.select(inside, 1.0, 0.0)
+    for xn, inside in _neighbours(g, x, None):
+        if inside is None:
+            acc += xn
+            diag += 1.0
+        else:
+            acc += dr.select(inside, xn, 0.0)
+            diag += dr.select(inside, 1.0, 0.0)
     out = dr.select(diag > 0, acc / dr.maximum(diag, 1.0), x)
     dr.eval(out)
     return out
