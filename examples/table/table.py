@@ -4,11 +4,12 @@
 
 Builds dense density grids (wood, metal; 2 cm voxels, Z up, metres), runs
 usdfire.voxel.pipeline.simulate with a 1 m/s wind along +x into a MemorySink,
-and renders a few frames: remaining material (render.splat.material_volume,
-shaded with a headlight from its density gradient) plus the flame particles
-splatted in coloured layers (render.splat.splat_particles), by a plain
-emission-absorption ray march along the view axis (a stand-in until the
-integrator composites EmissiveVolumes).
+and writes a quick preview of a few frames: remaining material
+(render.splat.material_volume, shaded with a headlight from its density
+gradient) plus the flame particles splatted in coloured layers
+(render.splat.splat_particles), by a plain emission-absorption march along the
+view axis in numpy. The full render of the stage version goes through the
+Mitsuba integrator: ``python -m usdfire.demo examples/table``.
 """
 from __future__ import annotations
 
