@@ -9,6 +9,7 @@ from pxr import Gf, Sdf, UsdGeom
 from usd_helpers import add_trimesh, make_grid_mesh, new_stage
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
 from usdfire.stage.read import read, read_look, read_mesh, triangulate
+from usdfire.stage.validate import StageError
 
 
 def _transform(mesh):
@@ -142,3 +143,34 @@ def test_relationship_selects_participants():
     apply_fuel(a.GetPrim()); apply_fuel(b.GetPrim())
     add_simulation(stage, "/World/Fire", fuels=["/World/B"])
     assert [f.path for f in read(stage).fuels] == ["/World/B"]
+
+
+def test_mesh_with_voxel_size_is_burnt_as_a_fractional_volume():
+    # fire:fuel:voxelSize > 0 turns a closed mesh fuel into a voxel fuel whose
+    # density ramps across the surface (trimesh voxels 4x finer, averaged)
+    stage = new_stage()
+    ball = add_trimesh(stage, "/World/Ball", trimesh.creation.icosphere(subdivisions=3, radius=0.3))
+    apply_fuel(ball.GetPrim(), voxel_size=0.05)
+    add_simulation(stage, fuels=[ball.GetPath()])
+    inp = read(stage)
+    assert not inp.fuels and len(inp.volumes) == 1
+    vol = inp.volumes[0]
+    d = vol.density
+    assert vol.path == "/World/Ball" and vol.isovalue == 0.5
+    assert np.any((d > 0.05) & (d < 0.95))                    # a ramp, not a 0/1 staircase
+    # the occupied volume is the ball's (icosphere: 0.1116 m^3) within 1 %
+    h = vol.index_to_world[0, 0]
+    assert d.sum() * h ** 3 == pytest.approx(trimesh.creation.icosphere(3, 0.3).volume, rel=0.01)
+    # voxels around the isovalue sit on the sphere
+    idx = np.argwhere((d > 0.35) & (d < 0.65))
+    x = idx @ vol.index_to_world[:3, :3].T + vol.index_to_world[:3, 3]
+    assert np.abs(np.linalg.norm(x, axis=1) - 0.3).max() < 0.5 * h
+
+
+def test_open_mesh_with_voxel_size_names_prim_and_attribute():
+    stage = new_stage()
+    plane = make_grid_mesh(stage, "/World/Sheet", n=3)
+    apply_fuel(plane.GetPrim(), voxel_size=0.1)
+    add_simulation(stage, fuels=[plane.GetPath()])
+    with pytest.raises(StageError, match=r"/World/Sheet.*fire:fuel:voxelSize.*0\.1.*not watertight"):
+        read(stage)

@@ -152,14 +152,20 @@ def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> 
 
 
 def voxelize_mesh(fuel: FuelMesh, voxel_size: float) -> FuelVolume:
-    """A closed surface fuel -> a voxel fuel (density 1 inside, 0 outside) with trimesh."""
-    import trimesh
+    """A closed surface fuel -> a voxel fuel: fractional occupancy (1 inside, 0 outside,
+    a ramp across the surface) from :func:`usdfire.voxel.domain.voxelize_mesh`.
 
-    tm = trimesh.Trimesh(fuel.points, fuel.faces, process=False)
-    vox = tm.voxelized(pitch=voxel_size).fill()
-    dense = np.pad(vox.matrix.astype(np.float32), 2)
-    m = np.array(vox.transform, dtype=np.float64)
-    m[:3, 3] -= 2 * voxel_size
+    Raises :class:`StageError` naming the prim and ``fire:fuel:voxelSize`` when
+    the mesh is not watertight (its inside is undefined).
+    """
+    from usdfire.voxel.domain import voxelize_mesh as occupancy
+
+    try:
+        dense, m = occupancy(fuel.points, fuel.faces, voxel_size)
+    except ValueError as exc:
+        raise StageError([Problem(fuel.path, T.FUEL_VOXEL_SIZE,
+                                  f"value {voxel_size:g} asks to burn this mesh as a volume, but "
+                                  f"{exc}".replace("voxelize_mesh: ", ""))]) from None
     return FuelVolume(path=fuel.path, name=fuel.name, density=dense, index_to_world=m, isovalue=0.5,
                       burn_duration=fuel.burn_duration, fuel_density=float(np.mean(fuel.density)),
                       oxygen=float(np.mean(fuel.oxygen)), combustible=fuel.combustible)
