@@ -24,7 +24,8 @@ STEPS = 10     #: lattice steps per timed call
 
 def _ours(n: int):
     from usdfire.voxel.lbm import Lattice, LatticeConfig
-    lat = Lattice(LatticeConfig((n, n, n), tau=TAU))
+    # the standard (compressible) equilibrium, as lbmpy's compressible=True below
+    lat = Lattice(LatticeConfig((n, n, n), tau=TAU, equilibrium="compressible"))
 
     def fn():
         lat.step(STEPS)
