@@ -18,6 +18,7 @@ import numpy as np
 
 from usdfire.backend import Float64, Int, dr
 from usdfire.flames import wind as windmod
+from usdfire.flames.collide import SLIDE_PASSES
 
 V3 = tuple  # (Float64, Float64, Float64)
 
@@ -181,8 +182,59 @@ def flame_wind_dr(inputs, x: V3, t, strengths: list, buoyancy: float) -> V3:
     return tuple(v)
 
 
+class _ColliderData:
+    """A :class:`usdfire.flames.collide.Collider` as Dr.Jit arrays and constants."""
+
+    def __init__(self, col) -> None:
+        self.phi = Float64(np.ascontiguousarray(col.phi, dtype=np.float64).ravel())
+        self.shape = tuple(int(n) for n in col.phi.shape)
+        self.origin = [float(c) for c in col.origin]
+        self.h = float(col.h)
+        self.margin = float(col.margin)
+
+
+def _push_out(cd: _ColliderData, s: V3) -> V3:
+    """:meth:`usdfire.flames.collide.Collider.push_out` on Dr.Jit lanes (same formulas)."""
+    nx, ny, nz = cd.shape
+    dims = (nx, ny, nz)
+    u = [(s[a] - cd.origin[a]) / cd.h for a in range(3)]
+    on = (u[0] >= 0) & (u[0] <= nx - 1) & (u[1] >= 0) & (u[1] <= ny - 1) & \
+        (u[2] >= 0) & (u[2] <= nz - 1)
+    i0 = [Int(dr.clip(dr.floor(u[a]), 0, dims[a] - 2)) for a in range(3)]
+    f = [dr.clip(u[a] - Float64(i0[a]), 0.0, 1.0) for a in range(3)]
+    val = Float64(0.0)
+    grad = [Float64(0.0), Float64(0.0), Float64(0.0)]
+    for c in range(8):
+        o = ((c >> 2) & 1, (c >> 1) & 1, c & 1)
+        wa = [f[a] if o[a] else 1.0 - f[a] for a in range(3)]
+        da = [1.0 if o[a] else -1.0 for a in range(3)]
+        idx = ((i0[0] + o[0]) * ny + (i0[1] + o[1])) * nz + (i0[2] + o[2])
+        v = dr.gather(Float64, cd.phi, idx)
+        val += wa[0] * wa[1] * wa[2] * v
+        grad[0] += da[0] * wa[1] * wa[2] * v
+        grad[1] += wa[0] * da[1] * wa[2] * v
+        grad[2] += wa[0] * wa[1] * da[2] * v
+    grad = [g / cd.h for g in grad]
+    gn = dr.sqrt(grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2])
+    hit = on & (val < 0.0) & (gn > 1e-12)
+    k = dr.select(hit, (cd.margin - val) / dr.select(hit, gn, 1.0), 0.0)
+    return tuple(s[a] + k * grad[a] for a in range(3))
+
+
+def _slide(cd: _ColliderData, prev: V3, new: V3, step) -> V3:
+    """:meth:`usdfire.flames.collide.Collider.slide` on Dr.Jit lanes."""
+    for _ in range(SLIDE_PASSES):
+        p = _push_out(cd, new)
+        d = [p[a] - prev[a] for a in range(3)]
+        dn = dr.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        ok = dn > 1e-12
+        k = step / dr.select(ok, dn, 1.0)
+        new = tuple(dr.select(ok, prev[a] + k * d[a], p[a]) for a in range(3))
+    return new
+
+
 @dr.syntax
-def _chain(inputs, rx, ry, rz, step, segments: int, t, strengths, buoyancy: float, fb):
+def _chain(inputs, rx, ry, rz, step, segments: int, t, strengths, buoyancy: float, fb, cd):
     """Symbolic loop over the n segments; writes particle i of flame j at j·(n+1)+i."""
     n_f = dr.width(rx)
     stride = segments + 1
@@ -200,9 +252,12 @@ def _chain(inputs, rx, ry, rz, step, segments: int, t, strengths, buoyancy: floa
         speed = dr.sqrt(vx * vx + vy * vy + vz * vz)
         ok = speed > 1e-12
         inv = step / dr.select(ok, speed, 1.0)
-        sx = sx + dr.select(ok, vx * inv, step * fb[0])
-        sy = sy + dr.select(ok, vy * inv, step * fb[1])
-        sz = sz + dr.select(ok, vz * inv, step * fb[2])
+        nx_ = sx + dr.select(ok, vx * inv, step * fb[0])
+        ny_ = sy + dr.select(ok, vy * inv, step * fb[1])
+        nz_ = sz + dr.select(ok, vz * inv, step * fb[2])
+        if cd is not None:                       # static: traced once per collider
+            nx_, ny_, nz_ = _slide(cd, (sx, sy, sz), (nx_, ny_, nz_), step)
+        sx, sy, sz = nx_, ny_, nz_
         dr.scatter(px, sx, base + i)
         dr.scatter(py, sy, base + i)
         dr.scatter(pz, sz, base + i)
@@ -211,11 +266,12 @@ def _chain(inputs, rx, ry, rz, step, segments: int, t, strengths, buoyancy: floa
 
 
 def skeletons_dr(inputs, roots: np.ndarray, lengths: np.ndarray, segments: int, t: float,
-                 buoyancy: float, fallback: np.ndarray) -> np.ndarray:
+                 buoyancy: float, fallback: np.ndarray, collider=None) -> np.ndarray:
     """(N, n+1, 3) skeletons s_i = s_{i−1} + (l/n)·V̂(s_{i−1}, t), root first (stage units).
 
     Same contract as :func:`usdfire.flames.skeleton.build_skeletons` with the
-    flame wind of ``inputs`` (user winds + ``buoyancy`` stage units/s along −g).
+    flame wind of ``inputs`` (user winds + ``buoyancy`` stage units/s along −g),
+    and the same ``collider`` (or None).
     """
     if segments < 1:
         raise ValueError(f"fire:flames:segments = {segments!r} must be >= 1")
@@ -228,7 +284,12 @@ def skeletons_dr(inputs, roots: np.ndarray, lengths: np.ndarray, segments: int, 
     step = Float64(np.asarray(lengths, dtype=np.float64) / segments)
     fb = [float(c) for c in fallback]
     r = [Float64(np.ascontiguousarray(roots[:, a])) for a in range(3)]
+    cd = None
+    if collider is not None:                      # its arrays, once per collider
+        cd = getattr(collider, "_dr_data", None)
+        if cd is None:
+            cd = collider._dr_data = _ColliderData(collider)
     px, py, pz = _chain(inputs, r[0], r[1], r[2], step, int(segments), tt, strengths,
-                        float(buoyancy), fb)
+                        float(buoyancy), fb, cd)
     dr.eval(px, py, pz)
     return np.stack([np.asarray(px), np.asarray(py), np.asarray(pz)], axis=1).reshape(n_f, segments + 1, 3)

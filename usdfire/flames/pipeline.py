@@ -34,7 +34,10 @@ the buoyant rise speed defaults to sqrt(|g|·peakLength) (Froude scaling).
 Skeletons are built by the fused Dr.Jit kernel
 :func:`usdfire.flames.kernels.skeletons_dr` (float64, equal to the numpy
 reference :func:`usdfire.flames.skeleton.build_skeletons` to round-off);
-detached bases drift in numpy (few points).
+detached bases drift in numpy (few points). Both stay out of the watertight
+fuel meshes (:mod:`usdfire.flames.collide`, a signed distance grid built once
+per run): flames on an underside creep round the object instead of rising
+through it.
 
 Time: sub-steps of at most min(1/fps, lifetime/8) seconds; the spread
 population is pre-rolled from ``start − 1.2·lifetime`` so a fire already
@@ -47,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usdfire.flames import collide as collidemod
 from usdfire.flames import kernels, lifecycle, planting, skeleton, wind as windmod
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 
@@ -201,8 +205,10 @@ def _root_positions(pop: Population, fuels: list[FuelMesh]) -> np.ndarray:
     return out
 
 
-def _advance(pop: Population, inputs: SimInputs, fuels, wind, t: float, t1: float) -> None:
-    """Move detached bases over (t, t1] and drop the flames dead by t1."""
+def _advance(pop: Population, inputs: SimInputs, fuels, wind, t: float, t1: float,
+             collider=None) -> None:
+    """Move detached bases over (t, t1] (kept out of the fuel by ``collider``) and drop
+    the flames dead by t1."""
     if len(pop):
         t_det = pop.birth + pop.detach_age
         going = (t_det <= t1) & (t_det < pop.death)
@@ -212,12 +218,13 @@ def _advance(pop: Population, inputs: SimInputs, fuels, wind, t: float, t1: floa
             pop.free[new] = True
         if np.any(going):
             dt = t1 - np.maximum(t, t_det[going])
-            pop.base[going] = skeleton.drift(pop.base[going], wind, t, dt)
+            moved = skeleton.drift(pop.base[going], wind, t, dt)
+            pop.base[going] = collider.push_out(moved) if collider is not None else moved
     pop.keep(pop.death > t1)
 
 
 def _frame(pop: Population, inputs: SimInputs, fuels, buoyancy: float, t: float, code: float,
-           n: int, up: np.ndarray) -> FlameFrame:
+           n: int, up: np.ndarray, collider=None) -> FlameFrame:
     age = t - pop.birth
     live = (age >= 0.0) & (age < pop.life + pop.plateau)
     idx = np.flatnonzero(live)
@@ -227,7 +234,7 @@ def _frame(pop: Population, inputs: SimInputs, fuels, buoyancy: float, t: float,
     detached = age > pop.detach_age[idx]
     roots = _root_positions(pop, fuels)[idx] if idx.size else np.zeros((0, 3))
     roots[detached] = pop.base[idx][detached]
-    pts = kernels.skeletons_dr(inputs, roots, lengths, n, t, buoyancy, up)
+    pts = kernels.skeletons_dr(inputs, roots, lengths, n, t, buoyancy, up, collider)
     return FlameFrame(float(code), float(t), pts, age, lengths, detached,
                       pop.ids[idx].copy(), pop.fuel[idx].copy(), pop.life[idx].copy(),
                       pop.plateau[idx].copy(), pop.peak[idx].copy())
@@ -245,12 +252,14 @@ def write_frame(sink: OutputSink, frame: FlameFrame, segments: int) -> None:
 
 
 def simulate(inputs: SimInputs, surface_results: dict[str, object] | None, sink: OutputSink,
-             buoyancy: float | None = None) -> FlamesResult:
+             buoyancy: float | None = None, collide: bool = True) -> FlamesResult:
     """Run the flames over ``inputs.clock`` and write ``<sim>/Flames`` each frame.
 
     ``surface_results`` maps a fuel path to an object with ``arrival_time``
     ((V,) seconds, inf = never) and optionally ``fuel``; None = no spread
     (candles only). ``buoyancy`` overrides the rise speed (stage units/s).
+    ``collide``: keep skeleton particles and drifting bases out of the
+    watertight fuel meshes (:mod:`usdfire.flames.collide`).
     """
     s = inputs.settings
     n = int(s.flames_segments)
@@ -269,6 +278,7 @@ def simulate(inputs: SimInputs, surface_results: dict[str, object] | None, sink:
     fuels = list(inputs.fuels)
     for i, fuel, _ in spread:
         fuels[i] = fuel
+    collider = collidemod.build_collider(fuels) if collide else None
     rng = np.random.default_rng([int(s.seed) & 0xFFFFFFFF, 0x666C616D])   # "flam"
     pop = Population()
     _plant_candles(pop, inputs, candle)
@@ -284,9 +294,9 @@ def simulate(inputs: SimInputs, surface_results: dict[str, object] | None, sink:
             t1 = t + span * (k + 1) / steps if k < steps - 1 else float(t_f)
             t0 = t + span * k / steps
             _births(pop, inputs, spread, t0, t1, rng)
-            _advance(pop, inputs, fuels, wind, t0, t1)
+            _advance(pop, inputs, fuels, wind, t0, t1, collider)
         t = float(t_f)
-        frame = _frame(pop, inputs, fuels, b, t, code, n, up)
+        frame = _frame(pop, inputs, fuels, b, t, code, n, up, collider)
         result.frames.append(frame)
         write_frame(sink, frame, n)
     return result

@@ -22,12 +22,15 @@ WindFn = Callable[[np.ndarray, float], np.ndarray]
 
 
 def build_skeletons(roots: np.ndarray, lengths: np.ndarray, segments: int, wind: WindFn,
-                    t: float, fallback: np.ndarray) -> np.ndarray:
+                    t: float, fallback: np.ndarray, collider=None) -> np.ndarray:
     """(N, n+1, 3) skeleton particles, root first, stage units.
 
     ``roots`` (N, 3) stage units; ``lengths`` (N,) ≥ 0 stage units; ``segments``
     n ≥ 1; ``wind(x (M,3), t) -> (M,3)`` stage units/s; ``t`` seconds;
-    ``fallback`` (3,) unit direction used where the wind vanishes.
+    ``fallback`` (3,) unit direction used where the wind vanishes;
+    ``collider`` (:class:`usdfire.flames.collide.Collider` or None): a segment
+    that enters the fuel is turned out of it at its length
+    (:meth:`~usdfire.flames.collide.Collider.slide`).
     """
     if segments < 1:
         raise ValueError(f"fire:flames:segments = {segments!r} must be >= 1")
@@ -44,6 +47,8 @@ def build_skeletons(roots: np.ndarray, lengths: np.ndarray, segments: int, wind:
         speed = np.linalg.norm(v, axis=1, keepdims=True)
         vhat = np.where(speed > 1e-12, v / np.where(speed > 1e-12, speed, 1.0), fallback)
         out[:, i] = s + step * vhat
+        if collider is not None:
+            out[:, i] = collider.slide(s, out[:, i], step)
     return out
 
 
