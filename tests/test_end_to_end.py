@@ -140,3 +140,31 @@ def test_voxel_fuel_end_to_end(tmp_path):
     parts = UsdGeom.Points(out.GetPrimAtPath("/World/Fire/Particles"))
     assert parts.GetPointsAttr().GetTimeSamples()[-1] == 4
     assert usd_validation_problems(out) == []
+
+
+def test_closed_mesh_burnt_as_volume_end_to_end(tmp_path):
+    # fire:fuel:voxelSize > 0 on a Mesh: the CLI voxelizes it (fractional
+    # occupancy) and writes Burn/<mesh> volumes that lose material
+    stage = new_stage(tmp_path / "meshvox.usda")
+    stage.SetEndTimeCode(4)
+    ball = add_trimesh(stage, "/World/Log", trimesh.creation.icosphere(subdivisions=2, radius=0.15))
+    apply_fuel(ball.GetPrim(), burn_duration=0.5, voxel_size=0.02)
+    add_ignition(stage, "/World/Ign", target="/World/Log", points=[(0.15, 0, 0)])
+    add_simulation(stage, "/World/Fire", spread_speed=0.3, end_time=4)
+    stage.GetRootLayer().Save()
+    assert main(["simulate", str(tmp_path / "meshvox.usda"), "-o", str(tmp_path / "fire.usda"),
+                 "-q"]) == 0
+    out = Usd.Stage.Open(str(tmp_path / "fire.usda"))
+    burn = UsdVol.Volume(out.GetPrimAtPath("/World/Fire/Burn/Log"))
+    asset = UsdVol.OpenVDBAsset(out.GetPrimAtPath(burn.GetFieldPath("density")))
+    sums = []
+    for code in (1, 4):
+        g = pyopenvdb.read(asset.GetFilePathAttr().Get(code).resolvedPath, "density")
+        a = np.zeros((40, 40, 40), np.float32)
+        g.copyToArray(a, ijk=tuple(int(v) for v in g.evalActiveVoxelBoundingBox()[0]))
+        sums.append(a.sum())
+    # frame 1 holds the mesh's volume in voxels (measured 1708.7 against 1712),
+    # frame 4 less (burning for 0.125 s)
+    voxels = trimesh.creation.icosphere(subdivisions=2, radius=0.15).volume / 0.02 ** 3
+    assert sums[0] == pytest.approx(voxels, rel=0.02) and sums[1] < sums[0]
+    assert usd_validation_problems(out) == []
