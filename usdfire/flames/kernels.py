@@ -8,7 +8,9 @@ one Dr.Jit kernel over all flames: a symbolic loop over the n segments
 symbolic loop gathering from small mode arrays, and time and b_i(t) opaque
 scalars, so the compiled kernel is reused from frame to frame. Lanes are **float64**, so the result agrees with the numpy
 reference to round-off (~1e-14 relative) and tests written against closed
-forms hold for both.
+forms hold for both. With a collider (:mod:`usdfire.flames.collide`) each
+segment is slid out of the fuel by the same trilinear φ and ∇φ, gathered
+from the grid (8 corners per pass).
 
 Backend from :mod:`usdfire.backend` (LLVM on CPU, CUDA where present).
 """
