@@ -19,7 +19,7 @@ Outside the grid there is no collision.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,6 +41,8 @@ class Collider:
     origin: np.ndarray         #: (3,) world position of sample (0, 0, 0)
     h: float                   #: grid spacing, stage units
     margin: float              #: a particle found inside is moved out to φ = margin, stage units
+    #: the grid as Dr.Jit arrays, made by :mod:`usdfire.flames.kernels` on first use
+    dr_data: object = field(default=None, repr=False, compare=False)
 
     def sample(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """φ (N,), ∇φ (N, 3) of the trilinear interpolant, and (N,) on-grid mask at x (N, 3)."""
@@ -92,29 +94,24 @@ class Collider:
         return new
 
 
-def _watertight(fuel: FuelMesh) -> bool:
-    import trimesh
-
-    return bool(trimesh.Trimesh(fuel.points, fuel.faces, process=False).is_watertight)
-
-
 def build_collider(fuels: list[FuelMesh], cells: int = CELLS_ACROSS) -> Collider | None:
     """The collider of the watertight meshes among ``fuels`` (None when there are none).
 
     Spacing h = (largest bounding-box extent) / ``cells``; margin h/4.
     """
+    import trimesh
+
     from usdfire.voxel.distance import compute_distance
     from usdfire.voxel.domain import voxelize_mesh
 
-    closed = [f for f in fuels if f.faces.shape[0] and _watertight(f)]
+    meshes = [trimesh.Trimesh(f.points, f.faces, process=False) for f in fuels if f.faces.shape[0]]
+    closed = [m for m in meshes if m.is_watertight]
     if not closed:
         return None
-    pts = np.concatenate([f.points for f in closed])
-    faces = np.concatenate([f.faces + off for f, off in
-                            zip(closed, np.cumsum([0] + [f.points.shape[0] for f in closed[:-1]]))])
-    h = float(np.ptp(pts, axis=0).max()) / int(cells)
+    union = trimesh.util.concatenate(closed)
+    h = float(np.ptp(union.vertices, axis=0).max()) / int(cells)
     if not h > 0:
         return None
-    occupancy, m = voxelize_mesh(pts, faces, h, padding=PADDING, supersample=2)
+    occupancy, m = voxelize_mesh(union.vertices, union.faces, h, padding=PADDING, supersample=2)
     dist = compute_distance(occupancy, 0.5, h)           # > 0 inside
     return Collider(phi=-dist.D, origin=m[:3, 3].copy(), h=h, margin=0.25 * h)

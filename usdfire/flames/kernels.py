@@ -288,9 +288,9 @@ def skeletons_dr(inputs, roots: np.ndarray, lengths: np.ndarray, segments: int, 
     r = [Float64(np.ascontiguousarray(roots[:, a])) for a in range(3)]
     cd = None
     if collider is not None:                      # its arrays, once per collider
-        cd = getattr(collider, "_dr_data", None)
-        if cd is None:
-            cd = collider._dr_data = _ColliderData(collider)
+        if collider.dr_data is None:
+            collider.dr_data = _ColliderData(collider)
+        cd = collider.dr_data
     px, py, pz = _chain(inputs, r[0], r[1], r[2], step, int(segments), tt, strengths,
                         float(buoyancy), fb, cd)
     dr.eval(px, py, pz)
