@@ -18,6 +18,7 @@ test-heavy: setup
 
 schema: setup
 	$(PY) -m usdfire.plugin.generate
+	$(PY) scripts/schema_docs.py
 
 bench: setup
 	$(PY) -m pip install -q -e ".[bench]" "numpy<2"

@@ -2,7 +2,7 @@
 
 Each kernel is timed after a warm-up (the first launch compiles it), best of
 ``repeats``, with ``dr.sync_thread()`` so the time covers the work. Bandwidth
-fractions use the nominal FP32 bytes per cell of VALIDATION.md (scalar
+fractions use the nominal FP32 bytes per cell of docs/validation.md (scalar
 advection 20, vector self-advection 36, divergence 16, gradient subtract 28,
 Jacobi sweep 12) and, for one CG iteration, 56 (stencil 8, two dots 12,
 three axpys 36), divided by the fused triad of :func:`measure_triad_gbs`

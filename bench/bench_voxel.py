@@ -1,6 +1,6 @@
 """LBM throughput: D3Q19 BGK at 128³ in MLUPS, as a fraction of the bandwidth bound.
 
-Bound: 152 B per cell update (19 float32 read + 19 written, VALIDATION.md)
+Bound: 152 B per cell update (19 float32 read + 19 written, docs/validation.md)
 against the machine's fused-triad bandwidth. The bandwidth of these shared
 machines drifts by tens of percent within seconds, so each row is timed in
 rounds (10 steps each), every block against a triad measured right before it;

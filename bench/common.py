@@ -491,7 +491,7 @@ def markdown(result: dict, other: dict | None = None) -> str:
         L.append(f"- **bound**: triad failed ({tri.get('error', '?')}); fractions left blank")
     L.append("")
     L.append("Spread = (max − min) / median of the repeated timings. Fractions of the bound use "
-             "the bytes per cell of ../shared/design/VALIDATION.md and the triad of this run.")
+             "the bytes per cell of docs/validation.md and the triad of this run.")
     L.append("")
 
     rows = result.get("rows", [])

@@ -4,7 +4,7 @@ Same problem on both sides: an n³ fully periodic box, BGK (lbmpy: SRT)
 with τ = 0.6, float32 populations, pull streaming with two lattices, fluid at
 rest (the cost of a BGK step does not depend on the data). Throughput in
 MLUPS (million lattice-cell updates per second); the bound is 152 B per cell
-update (19 reads + 19 writes of float32, ../shared/design/VALIDATION.md) over
+update (19 reads + 19 writes of float32, docs/validation.md) over
 the run's triad bandwidth. usdfire also reads a 4-byte link mask per cell
 (not counted, as in the 152 B figure). lbmpy's ``LatticeBoltzmannStep`` adds
 a ghost-layer copy per step for periodicity (part of its idiomatic step, so

@@ -8,7 +8,7 @@ So the comparison is honest about what differs:
   row, the shared cost — usdfire adds nothing to it);
 * ``field + marching cubes``: the charged-rod field of ``FLAMES`` straight
   vertical flames, I(x) = Σ F(E_s), E = asinh(z/r) − asinh((z − d)/r),
-  F(E) = v(e^E − 1)/(e^v − 1) (../shared/design/VALIDATION.md), on an n³ grid,
+  F(E) = v(e^E − 1)/(e^v − 1) (docs/validation.md), on an n³ grid,
   evaluated by Dr.Jit (``usdfire.backend``) for usdfire and by vectorised numpy
   for the peer, then the I = v isosurface by scikit-image. The two fields agree
   to float32 round-off (checked; the max difference is in the notes).

@@ -1,6 +1,6 @@
 """End to end through the CLI: a small stage simulated with every solver, then reopened.
 
-Checks the contract of SCHEMA.md on real solver output: prim names and types,
+Checks the contract of docs/outputs.md on real solver output: prim names and types,
 time samples per frame, VDBs that pyopenvdb reads with the right grids and
 transforms, the input untouched, and a clean UsdValidation.
 """

@@ -67,7 +67,7 @@ LOOK_LAYER_THRESHOLDS = "fire:look:layerThresholds"
 LOOK_INTENSITY = "fire:look:intensity"
 LOOK_EXPOSURE = "fire:look:exposure"
 
-# outputs (SCHEMA.md, "What usdfire simulate writes")
+# outputs (docs/outputs.md)
 OUT_FRONTS = "Fronts"
 OUT_FLAMES = "Flames"
 OUT_SMOKE = "Smoke"

@@ -1,6 +1,6 @@
 """Whole-step checks: Taylor–Green decay, closed-box conservation, a buoyant plume.
 
-Taylor–Green (VALIDATION.md): u = −U cos(kx) sin(ky), v = U sin(kx) cos(ky) on a
+Taylor–Green (docs/validation.md): u = −U cos(kx) sin(ky), v = U sin(kx) cos(ky) on a
 periodic [0, 2π]² (one cell thick in z), k = U = 1. Its kinetic energy decays as
 e^{−4νk²t}. Semi-Lagrangian advection adds a numerical viscosity of order U·h,
 so the measured rate is 4k²(ν + ν_num) with ν_num ∝ h: we check that the rate is

@@ -1,4 +1,4 @@
-"""Invariants of the stable-fluids steps (VALIDATION.md, "Stable fluids").
+"""Invariants of the stable-fluids steps (docs/validation.md, "Stable fluids").
 
 Grids are small (<= 24^3) so the file runs in seconds. Tolerances:
 float32 storage gives ~1e-7 relative rounding per operation, so exact

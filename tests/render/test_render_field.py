@@ -1,4 +1,4 @@
-"""Flame field: closed forms and quadrature (VALIDATION.md), falloff, shape
+"""Flame field: closed forms and quadrature (docs/validation.md), falloff, shape
 factor, polyline frame, superposition and blending, bake == evaluate."""
 import numpy as np
 import pytest

@@ -11,7 +11,7 @@ from usdfire.plugin.generate import SCHEMA_SOURCE, generate, stale_files
 
 SOURCE = Sdf.Layer.FindOrOpen(str(SCHEMA_SOURCE))
 CLASSES = ["FireFuelAPI", "FireIgnition", "FireWind", "FireSimulation"]
-CONTRACT = {  # SCHEMA.md: names that must exist (more may)
+CONTRACT = {  # docs/schema.md: names that must exist (more may)
     "FireFuelAPI": ["fire:fuel:density", "fire:fuel:oxygen", "fire:fuel:burnDuration",
                     "fire:fuel:combustible", "fire:fuel:densityField", "fire:fuel:isovalue"],
     "FireIgnition": ["fire:target", "fire:points", "fire:time"],

@@ -1,4 +1,4 @@
-"""Fire fronts on meshes against VALIDATION.md (closed forms, independent geodesics).
+"""Fire fronts on meshes against docs/validation.md (closed forms, independent geodesics).
 
 Tolerances are in units of the mesh edge length h: the front is a polyline whose
 vertices sit on the (piecewise-flat) mesh, stamped arrival times are planar

@@ -19,7 +19,7 @@ def _sphere(n, ramp=True):
 
 @pytest.mark.parametrize("n", [32, 64])
 def test_fast_marching_error_on_sphere(n):
-    # VALIDATION.md: second-order FMM L1 ~0.05-0.06 h (first order 0.17-0.18 h).
+    # docs/validation.md: second-order FMM L1 ~0.05-0.06 h (first order 0.17-0.18 h).
     # Measured here: L1 over the ball R < 1 0.064 h (n=32) / 0.059 h (n=64),
     # Linf 0.19 h / 0.22 h. Tolerances: L1(R<1) <= 0.07 h, Linf <= 0.3 h, and
     # no better than 0.03 h (an exact field would fail loudly). With

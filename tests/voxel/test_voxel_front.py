@@ -54,7 +54,7 @@ def test_front_points_stay_on_isosurface_and_spread_geodesically():
         worst = max(worst, np.abs(rad - r).max())
     # exact sphere |x| = r: every point within half a voxel of it (the brief's bound)
     assert worst < 0.5 * h
-    # geodesic radius of the burnt cap ~ s t (VALIDATION.md sphere case):
+    # geodesic radius of the burnt cap ~ s t (docs/validation.md sphere case):
     # the angle from the seed of the farthest burnt surface voxel
     burnt = np.argwhere(np.isfinite(t_ign) & surface).astype(float) - c
     ang = np.arccos(np.clip(burnt[:, 2] / np.linalg.norm(burnt, axis=1), -1, 1))

@@ -33,7 +33,7 @@ def _poiseuille(tau, force=1e-4, ny=16, steps=8000, model="incompressible"):
 @pytest.mark.parametrize("model", EQUILIBRIA)
 def test_poiseuille_magic_tau_is_exact_to_float32(model):
     # With tau = 1/2 + sqrt(3/16) half-way bounce-back + Guo forcing is exact
-    # (VALIDATION.md: ~1e-12 in float64). The populations are float32 (stored
+    # (docs/validation.md: ~1e-12 in float64). The populations are float32 (stored
     # shifted by w_q); measured 9.5e-6 at u_max = 0.022, so 3e-5 is the
     # float32 tolerance -- two orders below the discretisation error of other taus.
     err, u, rho = _poiseuille(MAGIC_TAU, model=model)
@@ -44,7 +44,7 @@ def test_poiseuille_magic_tau_is_exact_to_float32(model):
 
 @pytest.mark.parametrize("tau", [0.8, 1.2])
 def test_poiseuille_other_tau_first_order_wall_error(tau):
-    # Other taus: the wall slip gives relative errors of order 1e-3 (VALIDATION.md).
+    # Other taus: the wall slip gives relative errors of order 1e-3 (docs/validation.md).
     err, _, _ = _poiseuille(tau, steps=6000 if tau > 1 else 8000)
     assert 3e-4 < err < 3e-2
 

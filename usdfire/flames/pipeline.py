@@ -1,7 +1,7 @@
 """Flames over a simulation: planting, lifetimes, detachment, skeletons, output.
 
 :func:`simulate` runs every surface fuel of ``inputs`` over ``inputs.clock``
-and writes one ``<sim>/Flames`` BasisCurves sample per frame (SCHEMA.md):
+and writes one ``<sim>/Flames`` BasisCurves sample per frame (docs/outputs.md):
 one curve of n + 1 points per live flame, root first, ``widths`` tapering
 from the root to 0 at the tip, uniform primvars ``fire:age`` (seconds since
 birth), ``fire:detached`` (bool) and ``fire:id`` (int, stable over frames, in

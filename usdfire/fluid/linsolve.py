@@ -131,7 +131,7 @@ def jacobi_sweep(g: FluidGrid, x: Float, b: Float, lattice: int | None = None) -
     """One Jacobi sweep for ``neg_laplacian(x) = b`` on cell-centred fields (evaluated).
 
     ``x_new = (b + Σ_in-domain neighbours x_n) / (number of in-domain neighbours)``:
-    a smoother (and the 12-byte-per-cell reference kernel of VALIDATION.md);
+    a smoother (and the 12-byte-per-cell reference kernel of docs/validation.md);
     convergent but slow (O(n²) sweeps), so the projection uses :func:`cg`.
     """
     if lattice is not None:

@@ -27,7 +27,7 @@ from usdfire.model import OutputSink, SimInputs
 
 EmitterFn = Callable[[float], tuple]
 
-#: output prim path (relative to the simulation prim), per SCHEMA.md
+#: output prim path (relative to the simulation prim), per docs/outputs.md
 SMOKE_PATH = "Smoke"
 
 

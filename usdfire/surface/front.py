@@ -8,7 +8,7 @@ contiguous and ordered so that the burnt region is on the left when walking the
 polyline seen from the (consistently wound) face normals -- hence the outward
 normal is ``tangent x N``.
 
-One step (:meth:`FrontSolver.step`), following ../shared/design/FRONTS.md:
+One step (:meth:`FrontSolver.step`), following docs/design.md:
 
 1. outward normals from the polyline (central difference, projected to the face);
 2. speed |v| per vertex (:mod:`usdfire.surface.speed`), direction untouched;

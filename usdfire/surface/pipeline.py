@@ -1,7 +1,7 @@
 """Surface-fuel fire spread over a frame range: SimInputs in, fronts + ignition times out.
 
 :func:`simulate` runs every surface fuel of ``inputs.fuels`` from its ignitions
-over ``inputs.clock`` and writes, per ../shared/design/SCHEMA.md:
+over ``inputs.clock`` and writes, per docs/outputs.md:
 
 * ``sink.curves(f"Fronts/{fuel.name}", time_code, points, counts, wrap="periodic")``
   once per frame: every closed boundary polyline of the burning region;

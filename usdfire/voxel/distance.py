@@ -26,7 +26,7 @@ offsets):
 5. the rest of the grid by second-order fast marching (scikit-fmm,
    :data:`FMM_ORDER`), the shell voxels then carrying the sub-voxel shell
    values. On a voxelized sphere the L1 error is 0.06 h (first order: 0.19 h;
-   VALIDATION.md gives 0.05–0.06 h and 0.17–0.18 h).
+   docs/validation.md gives 0.05–0.06 h and 0.17–0.18 h).
 
 :func:`update_distance` redoes steps 1–5 only in a box around voxels whose
 density changed (as material burns away) and pastes the result back.

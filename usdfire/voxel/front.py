@@ -14,7 +14,7 @@ Positions are fractional voxel indices (world = origin + idx·h). One step
 4. target p + v dt, then the closest isosurface point p ← p − D ∇D/|∇D|²
    (two Newton steps).
 
-Burn-time bookkeeping (FRONTS.md's arrival-time field, per voxel): a point
+Burn-time bookkeeping (docs/design.md's arrival-time field, per voxel): a point
 stamps the material voxels nearest to the segment it swept with the current time
 and its id. A point dies when it leaves the surface (|D| > h after projection),
 reaches fuel-free voxels, or enters a voxel another point stamped more than a
