@@ -30,7 +30,7 @@ from usdfire.backend import BACKEND
 from usdfire.flames.kernels import skeletons_dr
 from usdfire.flames.pipeline import simulate
 from usdfire.flames.skeleton import build_skeletons
-from usdfire.flames.wind import default_buoyancy, flame_wind, up_direction
+from usdfire.fields.wind import default_buoyancy, flame_wind, up_direction
 from usdfire.model import (FuelMesh, MemorySink, Settings, SimInputs, StageInfo, WindBasis)
 from bench.common import measure_triad_gbs, peak_memory_mb as _peak_mb
 

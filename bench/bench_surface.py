@@ -70,7 +70,7 @@ def _restore(solver, snap: dict) -> None:
 def _seeded(topo, fuel, k: int, speed: float):
     from usdfire.surface.front import FrontSolver
     from usdfire.surface.pipeline import vertex_fuel_term
-    from usdfire.surface.speed import SpeedModel
+    from usdfire.fields.speed import SpeedModel
     solver = FrontSolver(topo, vertex_fuel_term(fuel), SpeedModel(base=speed))
     c = (np.arange(k) + 0.5) / k
     cen = topo.corners.mean(axis=1)

@@ -37,7 +37,7 @@ def _plane(tris: int):
 def front_case(tris: int) -> dict:
     from usdfire.model import FuelMesh, Ignition
     from usdfire.surface.pipeline import simulate_fuel
-    from usdfire.surface.speed import SpeedModel
+    from usdfire.fields.speed import SpeedModel
     pts, faces = _plane(tris)
     V = len(pts)
     fuel = FuelMesh(path="/Bench/Plane", name="Plane", points=pts, faces=faces, density=np.ones(V),

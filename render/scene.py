@@ -42,7 +42,8 @@ import mitsuba as mi
 
 from render.field import FlameSkeletons
 from usdfire.model import Look
-from usdfire.stage.read import read_look, triangulate
+from usdfire.fields.triangulate import triangulate
+from usdfire.stage.read import read_look
 
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdShade  # noqa: E402
 

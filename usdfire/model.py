@@ -116,8 +116,8 @@ class WindBasis:
     ``speed_times``/``speed_values`` are the time samples of ``fire:wind:speed``
     (seconds, stage units per second); b_i(t) interpolates them linearly and
     holds the end values outside. Spatial evaluation lives in
-    :mod:`usdfire.flames.wind` (``evaluate``), so that the full set of wind
-    types is in one module.
+    :mod:`usdfire.fields.wind` (``evaluate_basis``, ``user_wind``), so that the
+    full set of wind types is in one module and this one stays plain data.
     """
 
     path: str
@@ -138,12 +138,6 @@ class WindBasis:
         if self.speed_times.size == 1:
             return np.broadcast_to(self.speed_values[0], np.shape(t)).astype(float)
         return np.interp(t, self.speed_times, self.speed_values)
-
-    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
-        """V_i(x, t) scaled by b_i(t): (N, 3) positions -> (N, 3) velocities."""
-        from usdfire.flames.wind import evaluate_basis
-
-        return evaluate_basis(self, np.asarray(x, dtype=np.float64), float(t))
 
 
 @dataclass
@@ -250,14 +244,6 @@ class SimInputs:
     def clock(self) -> FrameClock:
         s = self.settings
         return FrameClock.from_range(s.start_time_code, s.end_time_code, s.time_codes_per_second)
-
-    def wind(self, x: np.ndarray, t: float) -> np.ndarray:
-        """The user wind V(x, t) = Σ b_i V_i(x, t), stage units/s (no buoyancy)."""
-        x = np.asarray(x, dtype=np.float64)
-        v = np.zeros_like(x)
-        for w in self.winds:
-            v += w(x, t)
-        return v
 
     def ignitions_of(self, fuel_path: str) -> list[Ignition]:
         return [ig for ig in self.ignitions if ig.target == fuel_path]

@@ -8,7 +8,7 @@ from flames_helpers import fuel_from, inputs, plane_mesh, wind
 from usdfire.flames.collide import build_collider
 from usdfire.flames.kernels import skeletons_dr
 from usdfire.flames.skeleton import build_skeletons
-from usdfire.flames.wind import flame_wind, up_direction
+from usdfire.fields.wind import flame_wind, up_direction
 
 R = 0.5
 

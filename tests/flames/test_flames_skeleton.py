@@ -6,7 +6,7 @@ import pytest
 
 from flames_helpers import inputs, wind
 from usdfire.flames.skeleton import build_skeletons, drift, taper_widths
-from usdfire.flames.wind import flame_wind, up_direction
+from usdfire.fields.wind import flame_wind, up_direction
 
 
 def _segments(sk):

@@ -6,7 +6,7 @@ import pytest
 from scipy.interpolate import RegularGridInterpolator
 
 from flames_helpers import inputs, wind
-from usdfire.flames.wind import default_buoyancy, evaluate_basis, flame_wind
+from usdfire.fields.wind import default_buoyancy, evaluate_basis, flame_wind
 
 
 def _divergence(basis, x, t, h):

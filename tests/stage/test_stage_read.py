@@ -8,7 +8,9 @@ from pxr import Gf, Sdf, UsdGeom
 
 from usd_helpers import add_trimesh, make_grid_mesh, new_stage
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
-from usdfire.stage.read import read, read_look, read_mesh, triangulate
+from usdfire.fields.triangulate import triangulate
+from usdfire.fields.wind import user_wind
+from usdfire.stage.read import read, read_look, read_mesh
 from usdfire.stage.validate import StageError
 
 
@@ -105,7 +107,7 @@ def test_units_converted_cm_z_up():
     assert w.strength(1 / 24) == pytest.approx(100.0)
     assert w.strength(13 / 24) == pytest.approx(200.0)
     assert w.strength(10.0) == pytest.approx(300.0)
-    v = inputs.wind(np.array([[0.0, 0, 0], [5, 5, 5]]), 13 / 24)
+    v = user_wind(inputs.winds, np.array([[0.0, 0, 0], [5, 5, 5]]), 13 / 24)
     assert v == pytest.approx(np.array([[0, 200.0, 0], [0, 200.0, 0]]))
 
 

@@ -13,7 +13,7 @@ import trimesh
 
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on
 from usdfire.surface.pipeline import simulate_fuel
-from usdfire.surface.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel
 
 
 def _polygon_area_perimeter(pts: np.ndarray):

@@ -7,7 +7,7 @@ import pytest
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on
 from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
 from usdfire.surface.pipeline import simulate, simulate_fuel
-from usdfire.surface.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel
 from usdfire.surface.topology import build_topology
 
 

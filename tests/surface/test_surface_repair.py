@@ -15,7 +15,7 @@ import usdfire.surface.front as front_mod
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on
 from usdfire.surface.front import FrontSolver
 from usdfire.surface.pipeline import simulate_fuel, vertex_fuel_term
-from usdfire.surface.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel
 from usdfire.surface.topology import build_topology
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 
 from usdfire.voxel import front as fr
-from usdfire.voxel.distance import compute_distance
+from usdfire.fields.distance import compute_distance
 
 
 def _sphere(n=40, r=0.3):

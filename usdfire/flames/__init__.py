@@ -2,8 +2,8 @@
 
 Modules, one job each:
 
-* :mod:`~usdfire.flames.wind`      basis fields V_i (uniform, vortex, radial,
-  turbulence = curl noise, field = trilinear VDB grid), ``flame_wind`` with buoyancy;
+* wind basis fields V_i and ``flame_wind`` with buoyancy live on the shared
+  floor, :mod:`usdfire.fields.wind` (the voxel solver uses them too);
 * :mod:`~usdfire.flames.planting`  flame roots on the burning region (Poisson in
   space-time, thinned by fuel density) and candle roots on ignition seeds;
 * :mod:`~usdfire.flames.lifecycle` clamped-quadratic length, ±20% variation, detachment;

@@ -10,8 +10,8 @@ old length l/n (:meth:`Collider.slide`): the flame creeps along the surface,
 as flames lick up the side of a log, and its arc length stays exactly l(t).
 
 φ comes from the voxel fire's own tools: the meshes' fractional occupancy
-(:func:`usdfire.voxel.domain.voxelize_mesh`) and the shell + fast-marching
-distance (:func:`usdfire.voxel.distance.compute_distance`). Only watertight
+(:func:`usdfire.fields.voxelize.voxelize_mesh`) and the shell + fast-marching
+distance (:func:`usdfire.fields.distance.compute_distance`). Only watertight
 meshes take part (an open sheet has no inside). φ is sampled trilinearly with
 the interpolant's own gradient; the numpy functions here and the Dr.Jit
 kernel (:mod:`usdfire.flames.kernels`) evaluate the same formulas in float64.
@@ -101,8 +101,8 @@ def build_collider(fuels: list[FuelMesh], cells: int = CELLS_ACROSS) -> Collider
     """
     import trimesh
 
-    from usdfire.voxel.distance import compute_distance
-    from usdfire.voxel.domain import voxelize_mesh
+    from usdfire.fields.distance import compute_distance
+    from usdfire.fields.voxelize import voxelize_mesh
 
     meshes = [trimesh.Trimesh(f.points, f.faces, process=False) for f in fuels if f.faces.shape[0]]
     closed = [m for m in meshes if m.is_watertight]

@@ -2,7 +2,7 @@
 
 :func:`skeletons_dr` computes exactly what
 :func:`usdfire.flames.skeleton.build_skeletons` computes with
-:func:`usdfire.flames.wind.flame_wind` (same formulas, same order), fused into
+:func:`usdfire.fields.wind.flame_wind` (same formulas, same order), fused into
 one Dr.Jit kernel over all flames: a symbolic loop over the n segments
 (``@dr.syntax``), every wind basis inlined, the turbulence modes a nested
 symbolic loop gathering from small mode arrays, and time and b_i(t) opaque
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from usdfire.backend import Float64, Int, dr
-from usdfire.flames import wind as windmod
+from usdfire.fields import wind as windmod
 from usdfire.flames.collide import SLIDE_PASSES
 
 V3 = tuple  # (Float64, Float64, Float64)

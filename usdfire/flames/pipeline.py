@@ -28,7 +28,7 @@ Two ways a fuel gets flames:
   ``fire:fuel:burnDuration``. Candle flames do not detach. Their flicker comes
   from the wind (a ``turbulence`` FireWind).
 
-The flame wind is V = Σ b_i V_i + buoyancy·up (:func:`usdfire.flames.wind.flame_wind`);
+The flame wind is V = Σ b_i V_i + buoyancy·up (:func:`usdfire.fields.wind.flame_wind`);
 the buoyant rise speed defaults to sqrt(|g|·peakLength) (Froude scaling).
 
 Skeletons are built by the fused Dr.Jit kernel
@@ -51,7 +51,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from usdfire.flames import collide as collidemod
-from usdfire.flames import kernels, lifecycle, planting, skeleton, wind as windmod
+from usdfire.fields import wind as windmod
+from usdfire.flames import kernels, lifecycle, planting, skeleton
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 
 #: output prim (relative to the simulation prim)

@@ -16,6 +16,7 @@ from pxr import Usd, UsdGeom, UsdVol
 
 import usdfire  # noqa: F401  (schema registered before any stage is opened)
 from usdfire import tokens as T
+from usdfire.fields.triangulate import triangulate_with_source
 from usdfire.model import (FuelMesh, FuelVolume, Ignition, Look, Settings, SimInputs, StageInfo,
                            WindBasis)
 from usdfire.stage.validate import Problem, StageError, check, errors, participants, simulation_prims
@@ -46,25 +47,6 @@ def stage_info(stage: Usd.Stage) -> StageInfo:
         start_time_code=float(stage.GetStartTimeCode()),
         end_time_code=float(stage.GetEndTimeCode()),
     )
-
-
-def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """Fan-triangulate polygons: (F,) counts and flat indices -> (T, 3) vertex indices."""
-    return triangulate_with_source(counts, indices)[0]
-
-
-def triangulate_with_source(counts, indices) -> tuple[np.ndarray, np.ndarray]:
-    """As :func:`triangulate`, plus the source polygon of each triangle."""
-    counts = np.asarray(counts, dtype=np.int64)
-    indices = np.asarray(indices, dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    ntri = np.maximum(counts - 2, 0)
-    poly = np.repeat(np.arange(len(counts)), ntri)
-    # k-th triangle of a polygon: (v0, v_{k+1}, v_{k+2})
-    k = np.arange(ntri.sum()) - np.repeat(np.cumsum(ntri) - ntri, ntri)
-    s = starts[poly]
-    tris = np.stack([indices[s], indices[s + k + 1], indices[s + k + 2]], axis=1)
-    return tris, poly
 
 
 def _world_matrix(prim: Usd.Prim, time: Usd.TimeCode) -> np.ndarray:
@@ -153,12 +135,12 @@ def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> 
 
 def voxelize_mesh(fuel: FuelMesh, voxel_size: float) -> FuelVolume:
     """A closed surface fuel -> a voxel fuel: fractional occupancy (1 inside, 0 outside,
-    a ramp across the surface) from :func:`usdfire.voxel.domain.voxelize_mesh`.
+    a ramp across the surface) from :func:`usdfire.fields.voxelize.voxelize_mesh`.
 
     Raises :class:`StageError` naming the prim and ``fire:fuel:voxelSize`` when
     the mesh is not watertight (its inside is undefined).
     """
-    from usdfire.voxel.domain import voxelize_mesh as occupancy
+    from usdfire.fields.voxelize import voxelize_mesh as occupancy   # lazy: trimesh is slow to import
 
     try:
         dense, m = occupancy(fuel.points, fuel.faces, voxel_size)

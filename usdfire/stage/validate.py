@@ -91,7 +91,7 @@ def _check_mesh(prim: Usd.Prim) -> list[Problem]:
                            f"index out of range [0, {len(pts)}): {int(idx.min())}..{int(idx.max())}"))
         return out
     if not out:
-        from usdfire.stage.read import triangulate
+        from usdfire.fields.triangulate import triangulate
         tris = triangulate(counts, idx)
         a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
         area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)

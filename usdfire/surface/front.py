@@ -11,7 +11,7 @@ normal is ``tangent x N``.
 One step (:meth:`FrontSolver.step`), following docs/design.md:
 
 1. outward normals from the polyline (central difference, projected to the face);
-2. speed |v| per vertex (:mod:`usdfire.surface.speed`), direction untouched;
+2. speed |v| per vertex (:mod:`usdfire.fields.speed`), direction untouched;
 3. the face walk moves every vertex ``s * dt`` (:func:`usdfire.surface.walk.walk`),
    crossing edges with v' = eta (N x v) x N'; vertices reaching a border pin there;
 4. stamp arrival times on the mesh vertices near each moved vertex: a vertex is
@@ -45,8 +45,8 @@ from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
-from usdfire.surface.speed import SpeedModel, fuel_term_at
-from usdfire.surface.topology import MeshTopology
+from usdfire.fields.speed import SpeedModel
+from usdfire.surface.topology import MeshTopology, fuel_term_at
 from usdfire.surface.walk import BORDER, project_to_face, walk
 
 SPACING_MAX = 0.4   #: insert a vertex where a segment is longer than this * h

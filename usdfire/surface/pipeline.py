@@ -19,7 +19,7 @@ import numpy as np
 
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.surface.front import FrontSolver
-from usdfire.surface.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel
 from usdfire.surface.topology import MeshTopology, build_topology
 
 

@@ -239,3 +239,11 @@ def build_topology(points: np.ndarray, faces: np.ndarray, path: str = "") -> Mes
                         adj_edge=adj_e, edge_id=edge_id_f, edges=edges, edge_face=edge_face,
                         edge_local=edge_local, nonmanifold=nonmanifold, border_next=border_next,
                         border_face=border_face, vertex_face=vertex_face, h_median=h_med)
+
+
+def fuel_term_at(topo: MeshTopology, vertex_fuel: np.ndarray, face: np.ndarray,
+                 x: np.ndarray) -> np.ndarray:
+    """F = rho * O (precomputed per mesh vertex as ``vertex_fuel``) interpolated at x in face."""
+    lam = np.clip(topo.barycentric(face, x), 0.0, None)
+    lam /= np.maximum(lam.sum(axis=1, keepdims=True), 1e-300)
+    return np.sum(lam * vertex_fuel[topo.tri[face]], axis=1)

@@ -9,7 +9,7 @@ Positions are fractional voxel indices (world = origin + idx·h). One step
    burnt region (the front's outward normal in the surface, so the front never
    turns back) and the LBM wind w: d = dir + away + ½ k_w w / U_ref;
 3. projected into the tangent plane and normalised; speed |v| from
-   :class:`usdfire.surface.speed.SpeedModel` (fuel, oxygen, wind along d,
+   :class:`usdfire.fields.speed.SpeedModel` (fuel, oxygen, wind along d,
    slope of d), the same formula as the surface fronts;
 4. target p + v dt, then the closest isosurface point p ← p − D ∇D/|∇D|²
    (two Newton steps).
@@ -31,7 +31,7 @@ from itertools import product
 import numpy as np
 from scipy.spatial import cKDTree
 
-from usdfire.voxel.distance import sample, sample_gradient
+from usdfire.fields.distance import sample, sample_gradient
 
 NEVER = np.inf
 

@@ -31,13 +31,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import map_coordinates
 
-from usdfire.flames.wind import evaluate_basis
+from usdfire.fields.wind import user_wind
 from usdfire.model import OutputSink, SimInputs
-from usdfire.surface.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel
 from usdfire.voxel import consume as cons
 from usdfire.voxel import front as fr
 from usdfire.voxel import particles as pt
-from usdfire.voxel.distance import compute_distance, update_distance
+from usdfire.fields.distance import compute_distance, update_distance
 from usdfire.voxel.domain import ISO, VoxelDomain, build_domain
 from usdfire.voxel.wind import LBMWind
 
@@ -100,10 +100,7 @@ def _local_wind(winds: list, x: np.ndarray, t: float) -> np.ndarray:
     particles, heat advection). They do not see the obstacles: near a surface
     they blow through it where the LBM wind would go around.
     """
-    u = np.zeros((x.shape[0], 3))
-    for w in winds:
-        u += evaluate_basis(w, x, t)
-    return u
+    return user_wind(winds, x, t)
 
 
 def _advect_heat(T: np.ndarray, u: np.ndarray, dt: float, h: float) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Wind basis fields V_i(x, t) and the flame wind V = Σ b_i V_i + buoyancy.
+"""Wind basis fields V_i(x, t), the user wind V = Σ b_i V_i and the flame wind
+(V plus buoyancy), shared by the front, flame and voxel solvers.
 
 Arrays in, arrays out: ``x`` is (N, 3) world positions in stage units, the
 result is (N, 3) velocities in stage units per second.
@@ -172,6 +173,16 @@ def evaluate_basis(basis: WindBasis, x: np.ndarray, t: float) -> np.ndarray:
     return v * (float(basis.strength(t)) * _falloff(basis, x))[:, None]
 
 
+def user_wind(winds, x: np.ndarray, t: float) -> np.ndarray:
+    """The user wind V(x, t) = Σ b_i V_i(x, t) of ``winds`` (a sequence of
+    :class:`WindBasis`), stage units/s, no buoyancy: (N, 3) in, (N, 3) out."""
+    x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+    v = np.zeros_like(x)
+    for w in winds:
+        v += evaluate_basis(w, x, float(t))
+    return v
+
+
 def up_direction(gravity: np.ndarray) -> np.ndarray:
     """Unit vector against gravity (the direction flames rise in still air)."""
     g = np.asarray(gravity, dtype=np.float64)
@@ -199,10 +210,7 @@ def flame_wind(inputs, x: np.ndarray, t: float, buoyancy: float) -> np.ndarray:
     rise speed in stage units/s along −gravity (see :func:`default_buoyancy`).
     Returns (N, 3) stage units/s.
     """
-    x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
-    v = np.zeros_like(x)
-    for w in inputs.winds:
-        v += evaluate_basis(w, x, t)
+    v = user_wind(inputs.winds, x, t)
     if buoyancy:
         v += float(buoyancy) * up_direction(inputs.gravity)
     return v

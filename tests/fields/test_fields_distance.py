@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import skfmm
 
-from usdfire.voxel import distance as dd
+from usdfire.fields import distance as dd
 
 
 def _sphere(n, ramp=True):

@@ -1,4 +1,5 @@
-"""Nonuniform front speed: only the magnitude of a front vertex's velocity.
+"""Nonuniform front speed: only the magnitude of a front vertex's velocity
+(shared by the surface fronts and the voxel fronts).
 
 The direction of a front vertex is always the outward normal of the front in the
 surface (unit tangent ``n``); this module gives its speed |v| (stage units/s):
@@ -10,7 +11,8 @@ surface (unit tangent ``n``); this module gives its speed |v| (stage units/s):
   stage units / s (converted from m/s);
 * ``rho``  -- fuel density ``primvars:fire:fuelDensity`` (>= 0) and ``O`` the oxygen
   factor ``primvars:fire:oxygen`` (>= 0); F = rho * O is formed at the mesh vertices
-  and interpolated barycentrically at the front vertex; rho = 0 stops the front there;
+  and interpolated barycentrically at the front vertex
+  (:func:`usdfire.surface.topology.fuel_term_at`); rho = 0 stops the front there;
 * ``w``    -- the user wind V(x, t) at the vertex (stage units / s), ``w . n`` its
   component along the outward front normal in the surface; ``U_ref`` = 1 m/s in
   stage units (so the factor is e^{k_w} at a 1 m/s tail wind, e^{-k_w} head wind);
@@ -30,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from usdfire.surface.topology import MeshTopology
+from usdfire.fields.wind import user_wind
 
 EXPONENT_CLAMP = 8.0
 
@@ -61,7 +63,7 @@ class SpeedModel:
         mpu = float(inputs.stage.meters_per_unit)
         return cls(base=float(s.spread_speed), wind_factor=float(s.spread_wind_factor),
                    slope_factor=float(s.spread_slope_factor), up=up, wind_ref=1.0 / mpu,
-                   wind=inputs.wind if inputs.winds else None)
+                   wind=_wind_of(inputs.winds) if inputs.winds else None)
 
     def factor(self, x: np.ndarray, n: np.ndarray, t: float) -> np.ndarray:
         """The wind-and-slope factor exp(...) (N,) at positions x with outward normals n."""
@@ -78,9 +80,7 @@ class SpeedModel:
         return self.base * np.maximum(fuel_term, 0.0) * self.factor(x, n, t)
 
 
-def fuel_term_at(topo: MeshTopology, vertex_fuel: np.ndarray, face: np.ndarray,
-                 x: np.ndarray) -> np.ndarray:
-    """F = rho * O (precomputed per mesh vertex as ``vertex_fuel``) interpolated at x in face."""
-    lam = np.clip(topo.barycentric(face, x), 0.0, None)
-    lam /= np.maximum(lam.sum(axis=1, keepdims=True), 1e-300)
-    return np.sum(lam * vertex_fuel[topo.tri[face]], axis=1)
+def _wind_of(winds) -> Callable[[np.ndarray, float], np.ndarray]:
+    """V(x, t) of a fixed list of wind bases, as the callable :class:`SpeedModel` takes."""
+    winds = tuple(winds)
+    return lambda x, t: user_wind(winds, x, t)
