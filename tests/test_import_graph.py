@@ -1,0 +1,218 @@
+"""The rules between the project's rooms, checked on the import graph (``ast``,
+no new dependency). Every ``import`` counts, also those inside functions.
+
+1. No cycles between modules.
+2. The solver packages (surface, flames, fluid, voxel) never import one another;
+   what two of them share lives in ``usdfire/fields/``, which imports no solver.
+3. ``pxr`` only in ``usdfire/stage/`` and the schema registration in
+   ``usdfire/__init__.py`` (plus the render modules listed in :data:`PXR_ALLOWED`).
+4. ``mitsuba`` only in ``render/``.
+5. ``usdfire/model.py`` is plain data: it imports no other module of the project.
+
+The checker itself is tested on a small made-up tree, so a rule that silently
+stops seeing imports fails too.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("usdfire", "render")
+SOLVERS = ("usdfire.surface", "usdfire.flames", "usdfire.fluid", "usdfire.voxel")
+FLOOR = "usdfire.fields"
+
+#: Render modules that still open the stage with pxr themselves: exactly the ones
+#: that do today. They are being edited by other changes now; the plan is a
+#: reader in usdfire/stage/ returning plain dataclasses (camera, meshes with
+#: materials and char, lights, flames, volumes) so that render/ never opens a
+#: stage. Remove a file from this list when it stops importing pxr (the test
+#: below fails while a listed file no longer needs its entry); never add one.
+PXR_ALLOWED = {
+    "render/cli.py",            # opens the simulated stage for the frame range and camera
+    "render/scene.py",          # stage -> Mitsuba scene dict (meshes, materials, lights, camera)
+    "render/stage_volumes.py",  # UsdVol volumes of the stage -> dense grids for the renderer
+    "render/demo_stages.py",    # TEMPORARY: test fixtures, moving to tests/ in the next commit
+    "usdfire/demo.py",          # TEMPORARY: the example runner, moving to examples/ in the next commit
+}
+
+
+def module_files(root: Path) -> dict[str, Path]:
+    """{dotted module name: file} for every .py under the packages of ``root``."""
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((root / pkg).rglob("*.py")):
+            parts = list(path.relative_to(root).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            out[".".join(parts)] = path
+    return out
+
+
+def imports_of(name: str, path: Path, modules: dict[str, Path]) -> tuple[set[str], set[str]]:
+    """(project modules imported, top-level external names imported) by one module."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    targets: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            targets.add(mod)
+            targets.update(f"{mod}.{a.name}" for a in node.names)   # "from pkg import module"
+    internal, external = set(), set()
+    for t in targets:
+        if t.split(".")[0] in PACKAGES:
+            parts = t.split(".")
+            while parts and ".".join(parts) not in modules:    # longest existing module
+                parts.pop()
+            if parts and ".".join(parts) != name:
+                internal.add(".".join(parts))
+        elif t:
+            external.add(t.split(".")[0])
+    return internal, external
+
+
+def graph(root: Path) -> tuple[dict[str, set[str]], dict[str, set[str]], dict[str, Path]]:
+    modules = module_files(root)
+    internal, external = {}, {}
+    for name, path in modules.items():
+        internal[name], external[name] = imports_of(name, path, modules)
+    return internal, external, modules
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan, iterative)."""
+    index, low, on_stack, stack, out, counter = {}, {}, set(), [], [], [0]
+    for start in sorted(edges):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(edges.get(start, ()))))]
+        index[start] = low[start] = counter[0]
+        counter[0] += 1
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter[0]
+                    counter[0] += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(edges.get(w, ())))))
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+    return out
+
+
+def _in(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")
+
+
+def violations(root: Path, pxr_allowed=frozenset(PXR_ALLOWED)) -> list[str]:
+    """Every broken rule in the tree at ``root``, one line each."""
+    internal, external, modules = graph(root)
+    out = [f"import cycle: {' -> '.join(c)}" for c in cycles(internal)]
+    for name, deps in sorted(internal.items()):
+        rel = modules[name].relative_to(root).as_posix()
+        own = next((s for s in SOLVERS if _in(name, s)), None)
+        for dep in sorted(deps):
+            other = next((s for s in SOLVERS if _in(dep, s)), None)
+            if own and other and other != own:
+                out.append(f"solver imports another solver: {name} -> {dep}")
+            if _in(name, FLOOR) and (other or _in(dep, "usdfire.stage") or _in(dep, "render")):
+                out.append(f"the shared floor imports upwards: {name} -> {dep}")
+            if (own or _in(name, FLOOR)) and (_in(dep, "usdfire.stage") or _in(dep, "render")):
+                out.append(f"solver imports I/O or the renderer: {name} -> {dep}")
+        if name == "usdfire.model" and deps:
+            out.append(f"usdfire/model.py is plain data but imports {sorted(deps)}")
+        if "pxr" in external[name] and not (_in(name, "usdfire.stage") or name == "usdfire"
+                                            or rel in pxr_allowed):
+            out.append(f"pxr imported outside usdfire/stage/: {rel}")
+        if "mitsuba" in external[name] and not _in(name, "render"):
+            out.append(f"mitsuba imported outside render/: {rel}")
+    return out
+
+
+def test_the_project_keeps_its_import_rules():
+    assert violations(ROOT) == []
+
+
+def test_pxr_allowlist_is_exact():
+    _, external, modules = graph(ROOT)
+    importing = {modules[n].relative_to(ROOT).as_posix() for n, ext in external.items() if "pxr" in ext}
+    stale = PXR_ALLOWED - importing
+    assert not stale, f"no longer import pxr, remove from PXR_ALLOWED: {sorted(stale)}"
+    assert all(p.startswith("render/") for p in PXR_ALLOWED - {"usdfire/demo.py"})
+
+
+def test_graph_sees_the_known_edges():
+    internal, external, _ = graph(ROOT)
+    assert "usdfire.fields.wind" in internal["usdfire.flames.kernels"]    # from pkg import module as x
+    assert "usdfire.fields.distance" in internal["usdfire.flames.collide"]  # import inside a function
+    assert "usdfire.stage.validate" in internal["usdfire.stage.read"]
+    assert "pxr" in external["usdfire.stage.read"] and "mitsuba" in external["render.frame"]
+
+
+def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
+    for rel, text in files.items():
+        p = tmp_path / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+    for pkg in ("usdfire", "render"):
+        (tmp_path / pkg).mkdir(exist_ok=True)
+        (tmp_path / pkg / "__init__.py").touch()
+    return tmp_path
+
+
+@pytest.mark.parametrize("files, expect", [
+    ({"usdfire/a.py": "from usdfire import b\n", "usdfire/b.py": "def f():\n    import usdfire.a\n"},
+     "import cycle: usdfire.a -> usdfire.b"),
+    ({"usdfire/voxel/__init__.py": "", "usdfire/voxel/p.py": "from usdfire.flames.wind import x\n",
+      "usdfire/flames/__init__.py": "", "usdfire/flames/wind.py": "x = 1\n"},
+     "solver imports another solver: usdfire.voxel.p -> usdfire.flames.wind"),
+    ({"usdfire/fields/__init__.py": "", "usdfire/fields/w.py": "from ..surface import topo\n",
+      "usdfire/surface/__init__.py": "", "usdfire/surface/topo.py": ""},
+     "the shared floor imports upwards: usdfire.fields.w -> usdfire.surface.topo"),
+    ({"usdfire/sim.py": "from pxr import Usd\n"}, "pxr imported outside usdfire/stage/: usdfire/sim.py"),
+    ({"render/new.py": "import pxr.UsdGeom\n"}, "pxr imported outside usdfire/stage/: render/new.py"),
+    ({"usdfire/fluid/__init__.py": "", "usdfire/fluid/k.py": "def f():\n    import mitsuba as mi\n"},
+     "mitsuba imported outside render/: usdfire/fluid/k.py"),
+    ({"usdfire/model.py": "def f():\n    from usdfire.flames import wind\n",
+      "usdfire/flames/__init__.py": "", "usdfire/flames/wind.py": ""},
+     "usdfire/model.py is plain data"),
+])
+def test_checker_catches_each_broken_rule(tmp_path, files, expect):
+    found = violations(_tree(tmp_path, files))
+    assert any(v.startswith(expect) for v in found), found
+
+
+def test_checker_accepts_a_clean_tree(tmp_path):
+    root = _tree(tmp_path, {"usdfire/fields/__init__.py": "", "usdfire/fields/w.py": "import numpy\n",
+                            "usdfire/voxel/__init__.py": "", "usdfire/voxel/p.py": "from usdfire.fields import w\n",
+                            "usdfire/stage/__init__.py": "", "usdfire/stage/r.py": "from pxr import Usd\n",
+                            "render/f.py": "import mitsuba\nfrom usdfire.voxel import p\n"})
+    assert violations(root) == []
