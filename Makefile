@@ -8,7 +8,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	$(PY) -m usdfire.demo $(EXAMPLE)
+	$(PY) -m examples.run $(EXAMPLE)
 
 test: setup
 	$(PY) -m pytest -q

@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 from bench.common import measure_triad_gbs, peak_memory_mb as _peak_mb
 
 
 def _setup(n_flames, res, spp):
     import mitsuba as mi
-    from render import demo_stages as ds
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "render"))
+    import demo_stages as ds      # the render tests' synthetic stages
     from render.field import bake
     from render.frame import field_params, reference_length
     from render.scene import build_scene

@@ -34,8 +34,6 @@ PXR_ALLOWED = {
     "render/cli.py",            # opens the simulated stage for the frame range and camera
     "render/scene.py",          # stage -> Mitsuba scene dict (meshes, materials, lights, camera)
     "render/stage_volumes.py",  # UsdVol volumes of the stage -> dense grids for the renderer
-    "render/demo_stages.py",    # TEMPORARY: test fixtures, moving to tests/ in the next commit
-    "usdfire/demo.py",          # TEMPORARY: the example runner, moving to examples/ in the next commit
 }
 
 
@@ -166,7 +164,7 @@ def test_pxr_allowlist_is_exact():
     importing = {modules[n].relative_to(ROOT).as_posix() for n, ext in external.items() if "pxr" in ext}
     stale = PXR_ALLOWED - importing
     assert not stale, f"no longer import pxr, remove from PXR_ALLOWED: {sorted(stale)}"
-    assert all(p.startswith("render/") for p in PXR_ALLOWED - {"usdfire/demo.py"})
+    assert all(p.startswith("render/") for p in PXR_ALLOWED)
 
 
 def test_graph_sees_the_known_edges():

@@ -9,7 +9,7 @@ and writes a quick preview of a few frames: remaining material
 gradient) plus the flame particles splatted in coloured layers
 (render.splat.splat_particles), by a plain emission-absorption march along the
 view axis in numpy. The full render of the stage version goes through the
-Mitsuba integrator: ``python -m usdfire.demo examples/table``.
+Mitsuba integrator: ``python -m examples.run examples/table``.
 """
 from __future__ import annotations
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from render import demo_stages as ds
+import demo_stages as ds
 from render import field as f
 from render.cli import contact_sheet, frame_path, render_main
 from render.marching import flame_isosurface

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from render import demo_stages as ds
+import demo_stages as ds
 from render.frame import load_png, render_frame, save_image
 
 REF = Path(__file__).parent / "reference"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
-from render import demo_stages as ds
+import demo_stages as ds
 from render.frame import render_frame
 from render import scene as sc
 from usdfire.stage.read import read_look

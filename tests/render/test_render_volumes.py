@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom
 
-from render import demo_stages as ds
+import demo_stages as ds
 from render.frame import render_frame
 from render.volumes import EmissiveVolume
 

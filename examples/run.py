@@ -1,6 +1,9 @@
-"""The README's main job: check, describe, simulate and render a shipped example.
+"""The examples runner (``make demo``): check, describe, simulate and render a shipped example.
 
-    python -m usdfire.demo examples/sphere [--frames 12:96:12] [--resolution 480x270] [--spp 16]
+    python -m examples.run examples/sphere [--frames 12:96:12] [--resolution 480x270] [--spp 16]
+
+Run from the repository root (it assumes the ``examples/`` layout, so it is not
+part of the installed package).
 
 Writes ``out/<example>/fire.usda`` (+ ``fire_vdb/``), one PNG per rendered
 frame and ``contact_sheet.png``. Never writes inside ``examples/``.

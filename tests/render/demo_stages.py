@@ -1,4 +1,5 @@
-"""Small in-memory USD stages for render tests, benchmarks and example images.
+"""Small in-memory USD stages for render tests, benchmarks and example images
+(test fixtures: not part of the installed package).
 
 Built with pxr only (no simulator): a candle (one flame) and a burning sphere
 (a sphere mesh with ``primvars:fire:ignitionTime`` and synthetic skeletons).

@@ -1,14 +1,19 @@
-"""Write the README's example renders to examples/images/ (look at them!).
+"""Render the synthetic test stages (a candle, a burning sphere; no simulation)
+to examples/images/candle.png and burning_sphere.png (look at them!).
 
-    .venv/bin/python -m render.examples [--spp 64]
+    .venv/bin/python -m examples.fixture_images [--spp 64]
+
+The stages are the render tests' fixtures (``tests/render/demo_stages.py``).
 """
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from render import demo_stages as ds
-from render.frame import render_frame, save_image
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "render"))
+
+import demo_stages as ds  # noqa: E402  (test fixture, found through the path above)
+from render.frame import render_frame, save_image  # noqa: E402
 
 
 def main(spp: int = 64, out: str = "examples/images") -> list[str]:
