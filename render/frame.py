@@ -5,6 +5,7 @@ import numpy as np
 
 from render.scene import FrameScene, build_scene, ensure_variant
 from render.field import FieldParams, bake
+from usdfire.flames.skeleton import WIDTH_RATIO
 import render.integrator as _integ  # noqa: F401  (registers "layered_flames")
 
 import mitsuba as mi
@@ -21,7 +22,7 @@ def reference_length(fs: FrameScene, baked) -> float | None:
     if w is not None and np.any(w > 0):
         return float(np.median(w[w > 0]))
     if len(fs.flames):
-        return float(np.median(fs.flames.lengths)) / 4.0
+        return float(np.median(fs.flames.lengths)) * WIDTH_RATIO   # the root width the simulation writes
     return None
 
 

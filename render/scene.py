@@ -41,6 +41,7 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 
 from render.field import FlameSkeletons
+from usdfire import tokens as T
 from usdfire.model import Look
 from usdfire.fields.triangulate import triangulate
 from usdfire.stage.read import read_look
@@ -187,16 +188,16 @@ def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
     M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time))
     Pw = _xf(P, M)
     color = _base_color(prim, time, len(P))
-    ig = UsdGeom.PrimvarsAPI(prim).GetPrimvar("fire:ignitionTime")
+    ig = UsdGeom.PrimvarsAPI(prim).GetPrimvar(T.PRIMVAR_IGNITION_TIME)
     if ig and ig.HasValue():
         vals = np.array(ig.Get(time), dtype=np.float64)
         if vals.shape != (len(P),):
-            raise ValueError(f"{prim.GetPath()}: primvars:fire:ignitionTime has {vals.size} "
+            raise ValueError(f"{prim.GetPath()}: {T.PRIMVAR_IGNITION_TIME} has {vals.size} "
                              f"values for {len(P)} points (vertex interpolation expected)")
-        dur_attr = prim.GetAttribute("fire:fuel:burnDuration")
+        dur_attr = prim.GetAttribute(T.FUEL_BURN_DURATION)
         dur = float(dur_attr.Get()) if dur_attr and dur_attr.HasValue() else 4.0
         if not dur > 0:
-            raise ValueError(f"{prim.GetPath()}: fire:fuel:burnDuration must be > 0, got {dur}")
+            raise ValueError(f"{prim.GetPath()}: {T.FUEL_BURN_DURATION} must be > 0, got {dur}")
         b = char_fraction(vals, float(time.GetValue()), dur, fps)[:, None]
         color = color * (1.0 - b) + CHAR_COLOR * b
     props = mi.Properties()
@@ -213,15 +214,15 @@ def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
 
 def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None]:
     """All flame skeletons (world space) at ``time`` and the sim prim they belong to."""
-    sims = [p for p in stage.Traverse() if p.GetTypeName() == "FireSimulation"]
+    sims = [p for p in stage.Traverse() if p.GetTypeName() == T.FIRE_SIMULATION]
     curves = []
     for s in sims:
-        c = s.GetChild("Flames")
+        c = s.GetChild(T.OUT_FLAMES)
         if c and c.IsA(UsdGeom.BasisCurves):
             curves.append((c, s))
     if not curves:
         curves = [(p, p.GetParent()) for p in stage.Traverse()
-                  if p.IsA(UsdGeom.BasisCurves) and str(p.GetPath()).endswith("/Flames")]
+                  if p.IsA(UsdGeom.BasisCurves) and str(p.GetPath()).endswith("/" + T.OUT_FLAMES)]
     pts_all, cnt_all, wid_all, age_all, det_all = [], [], [], [], []
     for c, _ in curves:
         bc = UsdGeom.BasisCurves(c)
@@ -260,8 +261,8 @@ def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None
             return np.array(v)
 
         pts_all.append(P); cnt_all.append(C); wid_all.append(wc)
-        age_all.append(uni("fire:age", 0.0).astype(np.float64))
-        det_all.append(uni("fire:detached", False).astype(bool))
+        age_all.append(uni(T.PRIMVAR_AGE, 0.0).astype(np.float64))
+        det_all.append(uni(T.PRIMVAR_DETACHED, False).astype(bool))
     sim = curves[0][1] if curves else (sims[0] if sims else None)
     if not pts_all:
         return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64)), sim
