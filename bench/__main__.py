@@ -180,8 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.worker:
         return worker(a.worker, a.quick, a.rows)
 
-    from bench import common
-    report = common
+    from bench import common, report
     modules = discover(a.only)
     if a.list:
         print("\n".join(modules))

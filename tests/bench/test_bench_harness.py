@@ -3,7 +3,7 @@ import json
 import sys
 
 from bench import __main__ as harness
-from bench import common
+from bench import common, report
 
 
 def _result(rows, backend="llvm"):
@@ -29,7 +29,7 @@ def test_normalise_fills_keys_and_marks_non_numeric_failed():
 def test_rebase_fraction_uses_bytes_per_unit():
     # 100 MLUPS * 152 B = 15.2 GB/s over a 20 GB/s bound = 0.76 (exact arithmetic)
     row = {"throughput": 100.0, "unit": "MLUPS", "bytes_per_unit": 152, "bound_fraction": 0.5}
-    common.rebase_fraction(row, 20.0)
+    report.rebase_fraction(row, 20.0)
     assert abs(row["bound_fraction"] - 0.76) < 1e-12 and row["bound_fraction_module"] == 0.5
 
 
@@ -72,7 +72,7 @@ def test_writer_tables_peers_scaling_and_gpu_column(tmp_path):
             _ok("adv", "8", 1.0, scaling="s", work=8.0, work_unit="cells"),
             _ok("adv", "16", 4.0, scaling="s", work=16.0, work_unit="cells"),
             harness.failed_row("bench.broken", "Traceback\nValueError: nope")]
-    md = common.write_all(_result(rows), tmp_path)
+    md = report.write_all(_result(rows), tmp_path)
     data = json.loads((tmp_path / "results.json").read_text())
     assert len(data["rows"]) == 5 and (tmp_path / "results_llvm.json").exists()
     assert (tmp_path / "results.md").read_text().strip() == md.strip()
@@ -85,7 +85,7 @@ def test_writer_tables_peers_scaling_and_gpu_column(tmp_path):
     # a CUDA run next to it fills the GPU column of the same kernel
     gpu = [_ok("step", "64^3", 0.5, group="g")]
     gpu[0]["backend"] = "cuda"
-    common.write_all(_result(gpu, backend="cuda"), tmp_path)
+    report.write_all(_result(gpu, backend="cuda"), tmp_path)
     md2 = (tmp_path / "results.md").read_text()
     line = next(l for l in md2.splitlines() if l.startswith("| step | 64^3 |"))
     cells = [c.strip() for c in line.split("|")]
