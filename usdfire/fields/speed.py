@@ -32,7 +32,9 @@ from typing import Callable
 
 import numpy as np
 
+from usdfire import tokens as T
 from usdfire.fields.wind import user_wind
+from usdfire.ranges import RANGES
 
 EXPONENT_CLAMP = 8.0
 
@@ -52,11 +54,11 @@ class SpeedModel:
     def from_inputs(cls, inputs) -> "SpeedModel":
         """Build from :class:`usdfire.model.SimInputs` (settings, gravity, wind)."""
         s = inputs.settings
-        for name, val in (("fire:spread:speed", s.spread_speed),
-                          ("fire:spread:windFactor", s.spread_wind_factor),
-                          ("fire:spread:slopeFactor", s.spread_slope_factor)):
-            if not np.isfinite(val) or val < 0:
-                raise ValueError(f"{s.path}: {name} = {val!r} must be finite and >= 0")
+        for name, val in ((T.SPREAD_SPEED, s.spread_speed),
+                          (T.SPREAD_WIND_FACTOR, s.spread_wind_factor),
+                          (T.SPREAD_SLOPE_FACTOR, s.spread_slope_factor)):
+            if not RANGES[name].contains(val):
+                raise ValueError(f"{s.path}: {name} = {val!r} must be finite and {RANGES[name].rule}")
         g = np.asarray(inputs.gravity, dtype=np.float64)
         gn = float(np.linalg.norm(g))
         up = -g / gn if gn > 0 else None

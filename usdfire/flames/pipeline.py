@@ -53,7 +53,9 @@ import numpy as np
 from usdfire.flames import collide as collidemod
 from usdfire.fields import wind as windmod
 from usdfire.flames import kernels, lifecycle, planting, skeleton
+from usdfire import tokens as T
 from usdfire.model import FuelMesh, OutputSink, SimInputs
+from usdfire.ranges import RANGES
 
 #: output prim (relative to the simulation prim)
 FLAMES_PATH = "Flames"
@@ -137,16 +139,12 @@ def _check_settings(inputs: SimInputs) -> None:
     def bad(attr, value, why):
         raise ValueError(f"{s.path}: {attr} = {value!r} {why}")
 
-    if not (s.flames_density >= 0 and np.isfinite(s.flames_density)):
-        bad("fire:flames:density", s.flames_density, "must be >= 0")
-    if not (1 <= int(s.flames_segments) <= 64):
-        bad("fire:flames:segments", s.flames_segments, "must be in [1, 64]")
-    if not (s.flames_lifetime > 0 and np.isfinite(s.flames_lifetime)):
-        bad("fire:flames:lifetime", s.flames_lifetime, "must be > 0")
-    if not (s.flames_peak_length > 0 and np.isfinite(s.flames_peak_length)):
-        bad("fire:flames:peakLength", s.flames_peak_length, "must be > 0")
-    if not (s.flames_detach_rate >= 0 and np.isfinite(s.flames_detach_rate)):
-        bad("fire:flames:detachRate", s.flames_detach_rate, "must be >= 0")
+    for attr, value in ((T.FLAMES_DENSITY, s.flames_density), (T.FLAMES_SEGMENTS, s.flames_segments),
+                        (T.FLAMES_LIFETIME, s.flames_lifetime), (T.FLAMES_PEAK_LENGTH, s.flames_peak_length),
+                        (T.FLAMES_DETACH_RATE, s.flames_detach_rate)):
+        r = RANGES[attr]
+        if not r.contains(int(value) if attr == T.FLAMES_SEGMENTS else value):
+            bad(attr, value, f"must be {r.rule}")
 
 
 def _split(inputs: SimInputs, surface_results) -> tuple[list[tuple[int, FuelMesh, np.ndarray]],

@@ -13,7 +13,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdValidation
 
 import usdfire  # noqa: F401
-from usdfire import tokens as T
+from usdfire import ranges, tokens as T
 
 
 @dataclass(frozen=True)
@@ -203,22 +203,16 @@ def _check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
     end = stage.GetEndTimeCode() if end is None else end
     if end < start:
         out.append(Problem(path, T.SIM_END, f"end time {end} is before start time {start}"))
-    for name in (T.SPREAD_SPEED, T.SPREAD_WIND_FACTOR, T.SPREAD_SLOPE_FACTOR, T.FLAMES_DENSITY,
-                 T.FLAMES_DETACH_RATE, T.FLAMES_BUOYANCY, T.FLUID_VISCOSITY, T.FLUID_BUOYANCY, T.FLUID_COOLING,
-                 T.FLUID_HEAT_RATE, T.FLUID_SMOKE_RATE, T.LOOK_INTENSITY):
+    for name in ranges.simulation_scalars():
         v = _value(sim, name)
-        if v is not None and (not math.isfinite(v) or v < 0):
-            out.append(Problem(path, name, f"value {v} must be finite and >= 0"))
-    for name in (T.FLAMES_LIFETIME, T.FLAMES_PEAK_LENGTH, T.LOOK_ISOVALUE, T.FLUID_AMBIENT):
-        v = _value(sim, name)
-        if v is not None and (not math.isfinite(v) or v <= 0):
-            out.append(Problem(path, name, f"value {v} must be finite and > 0"))
-    seg = _value(sim, T.FLAMES_SEGMENTS)
-    if seg is not None and not 1 <= seg <= 64:
-        out.append(Problem(path, T.FLAMES_SEGMENTS, f"value {seg} not in [1, 64]"))
-    res = _value(sim, T.FLUID_RESOLUTION)
-    if res is not None and not all(8 <= int(r) <= 1024 for r in res):
-        out.append(Problem(path, T.FLUID_RESOLUTION, f"value {tuple(res)}: each must be in [8, 1024]"))
+        if v is not None and not ranges.RANGES[name].contains(v):
+            out.append(Problem(path, name, f"value {v} must be finite and {ranges.RANGES[name].rule}"))
+    seg, seg_range = _value(sim, T.FLAMES_SEGMENTS), ranges.RANGES[T.FLAMES_SEGMENTS]
+    if seg is not None and not seg_range.contains(seg):
+        out.append(Problem(path, T.FLAMES_SEGMENTS, f"value {seg} not in {seg_range}"))
+    res, res_range = _value(sim, T.FLUID_RESOLUTION), ranges.RANGES[T.FLUID_RESOLUTION]
+    if res is not None and not all(res_range.contains(int(r)) for r in res):
+        out.append(Problem(path, T.FLUID_RESOLUTION, f"value {tuple(res)}: each must be in {res_range}"))
     bnd = _value(sim, T.FLUID_BOUNDARY)
     if bnd is not None and bnd not in T.FLUID_BOUNDARIES:
         out.append(Problem(path, T.FLUID_BOUNDARY, f"value {bnd!r} is not one of {list(T.FLUID_BOUNDARIES)}"))
