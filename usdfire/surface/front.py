@@ -41,6 +41,8 @@ tables (``MeshTopology.gref``, ``near6``, ``inward``).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
@@ -57,6 +59,15 @@ LOCAL_REPAIR_RINGS = 3  #: repair marches faces this many rings around the touch
 CFL = 0.3           #: a vertex moves at most CFL * h per sub-step
 SEED_VERTICES = 16  #: vertices of the initial circle around a seed
 SEED_RADIUS = 0.25  #: initial circle radius (largest direction), times the seed face's h
+
+
+@dataclass(frozen=True)
+class Seed:
+    """A seed circle prepared by :meth:`FrontSolver.prepare_seed`: ``time`` (seconds)
+    is when it exists; ``parts`` are the walk inputs :meth:`FrontSolver.add_seed` uses."""
+
+    parts: tuple
+    time: float
 
 
 def _unit(v):
@@ -204,11 +215,18 @@ class FrontSolver:
         return CFL / m if m > 0 else np.inf
 
     def ignite(self, face: int, point: np.ndarray, t_ignite: float) -> float:
-        """Start a small circle around ``point`` on ``face``; returns the time it exists at.
+        """:meth:`prepare_seed`, kept for :meth:`add_seed` without argument; returns
+        the time the seed's circle exists at (inf when nothing can burn there)."""
+        self._pending = self.prepare_seed(face, point, t_ignite)
+        return self._pending.time if self._pending is not None else np.inf
+
+    def prepare_seed(self, face: int, point: np.ndarray, t_ignite: float) -> "Seed | None":
+        """A small circle around ``point`` on ``face``, ready to be added with
+        :meth:`add_seed` at its :attr:`Seed.time`; None when the speed there is 0.
 
         Each of SEED_VERTICES directions walks ``s_k * tau0`` so the largest radius
-        is SEED_RADIUS * h; the circle is the front at ``t_ignite + tau0`` (returned;
-        the caller adds it at that time with :meth:`add_seed`).
+        is SEED_RADIUS * h; the circle is the front at ``t_ignite + tau0``. Does
+        not change the solver (seeds of several ignitions can be prepared first).
         """
         topo = self.topo
         f = int(face)
@@ -216,7 +234,7 @@ class FrontSolver:
             nb = topo.adj[f][topo.adj[f] >= 0]
             nb = nb[~topo.degenerate[nb]]
             if nb.size == 0:
-                return np.inf
+                return None
             f = int(nb[0])
         th = 2 * np.pi * np.arange(SEED_VERTICES) / SEED_VERTICES
         c = topo.corners[f]
@@ -230,14 +248,13 @@ class FrontSolver:
         fuel = fuel_term_at(topo, self.fuel, ff, pp)
         s = self.speed_model.speed(fuel, pp, d, t_ignite)
         if not np.any(s > 0):
-            return np.inf
+            return None
         tau0 = SEED_RADIUS * topo.h[f] / s.max()
-        self._pending = (ff, pp.copy(), d, s * tau0, f, p, t_ignite, s)
-        return t_ignite + tau0
+        return Seed((ff, pp.copy(), d, s * tau0, f, p, t_ignite, s), float(t_ignite + tau0))
 
-    def add_seed(self) -> None:
-        """Add the circle prepared by the last :meth:`ignite` (at self.t)."""
-        ff, pp, d, dist, f, p, t_ig, s = self._pending
+    def add_seed(self, seed: "Seed | None" = None) -> None:
+        """Add a prepared seed's circle (default: the one of the last :meth:`ignite`)."""
+        ff, pp, d, dist, f, p, t_ig, s = (seed if seed is not None else self._pending).parts
         f2, p2, d2, st, _ = walk(self.topo, ff, pp, d, dist)
         # corners of the seed face inside the circle: planar distance / speed
         corner_v = self.topo.tri[f]

@@ -90,20 +90,17 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
     # each seed's circle appears at t_ignite + tau0 (pending events, sorted)
     events = []
     for t_ig, f, p in seeds:
-        solver.t = t_ig
-        t_c = solver.ignite(f, p, t_ig)
-        if np.isfinite(t_c):
-            events.append((t_c, solver._pending))
+        seed = solver.prepare_seed(f, p, t_ig)
+        if seed is not None and np.isfinite(seed.time):
+            events.append((seed.time, seed))
     events.sort(key=lambda e: e[0])
-    solver.t = t0
     result = SurfaceResult(fuel=fuel, arrival_time=solver.arrival, topology=topo)
     ev = 0
     eps = 1e-12 * max(1.0, abs(frame_seconds[-1]))
     for code, tf in zip(frame_codes, frame_seconds):
         for _ in range(max_substeps_per_frame):
             while ev < len(events) and events[ev][0] <= solver.t + eps:
-                solver._pending = events[ev][1]
-                solver.add_seed()
+                solver.add_seed(events[ev][1])
                 ev += 1
             if solver.t >= tf - eps:
                 break
