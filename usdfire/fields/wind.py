@@ -162,14 +162,20 @@ FIELD_TYPES = {"uniform": uniform, "vortex": vortex, "radial": radial,
                "turbulence": turbulence, "field": field}
 
 
-def evaluate_basis(basis: WindBasis, x: np.ndarray, t: float) -> np.ndarray:
-    """b_i(t) · falloff(x) · V_i(x, t) for one basis field."""
+def basis_function(basis: WindBasis, table: dict | None = None):
+    """The function of ``basis.type`` in ``table`` (default :data:`FIELD_TYPES`; the
+    Dr.Jit kernel passes its own); ValueError naming the prim and the type if absent."""
+    table = FIELD_TYPES if table is None else table
     try:
-        fn = FIELD_TYPES[basis.type]
+        return table[basis.type]
     except KeyError:
         raise ValueError(f"{basis.path}: fire:wind:type = {basis.type!r} is not supported "
-                         f"(supported: {', '.join(sorted(FIELD_TYPES))})") from None
-    v = fn(basis, x, t)
+                         f"(supported: {', '.join(sorted(table))})") from None
+
+
+def evaluate_basis(basis: WindBasis, x: np.ndarray, t: float) -> np.ndarray:
+    """b_i(t) · falloff(x) · V_i(x, t) for one basis field."""
+    v = basis_function(basis)(basis, x, t)
     return v * (float(basis.strength(t)) * _falloff(basis, x))[:, None]
 
 

@@ -166,12 +166,7 @@ def flame_wind_dr(inputs, x: V3, t, strengths: list, buoyancy: float) -> V3:
     """Dr.Jit V(x, t) = Σ b_i falloff_i V_i + buoyancy·up (cf. wind.flame_wind)."""
     v = [dr.zeros(Float64, dr.width(x[0])) for _ in range(3)]
     for basis, b in zip(inputs.winds, strengths):
-        try:
-            fn = _TYPES[basis.type]
-        except KeyError:
-            raise ValueError(f"{basis.path}: fire:wind:type = {basis.type!r} is not supported "
-                             f"(supported: {', '.join(sorted(_TYPES))})") from None
-        vi = fn(basis, x, t)
+        vi = windmod.basis_function(basis, _TYPES)(basis, x, t)
         s = b
         fo = _falloff(basis, x)
         if fo is not None:
