@@ -8,7 +8,9 @@ positive factor, so a range with bounds 0 or infinity holds before and after it.
 Everything that checks a value against its range asks this module:
 :mod:`usdfire.stage.validate` (the one validation pass over a stage) and the
 solvers' own guards for inputs built without a stage
-(:mod:`usdfire.flames.pipeline`, :mod:`usdfire.fields.speed`).
+(:mod:`usdfire.flames.pipeline`, :mod:`usdfire.fields.speed`,
+:mod:`usdfire.voxel.domain`). The fuel and wind checks of the validation pass
+still spell their bounds and are to ask this table too.
 Plain data: imports nothing from the project but the attribute names.
 """
 from __future__ import annotations
