@@ -23,6 +23,7 @@ from pxr import Usd, UsdGeom, UsdVol
 
 import usdfire  # noqa: F401
 from usdfire import tokens as T
+from usdfire.stage.naming import source_of
 from usdfire.stage.read import read_look
 from usdfire.stage.vdb import read_vdb
 from render.volumes import EmissiveVolume
@@ -87,11 +88,15 @@ def lit_material(vol: EmissiveVolume, up: np.ndarray) -> EmissiveVolume:
     return vol
 
 
-def _combustible(stage: Usd.Stage, fuel_name: str) -> bool:
-    for prim in stage.Traverse():
-        if prim.GetName() == fuel_name and prim.HasAPI(T.FIRE_FUEL_API):
-            return bool(prim.GetAttribute(T.FUEL_COMBUSTIBLE).Get())
-    return True
+def _combustible(burn: Usd.Prim) -> bool:
+    """``fire:fuel:combustible`` of the fuel a ``Burn/<name>`` volume came from, found
+    through its ``fire:source`` relationship (:mod:`usdfire.stage.naming`); True
+    when it has none."""
+    fuel = source_of(burn)
+    if fuel is None or not fuel.HasAPI(T.FIRE_FUEL_API):
+        return True
+    attr = fuel.GetAttribute(T.FUEL_COMBUSTIBLE)
+    return bool(attr.Get()) if attr else True
 
 
 def voxel_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
@@ -108,7 +113,7 @@ def voxel_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
             g = _field_grid(UsdVol.Volume(prim), "density", t)
             if g is None:
                 continue
-            albedo = WOOD_ALBEDO if _combustible(stage, prim.GetName()) else METAL_ALBEDO
+            albedo = WOOD_ALBEDO if _combustible(prim) else METAL_ALBEDO
             out.append(lit_material(material_volume(g.data, g.origin, g.voxel_size, albedo=albedo,
                                                     name=str(prim.GetPath())), up))
         parts = sim.GetChild(T.OUT_PARTICLES)

@@ -64,7 +64,7 @@ def test_input_untouched_and_output_validates(simulated):
 def test_fronts_flames_and_ignition_time(simulated):
     tmp, _, _ = simulated
     stage = Usd.Stage.Open(str(tmp / "out" / "fire.usda"))
-    fronts = UsdGeom.BasisCurves(stage.GetPrimAtPath("/World/Fire/Fronts/Ball"))
+    fronts = UsdGeom.BasisCurves(stage.GetPrimAtPath("/World/Fire/Fronts/World__Ball"))
     assert fronts.GetWrapAttr().Get() == "periodic"
     assert fronts.GetPointsAttr().GetTimeSamples() == list(range(1, 13))
     assert len(fronts.GetCurveVertexCountsAttr().Get(12)) >= 1
@@ -127,7 +127,7 @@ def test_voxel_fuel_end_to_end(tmp_path):
     stage.GetRootLayer().Save()
     assert main(["simulate", str(tmp_path / "vox.usda"), "-o", str(tmp_path / "fire.usda"), "-q"]) == 0
     out = Usd.Stage.Open(str(tmp_path / "fire.usda"))
-    burn = UsdVol.Volume(out.GetPrimAtPath("/World/Fire/Burn/Ball"))
+    burn = UsdVol.Volume(out.GetPrimAtPath("/World/Fire/Burn/World__Ball"))
     asset = UsdVol.OpenVDBAsset(out.GetPrimAtPath(burn.GetFieldPath("density")))
     first = asset.GetFilePathAttr().Get(1).resolvedPath
     last = asset.GetFilePathAttr().Get(4).resolvedPath
@@ -155,7 +155,7 @@ def test_closed_mesh_burnt_as_volume_end_to_end(tmp_path):
     assert main(["simulate", str(tmp_path / "meshvox.usda"), "-o", str(tmp_path / "fire.usda"),
                  "-q"]) == 0
     out = Usd.Stage.Open(str(tmp_path / "fire.usda"))
-    burn = UsdVol.Volume(out.GetPrimAtPath("/World/Fire/Burn/Log"))
+    burn = UsdVol.Volume(out.GetPrimAtPath("/World/Fire/Burn/World__Log"))
     asset = UsdVol.OpenVDBAsset(out.GetPrimAtPath(burn.GetFieldPath("density")))
     sums = []
     for code in (1, 4):

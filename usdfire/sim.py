@@ -121,6 +121,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
                       progress: bool = True, command: str = "") -> tuple[Path, RunReport]:
     """Read ``stage_path``, simulate, and atomically write the output layer ``output``."""
     from usdfire.stage.layers import OutputLayer
+    from usdfire.stage.naming import output_sources
     from usdfire.stage.read import read
     from usdfire.stage.write import UsdSink
 
@@ -131,7 +132,8 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     with OutputLayer(output, stage_path, inputs.stage, provenance) as out:
         out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
                            max(inputs.stage.end_time_code, s.end_time_code))
-        sink = UsdSink(out, s.path or "/World/Fire")
+        sink = UsdSink(out, s.path or "/World/Fire",
+                       sources=output_sources([f.path for f in inputs.fuels + inputs.volumes if f.path]))
         report = run(inputs, sink, progress=progress)
         out.provenance.update({k: v for k, v in report.seconds.items()})
         path = out.commit()

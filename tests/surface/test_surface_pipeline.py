@@ -23,7 +23,7 @@ def test_memorysink_names_closed_curves_and_time_codes():
     ig = ignition_on(P, F, [0.1, 0.0, 0.0], target="/World/Ground", time=1.0)
     sink = MemorySink()
     out = simulate(_inputs([fuel], [ig]), sink)
-    curves = sink.get("curves", "Fronts/Ground")
+    curves = sink.get("curves", "Fronts/World__Ground")
     assert sorted(curves) == list(np.arange(0.0, 11.0))         # one sample per frame
     for code, rec in curves.items():
         assert rec["wrap"] == "periodic"

@@ -23,8 +23,8 @@ def test_material_only_decreases_and_metal_never_changes():
     inp = inputs([wood, metal], seeds=[[0.19, 0.19, 0.3]], target=wood.path, frames=20, speed=0.4)
     sink = MemorySink()
     res = simulate(inp, sink, VoxelParams(padding=3))
-    w = sink.get("volume", "Burn/Wood")
-    m = sink.get("volume", "Burn/Metal")
+    w = sink.get("volume", "Burn/World__Wood")
+    m = sink.get("volume", "Burn/World__Metal")
     codes = sorted(w)
     assert codes == list(inp.clock.codes) and sorted(m) == codes
     frames = [w[c]["grids"]["density"].data for c in codes]
@@ -48,8 +48,8 @@ def test_material_only_decreases_and_metal_never_changes():
     age = last["primvars"]["fire:age"]
     assert np.all(T <= 1400.0 + 1e-9) and np.all(T > 293.0)
     assert np.corrcoef(age, T)[0, 1] < -0.5                     # cooling with age
-    assert ("points", "FrontPoints/Wood") in sink.records
-    assert ("points", "FrontPoints/Metal") not in sink.records
+    assert ("points", "FrontPoints/World__Wood") in sink.records
+    assert ("points", "FrontPoints/World__Metal") not in sink.records
     assert np.isfinite(res.max_wind)
 
 

@@ -18,6 +18,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol, Vt
 
 from usdfire.model import Grid
 from usdfire.stage.layers import OutputLayer
+from usdfire.stage.naming import link_source
 from usdfire.stage.vdb import write_vdb
 
 
@@ -58,11 +59,15 @@ def _primvar_value(values: np.ndarray):
 class UsdSink:
     """Writes solver results into an :class:`OutputLayer`'s stage."""
 
-    def __init__(self, out: OutputLayer, sim_path: str = "/World/Fire"):
+    def __init__(self, out: OutputLayer, sim_path: str = "/World/Fire",
+                 sources: dict[str, str] | None = None):
+        """``sources``: {output path: fuel prim path} (:func:`usdfire.stage.naming.output_sources`);
+        each such output prim gets a ``fire:source`` relationship to its fuel when defined."""
         self.out = out
         self.stage = out.stage
         self.sim_path = Sdf.Path(sim_path or "/World/Fire")
         self._defined: dict[str, Usd.Prim] = {}
+        self._sources = {str(self._path(k)): v for k, v in (sources or {}).items()}
 
     def _path(self, path: str) -> Sdf.Path:
         return Sdf.Path(path) if path.startswith("/") else self.sim_path.AppendPath(path)
@@ -71,6 +76,8 @@ class UsdSink:
         key = str(self._path(path))
         if key not in self._defined:
             self._defined[key] = schema.Define(self.stage, key).GetPrim()
+            if key in self._sources:
+                link_source(self._defined[key], self._sources[key])
         return schema(self._defined[key])
 
     # -- OutputSink ---------------------------------------------------------

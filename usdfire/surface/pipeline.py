@@ -3,8 +3,9 @@
 :func:`simulate` runs every surface fuel of ``inputs.fuels`` from its ignitions
 over ``inputs.clock`` and writes, per ../shared/design/SCHEMA.md:
 
-* ``sink.curves(f"Fronts/{fuel.name}", time_code, points, counts, wrap="periodic")``
-  once per frame: every closed boundary polyline of the burning region;
+* ``sink.curves(fronts_path(fuel.path), time_code, points, counts, wrap="periodic")``
+  once per frame: every closed boundary polyline of the burning region (the
+  name comes from the fuel's full path, :mod:`usdfire.stage.naming`);
 * ``sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)`` once at the end:
   the arrival time of every mesh vertex in time codes (+inf = never reached).
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from usdfire.model import FuelMesh, OutputSink, SimInputs
+from usdfire.stage.naming import fronts_path
 from usdfire.surface.front import FrontSolver
 from usdfire.surface.speed import SpeedModel
 from usdfire.surface.topology import MeshTopology, build_topology
@@ -129,7 +131,7 @@ def simulate(inputs: SimInputs, sink: OutputSink) -> dict[str, SurfaceResult]:
     for fuel in inputs.fuels:
         res = simulate_fuel(fuel, inputs.ignitions_of(fuel.path), speed, clock.seconds, clock.codes)
         for fr in res.fronts:
-            sink.curves(f"Fronts/{fuel.name}", fr.time_code, fr.points, fr.counts, wrap="periodic")
+            sink.curves(fronts_path(fuel.path, fuel.name), fr.time_code, fr.points, fr.counts, wrap="periodic")
         codes = np.where(np.isfinite(res.arrival_time), clock.to_code(res.arrival_time), np.inf)
         sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)
         out[fuel.path] = res

@@ -17,9 +17,9 @@ Per sub-step (the front moves at most half a voxel per sub-step), in order:
 
 Once per frame: the distance field is updated locally where material changed,
 the LBM solids follow the material, and the outputs are written:
-``Burn/<volume>`` (remaining density, in the volume's own density units, on
+``Burn/<name>`` (named from the fuel's full path by :mod:`usdfire.stage.naming`; remaining density, in the volume's own density units, on
 the simulation grid), ``Particles`` (widths, ``fire:age`` s,
-``fire:temperature`` K) and ``FrontPoints/<volume>``. The particles of every
+``fire:temperature`` K) and ``FrontPoints/<name>``. The particles of every
 written frame are also kept in ``VoxelResult.particle_frames`` (one
 :class:`usdfire.voxel.particles.ParticleFrame` per frame, float32 copies) so the
 smoke/heat solver can use them as emitters (:mod:`usdfire.sources`).
@@ -33,6 +33,7 @@ from scipy.ndimage import map_coordinates
 
 from usdfire.flames.wind import evaluate_basis
 from usdfire.model import OutputSink, SimInputs
+from usdfire.stage.naming import burn_path, front_points_path
 from usdfire.surface.speed import SpeedModel
 from usdfire.voxel import consume as cons
 from usdfire.voxel import front as fr
@@ -271,10 +272,10 @@ def _write_frame(sink: OutputSink, code: float, dom: VoxelDomain, front: fr.Fron
             data = np.where(dom.owner == k, dom.material, 0.0) * (v.isovalue / ISO)
         else:
             data = dom.share[k] * (v.isovalue / ISO)
-        sink.volume(f"Burn/{v.name}", code, {"density": dom.grid(data)})
+        sink.volume(burn_path(v.path, v.name), code, {"density": dom.grid(data)})
         if v.combustible:
             sel = fowner == k
-            sink.points(f"FrontPoints/{v.name}", code, dom.to_world(front.pos[sel]),
+            sink.points(front_points_path(v.path, v.name), code, dom.to_world(front.pos[sel]),
                         widths=np.full(int(sel.sum()), 0.5 * h))
     life_left = np.clip(1.0 - parts.age / np.maximum(parts.life, 1e-9), 0.0, 1.0)
     sink.points("Particles", code, parts.pos.copy(), widths=(1.0 + life_left) * h,
