@@ -24,7 +24,13 @@ def cmd_check(args) -> int:
     except StageError as exc:
         _print_problems(exc.problems)
         return 1
-    problems = check(stage, args.sim)
+    if getattr(args, "deinstance", False):
+        from usdfire.stage.instancing import deinstance
+
+        for root in deinstance(stage):
+            print(f"deinstanced {root} for this check (simulate --deinstance authors instanceable = "
+                  "false in the output layer only)")
+    problems = check(stage, args.sim, strict=getattr(args, "strict", False))
     _print_problems(problems, sys.stdout)
     n_err = len(errors(problems))
     print(f"{args.stage}: {n_err} error(s), {len(problems) - n_err} warning(s)")
@@ -83,7 +89,8 @@ def cmd_simulate(args) -> int:
 
     output = args.output or str(Path(args.stage).with_name(Path(args.stage).stem + "_fire.usda"))
     try:
-        path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet)
+        path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet,
+                                         strict=args.strict, deinstance=args.deinstance)
     except StageError as exc:
         _print_problems(exc.problems)
         print(f"usdfire simulate: {args.stage} not simulated; nothing written", file=sys.stderr)
@@ -125,6 +132,15 @@ def cmd_plugin_path(args) -> int:
     return 0
 
 
+def _add_asset_options(p) -> None:
+    """--strict and --deinstance (studio assets: usdfire.stage.validate, usdfire.stage.instancing)."""
+    p.add_argument("--strict", action="store_true",
+                   help="UsdValidation findings outside the fire setup are errors too")
+    p.add_argument("--deinstance", action="store_true",
+                   help="fuels inside instanceable prims: author instanceable = false on their "
+                        "instance roots in the output layer only")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="usdfire", description="Fire simulation for USD stages.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -132,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a stage's fire setup (exit 1 on errors)")
     p.add_argument("stage")
     p.add_argument("--sim", help="FireSimulation prim path (default: the first one)")
+    _add_asset_options(p)
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("info", help="print what would be simulated")
@@ -144,6 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="output layer (default: <stage>_fire.usda)")
     p.add_argument("--sim")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    _add_asset_options(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("render", help="render a (simulated) stage with Mitsuba 3")

@@ -64,11 +64,12 @@ class RunReport:
 
     seconds: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)   #: what the run did to the output beyond results
 
     def lines(self) -> list[str]:
         out = [f"{k}: {v:.2f} s" for k, v in self.seconds.items()]
         out += [f"{k}: {v}" for k, v in self.counts.items()]
-        return out
+        return out + list(self.notes)
 
 
 def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport:
@@ -118,24 +119,49 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
 
 def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str | None = None,
-                      progress: bool = True, command: str = "") -> tuple[Path, RunReport]:
-    """Read ``stage_path``, simulate, and atomically write the output layer ``output``."""
+                      progress: bool = True, command: str = "", strict: bool = False,
+                      deinstance: bool = False) -> tuple[Path, RunReport]:
+    """Read ``stage_path``, simulate, and atomically write the output layer ``output``.
+
+    Raises :class:`usdfire.stage.validate.StageError` before anything is written
+    when the stage has errors or ``output`` is refused by :mod:`usdfire.stage.guard`.
+    ``strict``: UsdValidation findings outside the fire setup are errors too.
+    ``deinstance``: instance roots hiding fire opinions are made non-instanceable,
+    in the output layer only (:mod:`usdfire.stage.instancing`).
+    """
+    from usdfire.stage import instancing
+    from usdfire.stage.guard import output_problems
     from usdfire.stage.layers import OutputLayer
     from usdfire.stage.naming import output_sources
-    from usdfire.stage.read import read
+    from usdfire.stage.read import open_stage, read
+    from usdfire.stage.validate import StageError
     from usdfire.stage.write import UsdSink
 
-    inputs = read(stage_path, sim_path)
+    stage = open_stage(stage_path)
+    refused = output_problems(output, stage)
+    if refused:
+        raise StageError(refused)
+    deinstanced = instancing.deinstance(stage) if deinstance else []
+    inputs = read(stage, sim_path, strict=strict)
+    refused = output_problems(output, stage, [v.file_path for v in inputs.volumes]
+                              + [w.field_file for w in inputs.winds])
+    if refused:
+        raise StageError(refused)
     s = inputs.settings
     provenance = {"seed": s.seed, "frames": f"{s.start_time_code:g}-{s.end_time_code:g}",
                   "simulation": s.path or "(schema defaults)"}
     with OutputLayer(output, stage_path, inputs.stage, provenance) as out:
         out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
                            max(inputs.stage.end_time_code, s.end_time_code))
+        instancing.author_deinstanced(out.stage, deinstanced)
         sink = UsdSink(out, s.path or "/World/Fire",
                        sources=output_sources([f.path for f in inputs.fuels + inputs.volumes if f.path]))
         report = run(inputs, sink, progress=progress)
         out.provenance.update({k: v for k, v in report.seconds.items()})
+        report.notes += [f"deinstanced {root}: instanceable = false authored in the output layer "
+                         "only (the asset is unchanged)" for root in deinstanced]
+        if deinstanced:
+            out.provenance["deinstanced"] = ", ".join(deinstanced)
         path = out.commit()
     return path, report
 

@@ -78,6 +78,12 @@ def apply_fuel(prim: Usd.Prim, *, density: float | None = None, oxygen: float | 
     ``vertex_density``/``vertex_oxygen`` (one float per mesh point) author
     ``primvars:fire:fuelDensity``/``primvars:fire:oxygen`` with vertex interpolation.
     """
+    if prim.IsInstanceProxy():
+        from usdfire.stage.instancing import FIX, instance_root_of
+
+        raise ValueError(f"{prim.GetPath()}: cannot apply FireFuelAPI inside the instance "
+                         f"{instance_root_of(prim).GetPath()} (instanceable = true; USD ignores "
+                         f"opinions below it). Fix: {FIX}")
     if not (prim.IsA(UsdGeom.Mesh) or prim.GetTypeName() == "Volume"):
         raise ValueError(f"{prim.GetPath()}: FireFuelAPI goes on a Mesh or a Volume, "
                          f"not a {prim.GetTypeName() or 'typeless prim'}")
@@ -140,3 +146,61 @@ def add_simulation(stage: Usd.Stage, path: str = "/World/Fire", *, fuels=(), ign
             prim.CreateRelationship(rel_name).SetTargets([Sdf.Path(str(t)) for t in targets])
     _set_schema_attrs(prim, T.FIRE_SIMULATION, settings)
     return prim
+
+
+#: stage metadata :func:`new_fire_layer` copies from the asset's root layer
+COPIED_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond",
+                   "startTimeCode", "endTimeCode", "defaultPrim")
+
+
+def new_fire_layer(path, over, *, reference: bool = False) -> Usd.Stage:
+    """Create the fire layer ``path`` over the asset ``over``, and return its stage.
+
+    The new layer sublayers ``over`` (relative to ``path`` when both are on
+    disk) and copies the asset root layer's ``upAxis``, ``metersPerUnit``,
+    ``timeCodesPerSecond``, ``framesPerSecond``, start/end time codes and
+    ``defaultPrim``: USD reads those from the root layer only, so a layer
+    without them would simulate the asset in USD's fallback units (see
+    :mod:`usdfire.stage.units`). Values the asset does not author are left
+    unauthored. The stage's edit target is the new layer; author fire on it
+    with :func:`apply_fuel` and friends, then ``stage.GetRootLayer().Save()``.
+
+    ``reference=True`` brings the asset in as a reference on its default prim
+    instead of a sublayer (the asset must have a ``defaultPrim``).
+    Raises ValueError when ``over`` cannot be opened or ``path`` already exists.
+    """
+    import os
+    from pathlib import Path
+
+    path, over_path = Path(path), Path(over)
+    asset = Sdf.Layer.FindOrOpen(str(over_path))
+    if asset is None:
+        raise ValueError(f"new_fire_layer: cannot open the asset layer {over}")
+    if path.exists():
+        raise ValueError(f"new_fire_layer: {path} already exists (choose a new path)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    target, here = over_path.resolve(), path.resolve().parent
+    if os.path.commonpath([target, here]) == os.sep:   # nothing shared but "/": keep it absolute
+        asset_path = str(target)
+    else:
+        rel = os.path.relpath(target, here)
+        asset_path = rel if rel.startswith(".") else f"./{rel}"
+    layer = Sdf.Layer.CreateNew(str(path))
+    if layer is None:
+        raise ValueError(f"new_fire_layer: cannot create {path}")
+    src = asset.pseudoRoot
+    for key in COPIED_METADATA:
+        if src.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, src.GetInfo(key))
+    if reference:
+        if not asset.defaultPrim:
+            raise ValueError(f"new_fire_layer: {over} has no defaultPrim to reference")
+        prim = Sdf.CreatePrimInLayer(layer, f"/{asset.defaultPrim}")
+        prim.specifier = Sdf.SpecifierDef
+        prim.referenceList.Prepend(Sdf.Reference(asset_path))
+    else:
+        layer.subLayerPaths.append(asset_path)
+    layer.Save()
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(layer)
+    return stage

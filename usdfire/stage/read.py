@@ -326,10 +326,13 @@ def find_simulation(stage: Usd.Stage, sim_path: str | None = None) -> Usd.Prim |
     return sims[0] if sims else None
 
 
-def read(source: str | Path | Usd.Stage, sim_path: str | None = None) -> SimInputs:
-    """Validate a stage and turn it into :class:`SimInputs`. Raises :class:`StageError`."""
+def read(source: str | Path | Usd.Stage, sim_path: str | None = None,
+         strict: bool = False) -> SimInputs:
+    """Validate a stage and turn it into :class:`SimInputs`. Raises :class:`StageError`.
+
+    ``strict``: UsdValidation findings outside the fire setup are errors too."""
     stage = source if isinstance(source, Usd.Stage) else open_stage(source)
-    problems = errors(check(stage, sim_path))
+    problems = errors(check(stage, sim_path, strict=strict))
     if problems:
         raise StageError(problems)
     info = stage_info(stage)

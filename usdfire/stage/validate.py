@@ -7,6 +7,7 @@ their DCC. ``usdfire check`` prints them all and exits 1 when any is an error;
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,8 +37,31 @@ class StageError(ValueError):
         super().__init__("\n".join(str(p) for p in self.problems))
 
 
-def usd_validation_problems(stage: Usd.Stage) -> list[Problem]:
-    """Errors reported by every validator registered with ``pxr.UsdValidation``."""
+#: UsdValidation families whose findings never change what is simulated (shading,
+#: lights, skinning, physics, media): on a fuel they are warnings like elsewhere
+NON_FIRE_VALIDATORS = ("usdShadeValidators:", "usdLuxValidators:", "usdSkelValidators:",
+                       "usdPhysicsValidators:", "usdMediaValidators:")
+#: findings outside the fire setup listed one by one before the summary line
+LISTED_FINDINGS = 5
+
+
+def _missing_format_note(message: str) -> str:
+    """" (...)" naming the file formats this USD build lacks, for a composition error
+    about such a file (``.mtlx``, ``.abc``, ...); "" otherwise."""
+    from pxr import Sdf
+
+    exts = sorted({m.lower() for m in re.findall(r"@[^@:]*?\.([A-Za-z0-9]+)(?::SDF_FORMAT_ARGS[^@]*)?@",
+                                                   message)})
+    missing = [e for e in exts if Sdf.FileFormat.FindByExtension(e) is None]
+    if not missing:
+        return ""
+    names = ", ".join(f".{e}" for e in missing)
+    return (f" (this USD build has no file format plug-in for {names} files, e.g. usd-core from "
+            "PyPI ships without MaterialX and Alembic: what comes from them is skipped)")
+
+
+def _validation_findings(stage: Usd.Stage) -> list[tuple[str, str, str]]:
+    """(prim path or "/", validator name, message) of every Error-type UsdValidation finding."""
     registry = UsdValidation.ValidationRegistry()
     ctx = UsdValidation.ValidationContext(registry.GetOrLoadAllValidators())
     out = []
@@ -46,8 +70,63 @@ def usd_validation_problems(stage: Usd.Stage) -> list[Problem]:
             continue
         sites = err.GetSites()
         path = str(sites[0].GetPrim().GetPath()) if sites and sites[0].GetPrim() else "/"
-        out.append(Problem(path, "", f"[{err.GetName()}] {err.GetMessage()}"))
+        validator = err.GetValidator()
+        vname = validator.GetMetadata().name if validator else ""
+        message = f"[{err.GetName()}] {err.GetMessage()}"
+        if err.GetName() == "CompositionError" or "Composition" in vname:
+            message += _missing_format_note(err.GetMessage())
+        out.append((path, vname, message))
     return out
+
+
+def _in_scope(path: str, validator: str, scope) -> bool:
+    if validator.startswith(NON_FIRE_VALIDATORS):
+        return False
+    return any(path == s or path.startswith(s.rstrip("/") + "/") for s in scope)
+
+
+def usd_validation_problems(stage: Usd.Stage, scope=None, strict: bool = False) -> list[Problem]:
+    """Findings of every validator registered with ``pxr.UsdValidation``.
+
+    Without ``scope`` every Error-type finding is an error (the output layer is
+    held to that). With ``scope`` (the prim paths that take part in the fire,
+    :func:`fire_scope`), a finding on one of those prims or below is an error,
+    except from the validator families of :data:`NON_FIRE_VALIDATORS`; every other
+    finding is a warning: the first :data:`LISTED_FINDINGS` are listed, then one
+    line with their count. ``strict`` makes all of them errors, each listed.
+    Composition errors about file formats this USD build lacks say so.
+    """
+    findings = _validation_findings(stage)
+    if scope is None:
+        return [Problem(path, "", message) for path, _v, message in findings]
+    out, outside = [], []
+    for path, validator, message in findings:
+        if _in_scope(path, validator, scope):
+            out.append(Problem(path, "", message))
+        elif strict:
+            out.append(Problem(path, "", message + " (outside the fire setup; an error with --strict)"))
+        else:
+            outside.append(Problem(path, "", message, "warning"))
+    if outside:
+        out += outside[:LISTED_FINDINGS]
+        shown = min(len(outside), LISTED_FINDINGS)
+        out.append(Problem("/", "", f"{len(outside)} UsdValidation finding(s) outside the fire setup "
+                                    f"({shown} listed); they do not block a run (--strict makes "
+                                    "them errors)", "warning"))
+    return out
+
+
+def fire_scope(stage: Usd.Stage, sim: Usd.Prim | None) -> set[str]:
+    """Prim paths taking part in the fire: the simulation prim, its fuels, ignitions
+    (and their targets) and winds."""
+    fuels, ignitions, winds = participants(stage, sim)
+    scope = {str(p.GetPath()) for p in fuels + ignitions + winds}
+    if sim is not None:
+        scope.add(str(sim.GetPath()))
+    for ig in ignitions:
+        rel = ig.GetRelationship(T.IGNITION_TARGET)
+        scope.update(str(t) for t in (rel.GetTargets() if rel else []))
+    return scope
 
 
 def _value(prim: Usd.Prim, name: str):
@@ -142,6 +221,14 @@ def _check_fuel(prim: Usd.Prim) -> list[Problem]:
     return out
 
 
+def _instance_note(prim: Usd.Prim) -> str:
+    """" (it is inside the instance <root>: ...)" for an instance proxy, else ""."""
+    from usdfire.stage.instancing import FIX, instance_root_of
+
+    root = instance_root_of(prim)
+    return f" (it is inside the instance {root.GetPath()}, instanceable = true. Fix: {FIX})" if root else ""
+
+
 def _check_ignition(stage: Usd.Stage, prim: Usd.Prim) -> list[Problem]:
     path = str(prim.GetPath())
     rel = prim.GetRelationship(T.IGNITION_TARGET)
@@ -154,7 +241,8 @@ def _check_ignition(stage: Usd.Stage, prim: Usd.Prim) -> list[Problem]:
         if not target:
             out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} does not exist"))
         elif not target.HasAPI(T.FIRE_FUEL_API):
-            out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} has no FireFuelAPI"))
+            out.append(Problem(path, T.IGNITION_TARGET,
+                               f"target {targets[0]} has no FireFuelAPI{_instance_note(target)}"))
         elif _value(target, T.FUEL_COMBUSTIBLE) is False:
             out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} is not combustible "
                                                         f"({T.FUEL_COMBUSTIBLE} = false)", "warning"))
@@ -260,18 +348,25 @@ def participants(stage: Usd.Stage, sim: Usd.Prim | None):
     return fuels, ignitions, winds
 
 
-def check(stage: Usd.Stage, sim_path: str | None = None) -> list[Problem]:
-    """Every problem that would stop (errors) or surprise (warnings) a simulation."""
-    # missing stage metadata is common on input assets and has safe defaults: warn only
-    out = [Problem(p.path, p.attribute, p.message, "warning")
-           if ("Metadata" in p.message or "defaultPrim" in p.message) else p
-           for p in usd_validation_problems(stage)]
+def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -> list[Problem]:
+    """Every problem that would stop (errors) or surprise (warnings) a simulation.
+
+    UsdValidation findings are scoped (:func:`usd_validation_problems`): errors on
+    the prims taking part in the fire, warnings elsewhere unless ``strict``.
+    Units and axes (:mod:`usdfire.stage.units`) and fire opinions hidden by
+    instancing (:mod:`usdfire.stage.instancing`) are checked too.
+    """
+    from usdfire.stage.instancing import instancing_problems
+    from usdfire.stage.units import units_problems
+
+    out = units_problems(stage) + instancing_problems(stage)
     sims = simulation_prims(stage)
     sim = None
     if sim_path:
         sim = stage.GetPrimAtPath(sim_path)
         if not sim or sim.GetTypeName() != T.FIRE_SIMULATION:
-            return out + [Problem(sim_path, "", "no FireSimulation prim at this path")]
+            return (usd_validation_problems(stage, set(), strict) + out
+                    + [Problem(sim_path, "", "no FireSimulation prim at this path")])
     elif len(sims) > 1:
         out.append(Problem(str(sims[0].GetPath()), "",
                            f"{len(sims)} FireSimulation prims; choose one with --sim", "warning"))
@@ -282,7 +377,8 @@ def check(stage: Usd.Stage, sim_path: str | None = None) -> list[Problem]:
     fuels, ignitions, winds = participants(stage, sim)
     for p in fuels:
         if not p.HasAPI(T.FIRE_FUEL_API):
-            out.append(Problem(str(p.GetPath()), "apiSchemas", "listed in fire:fuels but has no FireFuelAPI"))
+            out.append(Problem(str(p.GetPath()), "apiSchemas",
+                               f"listed in fire:fuels but has no FireFuelAPI{_instance_note(p)}"))
         else:
             out += _check_fuel(p)
     if not fuels:
@@ -297,7 +393,7 @@ def check(stage: Usd.Stage, sim_path: str | None = None) -> list[Problem]:
                            "no FireIgnition: nothing will ignite", "warning"))
     for p in winds:
         out += _check_wind(p)
-    return out
+    return usd_validation_problems(stage, fire_scope(stage, sim), strict) + out
 
 
 def errors(problems: list[Problem]) -> list[Problem]:
