@@ -42,6 +42,7 @@ def add_mesh(st, path, points, faces, color=(0.5, 0.5, 0.5)):
     m.GetFaceVertexCountsAttr().Set(Vt.IntArray([f.shape[1]] * len(f)))
     m.GetFaceVertexIndicesAttr().Set(Vt.IntArray(f.ravel().tolist()))
     m.CreateDisplayColorAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*color)]))
+    m.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)   # polygons as drawn, not a subdivision cage
     return m
 
 

@@ -11,10 +11,14 @@ What is translated (world transforms applied, at ``time``):
   stage bounds.
 * **Meshes** (``UsdGeom.Mesh``, fan-triangulated, ``leftHanded`` flipped) as
   ``mi.Mesh`` with a per-vertex colour attribute ``vertex_color`` shaded by a
-  two-sided diffuse BSDF. Base colour: the bound ``UsdPreviewSurface``'s
-  ``inputs:diffuseColor`` value, else ``primvars:displayColor`` (constant,
-  uniform averaged, vertex), else 0.18 grey. ``Sphere`` and ``Cube`` gprims
-  become Mitsuba ``sphere``/``cube`` shapes.
+  two-sided diffuse BSDF. Base colour (:mod:`render.materials`): the bound
+  ``UsdPreviewSurface``'s ``inputs:diffuseColor``, a value or a connected
+  ``UsdUVTexture`` sampled at the ``st`` primvar, else ``primvars:displayColor``
+  (constant, uniform averaged, vertex), else 0.18 grey; one warning per
+  unreadable material. ``catmullClark`` (USD's fallback) and ``loop`` meshes are
+  control cages, refined by Loop subdivision before they reach Mitsuba
+  (:mod:`render.subdivision`; the simulation runs on the cage). ``Sphere`` and
+  ``Cube`` gprims become Mitsuba ``sphere``/``cube`` shapes.
 * **Char**: with ``primvars:fire:ignitionTime`` (vertex, time codes; +inf =
   never) and ``fire:fuel:burnDuration`` (seconds, default 4), the burnt
   fraction b = clamp((t − t_ign) / (burnDuration · fps), 0, 1) blends the
@@ -41,13 +45,14 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 
 from render.field import FlameSkeletons
+from render.materials import DEFAULT_GREY, surface_color
+from render.subdivision import levels_for, refine
 from usdfire.model import Look
 from usdfire.stage.read import read_look, triangulate
 
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdShade  # noqa: E402
 
 CHAR_COLOR = np.array([0.025, 0.02, 0.018])
-DEFAULT_GREY = np.array([0.18, 0.18, 0.18])
 
 
 def ensure_variant(variant: str | None = None) -> str:
@@ -91,25 +96,13 @@ def _rgb(c) -> dict:
 
 
 def _base_color(prim: Usd.Prim, time, nverts: int) -> np.ndarray:
-    """(V, 3) per-vertex base colour (material diffuseColor > displayColor > grey)."""
-    mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-    if mat:
-        src = mat.ComputeSurfaceSource()
-        shader = src[0] if isinstance(src, tuple) else src
-        if shader and shader.GetIdAttr().Get() == "UsdPreviewSurface":
-            inp = shader.GetInput("diffuseColor")
-            val = inp.Get(time) if inp else None
-            if val is not None:
-                return np.tile(np.array(val, dtype=np.float64), (nverts, 1))
-    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
-    if pv and pv.HasValue():
-        val = pv.Get(time)
-        if val is not None and len(val):
-            arr = np.array(val, dtype=np.float64).reshape(-1, 3)
-            if pv.GetInterpolation() == UsdGeom.Tokens.vertex and len(arr) == nverts:
-                return arr
-            return np.tile(arr.mean(axis=0), (nverts, 1))
-    return np.tile(DEFAULT_GREY, (nverts, 1))
+    """(V, 3) per-vertex base colour (material diffuseColor > displayColor > grey);
+    a texture is sampled at the authored vertices (:mod:`render.materials`)."""
+    color = surface_color(prim, time, nverts)
+    if isinstance(color, tuple):
+        tex, st = color
+        return tex.sample(st)
+    return color
 
 
 def char_fraction(ignition_codes: np.ndarray, time_code: float, burn_duration_s: float,
@@ -184,8 +177,8 @@ def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
         tris = tris[:, [0, 2, 1]]
     M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time))
-    Pw = _xf(P, M)
-    color = _base_color(prim, time, len(P))
+    color = surface_color(prim, time, len(P), np.asarray(idx))
+    attrs = {"color": color} if not isinstance(color, tuple) else {"st": color[1]}
     ig = UsdGeom.PrimvarsAPI(prim).GetPrimvar("fire:ignitionTime")
     if ig and ig.HasValue():
         vals = np.array(ig.Get(time), dtype=np.float64)
@@ -196,7 +189,14 @@ def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
         dur = float(dur_attr.Get()) if dur_attr and dur_attr.HasValue() else 4.0
         if not dur > 0:
             raise ValueError(f"{prim.GetPath()}: fire:fuel:burnDuration must be > 0, got {dur}")
-        b = char_fraction(vals, float(time.GetValue()), dur, fps)[:, None]
+        attrs["char"] = char_fraction(vals, float(time.GetValue()), dur, fps)
+    # subdivision surfaces: refine the cage (positions and the per-vertex values) for the picture
+    scheme = str(mesh.GetSubdivisionSchemeAttr().Get() or "catmullClark")
+    P, tris, attrs = refine(P, tris, levels_for(len(tris), scheme), attrs)
+    Pw = _xf(P, M)
+    color = color[0].sample(attrs["st"]) if isinstance(color, tuple) else attrs["color"]
+    if "char" in attrs:
+        b = np.clip(attrs["char"], 0.0, 1.0)[:, None]
         color = color * (1.0 - b) + CHAR_COLOR * b
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "twosided", "bsdf": {
@@ -329,7 +329,7 @@ def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (64
     hi = np.full(3, -np.inf)
     n = 0
     keys: dict = {}
-    for prim in stage.Traverse():
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):   # instanced components drawn too
         if not prim.IsA(UsdGeom.Imageable):
             continue
         img = UsdGeom.Imageable(prim)
