@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pxr import Gf, UsdGeom, UsdLux
+from pxr import Gf, Sdf, UsdGeom, UsdLux
 
 import usdfire  # noqa: F401
 from usdfire.stage.author import add_ignition, add_simulation, apply_fuel, new_fire_layer
@@ -47,8 +47,12 @@ def make_fire_layer(path: Path, *, frames: int = 36, pawn: bool = False, with_me
         add_ignition(stage, f"/Set/Fire/Ignite{fuel.split('/')[2]}", target=fuel, points=[seed])
     fuels = list(FUELS)
     if pawn:
-        over = stage.OverridePrim(PAWN_FUEL)       # below an instance root: ignored by USD
-        over.AddAppliedSchema("FireFuelAPI")
+        # below an instance root USD refuses stage edits and ignores layer opinions: write the
+        # spec into the layer directly, as a DCC exporter or a text editor would
+        spec = Sdf.CreatePrimInLayer(stage.GetRootLayer(), PAWN_FUEL)
+        spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["FireFuelAPI"]))
+        density = Sdf.AttributeSpec(spec, "fire:fuel:density", Sdf.ValueTypeNames.Float)
+        density.default = 1.0
         fuels.append(PAWN_FUEL)
     add_simulation(stage, "/Set/Fire", fuels=fuels, spread_speed=0.05, flames_peak_length=0.035,
                    flames_density=30000, flames_lifetime=0.5, seed=3, start_time=1, end_time=frames)

@@ -46,7 +46,10 @@ def units_problems(stage: Usd.Stage) -> list[Problem]:
     disagreeing with what the layers under the root layer author."""
     root = stage.GetRootLayer()
     where = _name(root)
-    others = [layer for layer in stage.GetUsedLayers()
+    # the root's sublayers first (in strength order), then the referenced layers by name
+    stack = [layer for layer in stage.GetLayerStack(includeSessionLayers=False) if layer != root]
+    used = sorted((layer for layer in stage.GetUsedLayers() if layer not in stack), key=_name)
+    others = [layer for layer in stack + used
               if layer != root and layer != stage.GetSessionLayer() and not layer.anonymous]
     out = []
     for key, fallback in KEYS:
