@@ -128,6 +128,7 @@ def test_voxel_fuel_end_to_end(tmp_path):
     assert main(["simulate", str(tmp_path / "vox.usda"), "-o", str(tmp_path / "fire.usda"), "-q"]) == 0
     out = Usd.Stage.Open(str(tmp_path / "fire.usda"))
     burn = UsdVol.Volume(out.GetPrimAtPath("/World/Fire/Burn/World__Ball"))
+    assert burn.GetPrim().GetRelationship("fire:source").GetTargets() == [Sdf.Path("/World/Ball")]
     asset = UsdVol.OpenVDBAsset(out.GetPrimAtPath(burn.GetFieldPath("density")))
     first = asset.GetFilePathAttr().Get(1).resolvedPath
     last = asset.GetFilePathAttr().Get(4).resolvedPath
