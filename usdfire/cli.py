@@ -71,11 +71,18 @@ def describe(inputs) -> list[str]:
 
 
 def cmd_info(args) -> int:
-    from usdfire.stage.read import read
+    from usdfire.stage.read import open_stage, read
     from usdfire.stage.validate import StageError
 
     try:
-        inputs = read(args.stage, args.sim)
+        stage = open_stage(args.stage)
+        if args.deinstance:
+            from usdfire.stage.instancing import deinstance
+
+            for root in deinstance(stage):
+                print(f"deinstanced {root} (simulate --deinstance authors instanceable = false "
+                      "in the output layer only)")
+        inputs = read(stage, args.sim, strict=args.strict)
     except StageError as exc:
         _print_problems(exc.problems)
         return 1
@@ -154,6 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print what would be simulated")
     p.add_argument("stage")
     p.add_argument("--sim")
+    _add_asset_options(p)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("simulate", help="simulate and write an output layer over the stage")

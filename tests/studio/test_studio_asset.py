@@ -142,3 +142,42 @@ def test_apply_fuel_inside_an_instance_names_the_root():
     stage = Usd.Stage.Open(str(ASSET))
     with pytest.raises(ValueError, match="inside the instance /Set/PawnA"):
         apply_fuel(stage.GetPrimAtPath(PAWN_FUEL), density=1.0)
+
+
+def test_fuel_the_asset_put_inside_an_instance(tmp_path, capsys):
+    """FireFuelAPI authored by the asset in an instanced component (the shared prototype)."""
+    from usdfire.stage.author import add_ignition, add_simulation, apply_fuel, new_fire_layer
+    from usd_helpers import make_grid_mesh
+
+    comp = Usd.Stage.CreateNew(str(tmp_path / "comp.usda"))
+    UsdGeom.Xform.Define(comp, "/Comp")
+    apply_fuel(make_grid_mesh(comp, "/Comp/Render", n=6).GetPrim(), density=1.0)
+    comp.SetDefaultPrim(comp.GetPrimAtPath("/Comp"))
+    comp.GetRootLayer().Save()
+    asm = Usd.Stage.CreateNew(str(tmp_path / "asm.usda"))
+    UsdGeom.Xform.Define(asm, "/World")
+    part = asm.DefinePrim("/World/A")
+    part.GetReferences().AddReference("./comp.usda")
+    part.SetInstanceable(True)
+    asm.SetDefaultPrim(asm.GetPrimAtPath("/World"))
+    UsdGeom.SetStageMetersPerUnit(asm, 1.0)
+    UsdGeom.SetStageUpAxis(asm, UsdGeom.Tokens.y)
+    asm.SetStartTimeCode(1)
+    asm.SetEndTimeCode(4)
+    asm.GetRootLayer().Save()
+    stage = new_fire_layer(tmp_path / "scene.usda", over=tmp_path / "asm.usda")
+    add_ignition(stage, "/World/Fire/Ignite", target="/World/A/Render", points=[(0.5, 0, 0.5)])
+    add_simulation(stage, "/World/Fire", spread_speed=1.0, flames_enabled=False, end_time=12)
+    stage.GetRootLayer().Save()
+    before = {p.name: p.read_bytes() for p in (tmp_path / "comp.usda", tmp_path / "asm.usda")}
+    scene, out = str(tmp_path / "scene.usda"), str(tmp_path / "fire.usda")
+    assert main(["check", scene]) == 1
+    assert "a fuel inside the instance /World/A" in capsys.readouterr().out
+    assert main(["simulate", scene, "-o", out, "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "inside the instance /World/A" in err and "Traceback" not in err
+    assert main(["simulate", scene, "-o", out, "-q", "--deinstance"]) == 0
+    result = Usd.Stage.Open(out)
+    ig = np.asarray(result.GetPrimAtPath("/World/A/Render").GetAttribute("primvars:fire:ignitionTime").Get())
+    assert np.isfinite(ig).any()
+    assert {p.name: p.read_bytes() for p in (tmp_path / "comp.usda", tmp_path / "asm.usda")} == before

@@ -8,7 +8,8 @@ silently dropped, and the mesh there cannot take the simulation's
 ``primvars:fire:ignitionTime`` either.
 
 * :func:`instancing_problems` finds the prim specs of the root layer stack
-  that lie below an instance root and names the root with the fix;
+  with fire opinions that lie below an instance root, and the fuels the asset
+  itself put inside instances, and names the root with the fix;
 * :func:`deinstance` (``--deinstance``) sets ``instanceable = false`` on those
   roots in the stage's session layer, never in the asset; the output layer
   authors the same opinion (:func:`author_deinstanced`) so that the composed
@@ -66,20 +67,39 @@ def hidden_fire_opinions(stage: Usd.Stage) -> dict[str, list[str]]:
     return {root: sorted(set(paths)) for root, paths in sorted(found.items())}
 
 
+def instanced_fuels(stage: Usd.Stage) -> dict[str, list[str]]:
+    """{instance root path: [fuel paths]} for prims with FireFuelAPI inside instances
+    (the API authored by the asset in the shared prototype): the simulation cannot
+    write their ``primvars:fire:ignitionTime``, and a plain traversal skips them."""
+    from usdfire import tokens as T
+
+    found: dict[str, list[str]] = {}
+    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
+        if prim.IsInstanceProxy() and prim.HasAPI(T.FIRE_FUEL_API):
+            found.setdefault(str(instance_root_of(prim).GetPath()), []).append(str(prim.GetPath()))
+    return found
+
+
 def instancing_problems(stage: Usd.Stage) -> list[Problem]:
-    """One error per instance root below which the fire setup authors opinions."""
+    """One error per instance root below which the fire setup authors opinions or
+    the asset has fuels."""
     out = []
     for root, paths in hidden_fire_opinions(stage).items():
         more = f" (and {len(paths) - 1} more)" if len(paths) > 1 else ""
         out.append(Problem(paths[0], "", f"inside the instance {root} (instanceable = true): USD "
                                          f"ignores the fire setup's opinions here{more}. Fix: {FIX}"))
+    for root, paths in instanced_fuels(stage).items():
+        more = f" (and {len(paths) - 1} more)" if len(paths) > 1 else ""
+        out.append(Problem(paths[0], "apiSchemas", f"a fuel inside the instance {root} (instanceable = "
+                                                   f"true){more}: its ignition times cannot be written "
+                                                   f"there. Fix: {FIX}"))
     return out
 
 
 def deinstance(stage: Usd.Stage) -> list[str]:
     """Set ``instanceable = false`` in the session layer on every instance root that
-    hides fire opinions; returns their paths (the asset's layers are not touched)."""
-    roots = list(hidden_fire_opinions(stage))
+    hides fire opinions or fuels; returns their paths (the asset's layers are not touched)."""
+    roots = sorted(set(hidden_fire_opinions(stage)) | set(instanced_fuels(stage)))
     if roots:
         with Usd.EditContext(stage, stage.GetSessionLayer()):
             for root in roots:
