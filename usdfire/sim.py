@@ -130,7 +130,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     in the output layer only (:mod:`usdfire.stage.instancing`).
     """
     from usdfire.stage import instancing
-    from usdfire.stage.guard import output_problems
+    from usdfire.stage.guard import input_files, output_problems
     from usdfire.stage.layers import OutputLayer
     from usdfire.stage.naming import output_sources
     from usdfire.stage.read import open_stage, read
@@ -138,13 +138,16 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     from usdfire.stage.write import UsdSink
 
     stage = open_stage(stage_path)
-    refused = output_problems(output, stage)
-    if refused:
-        raise StageError(refused)
+    files = input_files(stage)
+    refused = output_problems(output, stage, files=files)
     deinstanced = instancing.deinstance(stage) if deinstance else []
-    inputs = read(stage, sim_path, strict=strict)
-    refused = output_problems(output, stage, [v.file_path for v in inputs.volumes]
-                              + [w.field_file for w in inputs.winds])
+    try:
+        inputs = read(stage, sim_path, strict=strict)
+    except StageError as exc:             # report the refused output with the stage's errors
+        raise StageError(refused + exc.problems) from None
+    if not refused:                       # the resolved fuel VDBs and wind fields, to be sure
+        refused = output_problems(output, stage, [v.file_path for v in inputs.volumes]
+                                  + [w.field_file for w in inputs.winds], files=files)
     if refused:
         raise StageError(refused)
     s = inputs.settings

@@ -118,3 +118,13 @@ def test_refuses_a_cache_folder_holding_inputs(project, capsys):
         layer.Save()
         _refused(project, str(project / "wind.usda"), capsys, f"cache folder {project / folder} holds input files")
         shutil.rmtree(project / folder)
+
+
+def test_a_refused_output_is_reported_with_the_stage_errors(project, capsys):
+    layer = Sdf.Layer.FindOrOpen(str(project / "scene.usda"))
+    layer.pseudoRoot.ClearInfo("metersPerUnit")
+    layer.Save()
+    _refused(project, str(project / "fire.abc"), capsys, "USD writes layers only as")
+    code = main(["simulate", str(project / "scene.usda"), "-o", str(project / "fire.abc"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 1 and "the root layer authors no metersPerUnit" in err

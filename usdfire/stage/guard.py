@@ -67,11 +67,13 @@ def _cache_folders(output: Path) -> list[Path]:
     return found
 
 
-def output_problems(output: str | Path, stage: Usd.Stage, extra_inputs=()) -> list[Problem]:
+def output_problems(output: str | Path, stage: Usd.Stage, extra_inputs=(),
+                    files: dict[str, str] | None = None) -> list[Problem]:
     """Reasons not to write the simulation layer to ``output`` over ``stage``.
 
     ``extra_inputs``: more files the run reads (e.g. the resolved fuel VDBs and
     wind files of :class:`usdfire.model.SimInputs`), named "a file the fire setup reads".
+    ``files``: :func:`input_files` of ``stage`` when the caller has it already.
     """
     out = Path(output)
     where = str(output)
@@ -83,7 +85,7 @@ def output_problems(output: str | Path, stage: Usd.Stage, extra_inputs=()) -> li
     if out.is_dir():
         problems.append(Problem(where, "", "output is an existing folder; name a layer file in it "
                                            "(e.g. -o folder/fire.usda)"))
-    files = input_files(stage)
+    files = dict(input_files(stage) if files is None else files)
     for path in extra_inputs:
         if path:
             files.setdefault(_real(path), "a file the fire setup reads (a fuel VDB or a wind field)")

@@ -10,9 +10,9 @@ fuels take part) and collision-free:
   ``/Set/King/Geom/Render`` -> ``Set__King__Geom__Render``;
 * when a component starts or ends with ``_`` or holds ``__`` (the join would be
   ambiguous), or the result is not a valid prim name, the name is made valid
-  (every character that cannot be in one becomes ``_``) and ``_h`` plus the first 8 hex digits of the
-  SHA-1 of the full path are appended:
-  ``/World/my__mesh`` -> ``World__my__mesh_h1b2c3d4e``.
+  (every character that cannot be in one becomes ``_``) and ``_h`` plus the
+  first 8 hex digits of the SHA-1 of the full path are appended:
+  ``/World/my__mesh`` -> ``World__my__mesh_h6d484737``.
 
 Every output prim made this way (``<sim>/Fronts/<name>``, ``<sim>/Burn/<name>``,
 ``<sim>/FrontPoints/<name>``) also gets a relationship ``fire:source`` whose
