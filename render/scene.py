@@ -46,7 +46,7 @@ import mitsuba as mi
 
 from render.field import FlameSkeletons
 from render.materials import DEFAULT_GREY, surface_color
-from render.subdivision import levels_for, refine
+from render.subdivision import refine_cage
 from usdfire.model import Look
 from usdfire.stage.read import read_look, triangulate
 
@@ -192,7 +192,7 @@ def _mesh_shape(prim: Usd.Prim, time, fps: float) -> tuple[object, np.ndarray]:
         attrs["char"] = char_fraction(vals, float(time.GetValue()), dur, fps)
     # subdivision surfaces: refine the cage (positions and the per-vertex values) for the picture
     scheme = str(mesh.GetSubdivisionSchemeAttr().Get() or "catmullClark")
-    P, tris, attrs = refine(P, tris, levels_for(len(tris), scheme), attrs)
+    P, tris, attrs = refine_cage(str(prim.GetPath()), P, tris, scheme, attrs)
     Pw = _xf(P, M)
     color = color[0].sample(attrs["st"]) if isinstance(color, tuple) else attrs["color"]
     if "char" in attrs:

@@ -20,6 +20,8 @@ authored cage: only the picture is refined.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 #: schemes refined by :func:`refine`
@@ -73,3 +75,20 @@ def refine(points: np.ndarray, triangles: np.ndarray, levels: int,
             cols.append(refined[:, :min(3, flat.shape[1] - j)])
         out[name] = np.concatenate(cols, axis=1).reshape((len(P2),) + a.shape[1:])
     return P2, F2, out
+
+
+class SubdivisionWarning(UserWarning):
+    """A subdivision cage the renderer draws unrefined."""
+
+
+def refine_cage(where: str, points, triangles, scheme: str, attributes=None):
+    """:func:`refine` with :func:`levels_for`; a cage trimesh cannot refine (edges
+    shared by more than two faces) is drawn as authored, with a
+    :class:`SubdivisionWarning` naming the prim ``where``."""
+    levels = levels_for(len(triangles), scheme)
+    try:
+        return refine(points, triangles, levels, attributes)
+    except ValueError as exc:
+        warnings.warn(f"{where}: subdivisionScheme {scheme!r} not refined ({exc}); drawn as its cage",
+                      SubdivisionWarning, stacklevel=2)
+        return refine(points, triangles, 0, attributes)

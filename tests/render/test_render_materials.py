@@ -129,3 +129,14 @@ def test_scene_draws_the_refined_surface(tmp_path):
     assert fs.scene_dict[fs.prim_keys["/Cage"]].vertex_count() > 4
     assert fs.scene_dict[fs.prim_keys["/Flat"]].vertex_count() == 4
     del cage
+
+
+def test_a_cage_trimesh_cannot_refine_is_drawn_as_authored():
+    from render.subdivision import SubdivisionWarning, refine_cage
+
+    # three triangles on one edge (0, 1): not a 2-manifold, one connected piece
+    P = np.array([(0, 0, 0), (1, 0, 0), (0.5, 1, 0), (0.5, -1, 0), (0.5, 0, 1)], float)
+    F = np.array([(0, 1, 2), (1, 0, 3), (0, 1, 4)])
+    with pytest.warns(SubdivisionWarning, match="/Fan: subdivisionScheme 'catmullClark' not refined"):
+        P2, F2, _ = refine_cage("/Fan", P, F, "catmullClark")
+    assert len(P2) == 5 and len(F2) == 3
