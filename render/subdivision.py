@@ -20,7 +20,9 @@ authored cage: only the picture is refined.
 """
 from __future__ import annotations
 
+import hashlib
 import warnings
+from collections import OrderedDict
 
 import numpy as np
 
@@ -28,8 +30,33 @@ import numpy as np
 SMOOTH_SCHEMES = ("catmullClark", "loop")
 #: refinement levels by default (each multiplies the triangle count by 4)
 DEFAULT_LEVELS = 2
-#: refinement stops before a mesh would exceed this many triangles
-MAX_TRIANGLES = 2_000_000
+#: refinement stops before a mesh would exceed this many triangles (a dense cage
+#: needs fewer levels to look smooth, and each level costs 4x the time)
+MAX_TRIANGLES = 500_000
+#: refined blocks kept between calls (frames of one render share cage and colours)
+CACHE_SIZE = 32
+
+_cache: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+
+
+def _digest(a: np.ndarray) -> bytes:
+    a = np.ascontiguousarray(a)
+    return hashlib.blake2b(a.view(np.uint8).reshape(-1), digest_size=16).digest() + str(a.shape).encode()
+
+
+def _loop(block: np.ndarray, faces: np.ndarray, levels: int, faces_key: bytes):
+    """trimesh Loop subdivision of one (V, 3) block, cached on (faces, levels, block)."""
+    from trimesh.remesh import subdivide_loop
+
+    key = (faces_key, levels, _digest(block))
+    if key in _cache:
+        _cache.move_to_end(key)
+        return _cache[key]
+    out = subdivide_loop(block, faces, iterations=levels)
+    _cache[key] = out
+    while len(_cache) > CACHE_SIZE:
+        _cache.popitem(last=False)
+    return out
 
 
 def levels_for(n_triangles: int, scheme: str, levels: int = DEFAULT_LEVELS) -> int:
@@ -50,26 +77,31 @@ def refine(points: np.ndarray, triangles: np.ndarray, levels: int,
     ``points`` (V, 3), ``triangles`` (T, 3) int, each attribute (V,) or (V, k).
     Returns (points (V', 3), triangles (T·4^levels, 3), refined attributes with
     the same trailing shapes). ``levels = 0`` returns the inputs unchanged.
+    Results are cached on the content of the arrays (the cage and its colours are
+    refined once per render, not once per frame); constant attributes are not
+    refined at all.
     Raises ValueError (from trimesh) for non-manifold edges shared by more than
     two faces of one connected piece.
     """
-    from trimesh.remesh import subdivide_loop
-
     attributes = dict(attributes or {})
     P = np.asarray(points, dtype=np.float64)
-    F = np.asarray(triangles, dtype=np.int64)
+    F = np.ascontiguousarray(triangles, dtype=np.int64)
     if levels <= 0:
         return P, F, attributes
-    P2, F2 = subdivide_loop(P, F, iterations=levels)
+    fkey = _digest(F)
+    P2, F2 = _loop(P, F, levels, fkey)
     out = {}
     for name, values in attributes.items():
         a = np.asarray(values, dtype=np.float64)
         flat = a.reshape(len(P), -1)
+        if len(flat) and np.all(flat == flat[0]):   # Loop weights sum to 1: constants stay
+            out[name] = np.broadcast_to(a[:1], (len(P2),) + a.shape[1:]).copy()
+            continue
         cols = []
         for j in range(0, flat.shape[1], 3):       # trimesh refines 3 columns at a time
             block = np.zeros((len(P), 3))
             block[:, :min(3, flat.shape[1] - j)] = flat[:, j:j + 3]
-            refined, F_attr = subdivide_loop(block, F, iterations=levels)
+            refined, F_attr = _loop(block, F, levels, fkey)
             if F_attr.shape != F2.shape or not np.array_equal(F_attr, F2):
                 raise RuntimeError("subdivision topology differs between positions and attributes")
             cols.append(refined[:, :min(3, flat.shape[1] - j)])
