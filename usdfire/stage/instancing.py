@@ -53,6 +53,8 @@ def hidden_fire_opinions(stage: Usd.Stage) -> dict[str, list[str]]:
     the root layer stack with fire opinions (a Fire* type, FireFuelAPI, ``fire:*``
     properties) that composition ignores because it lies inside an instance."""
     found: dict[str, list[str]] = {}
+    if not stage.GetPrototypes():       # no instancing on this stage: nothing can be hidden
+        return found
     for layer in stage.GetLayerStack(includeSessionLayers=False):
         specs: list[Sdf.Path] = []
         layer.Traverse(Sdf.Path.absoluteRootPath,
@@ -74,6 +76,8 @@ def instanced_fuels(stage: Usd.Stage) -> dict[str, list[str]]:
     from usdfire import tokens as T
 
     found: dict[str, list[str]] = {}
+    if not stage.GetPrototypes():
+        return found
     for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
         if prim.IsInstanceProxy() and prim.HasAPI(T.FIRE_FUEL_API):
             found.setdefault(str(instance_root_of(prim).GetPath()), []).append(str(prim.GetPath()))
