@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from pxr import Sdf, Usd
 
-from usdfire.stage.validate import Problem
+from usdfire.stage.findings import Finding
 
 FIX = ("make that root not instanceable in the fire layer (over it with instanceable = false), or run "
        "with --deinstance, which authors exactly that in the output layer only")
@@ -84,17 +84,17 @@ def instanced_fuels(stage: Usd.Stage) -> dict[str, list[str]]:
     return found
 
 
-def instancing_problems(stage: Usd.Stage) -> list[Problem]:
+def instancing_problems(stage: Usd.Stage) -> list[Finding]:
     """One error per instance root below which the fire setup authors opinions or
     the asset has fuels."""
     out = []
     for root, paths in hidden_fire_opinions(stage).items():
         more = f" (and {len(paths) - 1} more)" if len(paths) > 1 else ""
-        out.append(Problem(paths[0], "", f"inside the instance {root} (instanceable = true): USD "
+        out.append(Finding(paths[0], "", f"inside the instance {root} (instanceable = true): USD "
                                          f"ignores the fire setup's opinions here{more}. Fix: {FIX}"))
     for root, paths in instanced_fuels(stage).items():
         more = f" (and {len(paths) - 1} more)" if len(paths) > 1 else ""
-        out.append(Problem(paths[0], "apiSchemas", f"a fuel inside the instance {root} (instanceable = "
+        out.append(Finding(paths[0], "apiSchemas", f"a fuel inside the instance {root} (instanceable = "
                                                    f"true){more}: its ignition times cannot be written "
                                                    f"there. Fix: {FIX}"))
     return out

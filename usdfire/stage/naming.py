@@ -1,105 +1,26 @@
-"""Output prim names for per-fuel results, and the ``fire:source`` link back to the fuel.
+"""The ``fire:source`` relationship from per-fuel output prims back to their fuel.
 
-Published assets name every mesh alike (``.../King/Geom/Render``,
-``.../Queen/Geom/Render``), so a fuel's leaf name cannot name its outputs. The
-rule, stable (it depends on the fuel's own path only, never on which other
-fuels take part) and collision-free:
-
-* the fuel's absolute prim path, without the leading ``/``, with its
-  components joined by ``__`` (two underscores):
-  ``/Set/King/Geom/Render`` -> ``Set__King__Geom__Render``;
-* when a component starts or ends with ``_`` or holds ``__`` (the join would be
-  ambiguous), or the result is not a valid prim name, the name is made valid
-  (every character that cannot be in one becomes ``_``) and ``_h`` plus the
-  first 8 hex digits of the SHA-1 of the full path are appended:
-  ``/World/my__mesh`` -> ``World__my__mesh_h6d484737``.
-
-Every output prim made this way (``<sim>/Fronts/<name>``, ``<sim>/Burn/<name>``,
-``<sim>/FrontPoints/<name>``) also gets a relationship ``fire:source`` whose
-target is the fuel, so tools and the renderer find the pair without parsing
-names (:func:`source_of`).
-
-The naming functions are plain Python (the solvers call them and never import
-``pxr``); only :func:`link_source` and :func:`source_of` touch a stage.
+The output names themselves (``Fronts/<name>``, ``Burn/<name>``, from the
+fuel's full path) are made by :mod:`usdfire.output_names`, re-exported here;
+:class:`usdfire.stage.write.UsdSink` authors ``fire:source`` on each such prim
+when it defines it, and readers (the renderer) follow it with :func:`source_of`
+instead of parsing names.
 """
 from __future__ import annotations
 
-import hashlib
-import re
+from pxr import Sdf, Usd
 
-#: relationship on each per-fuel output prim, targeting the fuel prim
-SOURCE_REL = "fire:source"
-_SEP = "__"
+from usdfire.output_names import (SOURCE_REL, burn_path, front_points_path, fronts_path,  # noqa: F401
+                                  output_name, output_sources)
 
 
-def output_name(fuel_path: str, fallback: str = "") -> str:
-    """The output prim name of the fuel at ``fuel_path`` (see the module doc).
-
-    ``fallback`` (a plain prim name) is used only when ``fuel_path`` is empty
-    (solver inputs built in memory, without a stage).
-    """
-    text = str(fuel_path).strip()
-    if not text:
-        if not fallback:
-            raise ValueError("output_name: a fuel needs a prim path (or a fallback name)")
-        text = "/" + fallback
-    if not text.startswith("/"):
-        raise ValueError(f"output_name: {fuel_path!r} is not an absolute prim path")
-    parts = [p for p in text.split("/") if p]
-    if not parts:
-        raise ValueError(f"output_name: {fuel_path!r} names no prim")
-    name = _SEP.join(parts)
-    ambiguous = any(p.startswith("_") or p.endswith("_") or _SEP in p for p in parts)
-    if ambiguous or not name.isidentifier():
-        digest = hashlib.sha1(text.encode("utf-8")).hexdigest()[:8]
-        name = re.sub(r"\W", "_", name) + f"_h{digest}"
-        if not name[0].isidentifier():
-            name = "_" + name
-    return name
-
-
-def fronts_path(fuel_path: str, fallback: str = "") -> str:
-    """``Fronts/<name>``, relative to the simulation prim."""
-    return f"Fronts/{output_name(fuel_path, fallback)}"
-
-
-def burn_path(fuel_path: str, fallback: str = "") -> str:
-    """``Burn/<name>``, relative to the simulation prim."""
-    return f"Burn/{output_name(fuel_path, fallback)}"
-
-
-def front_points_path(fuel_path: str, fallback: str = "") -> str:
-    """``FrontPoints/<name>``, relative to the simulation prim."""
-    return f"FrontPoints/{output_name(fuel_path, fallback)}"
-
-
-def output_sources(fuel_paths) -> dict[str, str]:
-    """{relative output path: fuel path} for every per-fuel output of these fuels.
-
-    Raises ValueError naming both fuels if two paths give the same name (only
-    possible with a forged hash suffix).
-    """
-    out: dict[str, str] = {}
-    seen: dict[str, str] = {}
-    for fuel in fuel_paths:
-        name = output_name(fuel)
-        if name in seen and seen[name] != fuel:
-            raise ValueError(f"fuels {seen[name]} and {fuel} both give the output name {name!r}")
-        seen[name] = fuel
-        for rel in (fronts_path(fuel), burn_path(fuel), front_points_path(fuel)):
-            out[rel] = fuel
-    return out
-
-
-def link_source(prim, fuel_path: str) -> None:
-    """Author ``fire:source`` on an output prim (a ``Usd.Prim``), targeting ``fuel_path``."""
-    from pxr import Sdf
-
+def link_source(prim: Usd.Prim, fuel_path: str) -> None:
+    """Author ``fire:source`` on an output prim, targeting ``fuel_path``."""
     prim.CreateRelationship(SOURCE_REL, custom=True).SetTargets([Sdf.Path(fuel_path)])
 
 
-def source_of(prim):
-    """The fuel ``Usd.Prim`` an output prim was made from (its ``fire:source`` target), or None."""
+def source_of(prim: Usd.Prim) -> Usd.Prim | None:
+    """The fuel prim an output prim was made from (its ``fire:source`` target), or None."""
     rel = prim.GetRelationship(SOURCE_REL)
     targets = rel.GetTargets() if rel else []
     if not targets:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from pxr import Sdf, Usd, UsdGeom
 
-from usdfire.stage.validate import Problem
+from usdfire.stage.findings import Finding
 
 #: (metadata key, USD's fallback when no root layer authors it)
 KEYS = (("metersPerUnit", float(UsdGeom.LinearUnits.centimeters)),
@@ -41,7 +41,7 @@ def _fmt(value) -> str:
     return f'"{value}"' if isinstance(value, str) else f"{value:g}"
 
 
-def units_problems(stage: Usd.Stage) -> list[Problem]:
+def units_problems(stage: Usd.Stage) -> list[Finding]:
     """Errors/warnings for ``metersPerUnit``/``upAxis`` left to USD's fallback, or
     disagreeing with what the layers under the root layer author."""
     root = stage.GetRootLayer()
@@ -58,7 +58,7 @@ def units_problems(stage: Usd.Stage) -> list[Problem]:
         found = [(layer, v) for layer, v in found if v is not None]
         if own is None and found:
             layer, value = found[0]
-            out.append(Problem(where, key,
+            out.append(Finding(where, key,
                                f"the root layer authors no {key}, so USD uses its fallback "
                                f"{_fmt(fallback)}, but {_name(layer)} under it authors {key} = "
                                f"{_fmt(value)}. Fix: add {key} = {_fmt(value)} to the root layer's "
@@ -67,7 +67,7 @@ def units_problems(stage: Usd.Stage) -> list[Problem]:
         elif own is not None:
             for layer, value in found:
                 if (value != own) if isinstance(own, str) else abs(float(value) - float(own)) > 1e-12 * abs(float(own)):
-                    out.append(Problem(where, key,
+                    out.append(Finding(where, key,
                                        f"the stage has {key} = {_fmt(own)} but {_name(layer)} authors "
                                        f"{_fmt(value)}; USD does not rescale or rotate referenced "
                                        "layers, so that part is simulated in the stage's units",

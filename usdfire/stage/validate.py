@@ -359,7 +359,7 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
     from usdfire.stage.instancing import instancing_problems
     from usdfire.stage.units import units_problems
 
-    out = units_problems(stage) + instancing_problems(stage)
+    out = [Problem(*f) for f in units_problems(stage) + instancing_problems(stage)]
     sims = simulation_prims(stage)
     sim = None
     if sim_path:

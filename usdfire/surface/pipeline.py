@@ -5,7 +5,7 @@ over ``inputs.clock`` and writes, per ../shared/design/SCHEMA.md:
 
 * ``sink.curves(fronts_path(fuel.path), time_code, points, counts, wrap="periodic")``
   once per frame: every closed boundary polyline of the burning region (the
-  name comes from the fuel's full path, :mod:`usdfire.stage.naming`);
+  name comes from the fuel's full path, :mod:`usdfire.output_names`);
 * ``sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)`` once at the end:
   the arrival time of every mesh vertex in time codes (+inf = never reached).
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from usdfire.model import FuelMesh, OutputSink, SimInputs
-from usdfire.stage.naming import fronts_path
+from usdfire.output_names import fronts_path
 from usdfire.surface.front import FrontSolver
 from usdfire.surface.speed import SpeedModel
 from usdfire.surface.topology import MeshTopology, build_topology

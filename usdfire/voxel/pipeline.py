@@ -17,7 +17,8 @@ Per sub-step (the front moves at most half a voxel per sub-step), in order:
 
 Once per frame: the distance field is updated locally where material changed,
 the LBM solids follow the material, and the outputs are written:
-``Burn/<name>`` (named from the fuel's full path by :mod:`usdfire.stage.naming`; remaining density, in the volume's own density units, on
+``Burn/<name>`` (named from the fuel's full path, :mod:`usdfire.output_names`; remaining
+density, in the volume's own density units, on
 the simulation grid), ``Particles`` (widths, ``fire:age`` s,
 ``fire:temperature`` K) and ``FrontPoints/<name>``. The particles of every
 written frame are also kept in ``VoxelResult.particle_frames`` (one
@@ -33,7 +34,7 @@ from scipy.ndimage import map_coordinates
 
 from usdfire.flames.wind import evaluate_basis
 from usdfire.model import OutputSink, SimInputs
-from usdfire.stage.naming import burn_path, front_points_path
+from usdfire.output_names import burn_path, front_points_path
 from usdfire.surface.speed import SpeedModel
 from usdfire.voxel import consume as cons
 from usdfire.voxel import front as fr
