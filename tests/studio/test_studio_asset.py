@@ -72,6 +72,10 @@ def test_simulate_keeps_each_fuels_fronts_and_ignition_times(simulated, capsys):
     a, b = (np.asarray(UsdGeom.BasisCurves(stage.GetPrimAtPath(f"/Set/Fire/Fronts/{n}"))
                        .GetPointsAttr().Get(16)) for n in names)
     assert a[:, 0].mean() < 0 < b[:, 0].mean()           # King at x = -4 cm, Queen at x = +4 cm
+    # the assembly's variant selections compose: the Queen is the "small" size, the King "large"
+    for piece, scale in (("King", 1.0), ("Queen", 0.8)):
+        m = UsdGeom.Xformable(stage.GetPrimAtPath(f"/Set/{piece}/Geom")).GetLocalTransformation()
+        assert m[0][0] == pytest.approx(scale)
     # metadata of the asset carried into the output
     assert UsdGeom.GetStageUpAxis(stage) == "Z"
     assert UsdGeom.GetStageMetersPerUnit(stage) == pytest.approx(0.01)
