@@ -1,12 +1,16 @@
 """``usdfire render``: frames of a composed stage to PNG/EXR, plus a contact sheet.
 
 The lead wires ``usdfire render STAGE -o out/frame.####.png --frames A:B --spp N
---resolution WxH [--camera /World/Cam]`` to :func:`render_main`.
+--resolution WxH [--camera /World/Cam] [--scheduler local:N|tcp://host:port]
+[--overwrite]`` to :func:`render_main`. One frame is one task
+(:func:`render_frame_task`), the same function in-process and on a Dask worker.
 """
 from __future__ import annotations
 
+import os
 import re
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -40,49 +44,156 @@ def pick_variant(variant: str | None, force_scalar: bool) -> str:
     return v
 
 
+@dataclass(frozen=True)
+class RenderJob:
+    """Everything a frame task needs, small and picklable: absolute paths and numbers.
+
+    ``output``: image pattern (``####`` = frame; ``.png`` 8-bit sRGB or ``.exr``
+    linear); ``resolution``: (width, height) pixels; ``spp``: samples per pixel
+    (>= 1); ``camera``: a UsdGeom.Camera path or None for the first camera.
+    """
+
+    stage_path: str
+    output: str
+    spp: int
+    resolution: tuple[int, int]
+    camera: str | None = None
+    variant: str | None = None
+    force_scalar: bool = False
+
+    def frame_file(self, frame: int) -> str:
+        return frame_path(self.output, frame)
+
+
+def frame_seed(frame: int) -> int:
+    """The sampler seed of a frame: a function of the frame number only, so a
+    frame's samples do not depend on which worker renders it or in which order."""
+    return int(frame) & 0xFFFFFFFF
+
+
+_THREADS_SET = False
+
+
+def _prepare_process(job: RenderJob) -> None:
+    """Once per process: the Mitsuba variant, and the renderer's thread count
+    when the cluster asked for one (``local:N`` shares the cores out)."""
+    global _THREADS_SET
+    import mitsuba as mi
+    import usdfire  # noqa: F401  (schema registered before any stage is opened)
+    from usdfire.farm.cluster import THREADS_ENV
+
+    v = pick_variant(job.variant, job.force_scalar)
+    if mi.variant() != v:
+        mi.set_variant(v)
+    if not _THREADS_SET and os.environ.get(THREADS_ENV):
+        import drjit as dr
+        dr.set_thread_count(int(os.environ[THREADS_ENV]))
+    _THREADS_SET = True
+
+
+def _open_stage(path: str):
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(path)
+    if stage is None:
+        raise ValueError(f"{path}: USD could not open the stage")
+    return stage
+
+
+def render_frame_task(job: RenderJob, frame: int) -> dict:
+    """Render one frame of ``job`` and write it atomically; usable in-process and
+    as a Dask task. The stage comes from this process's cache (opened once per
+    worker, not per frame). Returns ``{"frame", "path", "stage_opens"}``."""
+    _prepare_process(job)
+    from render.frame import render_frame, save_image
+    from render.stage_volumes import volumes_at
+    from usdfire.farm.frames import atomic_file
+    from usdfire.farm.worker_cache import cached_open, opens
+
+    stage = cached_open(job.stage_path, _open_stage)
+    t = float(frame)
+    img = render_frame(stage, t, tuple(job.resolution), spp=job.spp, camera=job.camera,
+                       seed=frame_seed(frame), volumes=volumes_at(stage, t))
+    out = job.frame_file(frame)
+    with atomic_file(out) as tmp:
+        save_image(img, str(tmp))
+    return {"frame": int(frame), "path": out, "stage_opens": opens(job.stage_path)}
+
+
+def frame_tasks(job: RenderJob, frames: list[int], after: str | None = None,
+                prefix: str = "frame") -> list:
+    """One :class:`usdfire.farm.tasks.Task` per frame of ``job``."""
+    from usdfire.farm.tasks import Task
+
+    return [Task(f"{prefix} {f}", render_frame_task, (job, int(f)), after=after) for f in frames]
+
+
+def make_job(stage_path: str, output: str, spp: int, resolution: tuple[int, int],
+             camera: str | None = None, variant: str | None = None,
+             force_scalar: bool = False) -> RenderJob:
+    """A checked :class:`RenderJob` with absolute paths; ``ValueError`` naming the bad value."""
+    if spp < 1:
+        raise ValueError(f"--spp must be >= 1, got {spp}")
+    w, h = resolution
+    if w < 1 or h < 1:
+        raise ValueError(f"--resolution must be positive, got {w}x{h}")
+    if not str(output).lower().endswith((".png", ".exr")):
+        raise ValueError(f"{output}: output must end in .png or .exr")
+    pick_variant(variant, force_scalar)
+    return RenderJob(str(Path(stage_path).resolve()), str(Path(output).resolve()), int(spp),
+                     (int(w), int(h)), camera, variant, force_scalar)
+
+
 def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, spp: int,
                 resolution: tuple[int, int], camera: str | None, force_scalar: bool = False,
-                variant: str | None = None) -> int:
+                variant: str | None = None, scheduler: str | None = None,
+                overwrite: bool = False, progress: bool = True) -> int:
     """Render frames ``A..B`` (inclusive time codes; None = the stage's range) of
     ``stage_path`` to ``output`` (PNG or EXR by extension, ``####`` = frame).
-    Returns 0 on success, 2 on bad input (message on stderr)."""
+
+    Each frame is a task (:func:`render_frame_task`), run in this process or, with
+    ``scheduler`` (``local:N`` or ``tcp://host:port``), on a Dask cluster. Frames
+    whose file already exists are skipped unless ``overwrite``. Returns 0 when
+    every frame was written, 1 when some failed (listed on stderr), 2 on bad
+    input (message on stderr)."""
     try:
         import usdfire  # noqa: F401
-        v = pick_variant(variant, force_scalar)
-        import mitsuba as mi
-        mi.set_variant(v)
-        from pxr import Usd
-        from tqdm import tqdm
-        from render.frame import render_frame, save_image
-        from render.stage_volumes import volumes_at
+        from usdfire.farm.cluster import parse_scheduler
+        from usdfire.farm.frames import frames_to_render, stale_temps
+        from usdfire.farm.tasks import failure_lines, run_tasks
 
-        if spp < 1:
-            raise ValueError(f"--spp must be >= 1, got {spp}")
-        w, h = resolution
-        if w < 1 or h < 1:
-            raise ValueError(f"--resolution must be positive, got {w}x{h}")
+        spec = parse_scheduler(scheduler) if scheduler else None
+        job = make_job(stage_path, output, spp, resolution, camera, variant, force_scalar)
         if not Path(stage_path).exists():
             raise ValueError(f"{stage_path}: no such file")
-        stage = Usd.Stage.Open(stage_path)
-        if stage is None:
-            raise ValueError(f"{stage_path}: USD could not open the stage")
         if frames is None:
+            stage = _open_stage(job.stage_path)
             frames = (int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()))
         a, b = frames
         if b < a:
             raise ValueError(f"--frames {a}:{b}: end before start")
-        if not str(output).lower().endswith((".png", ".exr")):
-            raise ValueError(f"{output}: output must end in .png or .exr")
-        for fr in tqdm(range(a, b + 1), desc="render", unit="frame"):
-            img = render_frame(stage, float(fr), (w, h), spp=spp, camera=camera, seed=fr,
-                               volumes=volumes_at(stage, float(fr)))
-            out = frame_path(output, fr)
-            Path(out).parent.mkdir(parents=True, exist_ok=True)
-            save_image(img, out)
-        return 0
+        paths = {f: job.frame_file(f) for f in range(a, b + 1)}
+        todo = frames_to_render(paths, overwrite)
+        if len(todo) < len(paths):
+            print(f"usdfire render: {len(paths) - len(todo)} of {len(paths)} frame(s) already "
+                  f"written, skipped (--overwrite renders them again)", file=sys.stderr)
+        for f in todo:
+            for tmp in stale_temps(paths[f]):
+                tmp.unlink(missing_ok=True)
+        if not todo:
+            return 0
+        outcomes = run_tasks(frame_tasks(job, todo), spec, desc="render", unit="frame",
+                             progress=progress)
     except ValueError as e:
         print(f"usdfire render: {e}", file=sys.stderr)
         return 2
+    failed = failure_lines(outcomes)
+    if failed:
+        print(f"usdfire render: {len(failed)} of {len(outcomes)} frame(s) failed:", file=sys.stderr)
+        for line in failed:
+            print(f"  {line}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def contact_sheet(pngs: list[str], out_png: str, columns: int = 4, thumb_width: int = 240) -> str:

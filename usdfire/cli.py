@@ -1,4 +1,4 @@
-"""``usdfire`` command line: check / info / simulate / render / plugin-path.
+"""``usdfire`` command line: check / info / simulate / render / wedge / plugin-path.
 
 Thin ``main() -> int`` over library code. Bad input exits 1 with one line per
 problem naming the prim and attribute; nothing is written on failure.
@@ -115,7 +115,63 @@ def cmd_render(args) -> int:
 
     return render_main(args.stage, args.output, _parse_frames(args.frames), args.spp,
                        _parse_resolution(args.resolution), args.camera,
-                       force_scalar=args.force_scalar, variant=args.variant)
+                       force_scalar=args.force_scalar, variant=args.variant,
+                       scheduler=args.scheduler, overwrite=args.overwrite)
+
+
+def cmd_wedge(args) -> int:
+    """``usdfire wedge``: simulations (and renders) with FireSimulation attributes varied."""
+    from usdfire.farm.cluster import parse_scheduler
+    from usdfire.farm.wedge import RenderPlan, run_wedges
+    from usdfire.stage.validate import StageError
+
+    try:
+        spec = parse_scheduler(args.scheduler) if args.scheduler else None
+        plan = None
+        if args.render:
+            from render.cli import frame_tasks, make_job
+
+            frames = _parse_frames(args.frames)
+            if frames is None:
+                from usdfire.stage.read import open_stage
+                end = int(open_stage(args.stage).GetEndTimeCode())
+                frames = (end, end)
+            if frames[1] < frames[0]:
+                raise ValueError(f"--frames {args.frames}: end before start")
+            res = _parse_resolution(args.resolution)
+            make_job(args.stage, "check.png", args.spp, res, args.camera)   # bad options fail now
+
+            def make_tasks(stage_path, pattern, frame_list, after, prefix):
+                job = make_job(stage_path, pattern, args.spp, res, args.camera)
+                return frame_tasks(job, frame_list, after=after, prefix=prefix)
+
+            plan = RenderPlan(list(range(frames[0], frames[1] + 1)), make_tasks, args.sheet_frame)
+            if args.sheet_frame is not None and args.sheet_frame not in plan.frames:
+                raise ValueError(f"--sheet-frame {args.sheet_frame} is not in --frames {args.frames}")
+        results = run_wedges(args.stage, args.vary, args.output, args.sim, spec, plan,
+                             progress=not args.quiet)
+    except StageError as exc:
+        _print_problems(exc.problems)
+        print("usdfire wedge: nothing run; nothing written", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"usdfire wedge: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.output)
+    for r in results:
+        print(f"{r.wedge.name}: {r.status}  ({r.simulate_seconds + r.render_seconds:.1f} s)")
+    print(f"wrote {out / 'wedges.csv'}" + (f" and {out / 'wedges.png'}" if args.render else ""))
+    n_bad = sum(r.status != "ok" for r in results)
+    if n_bad:
+        print(f"usdfire wedge: {n_bad} of {len(results)} wedge(s) failed", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _add_farm_options(p) -> None:
+    p.add_argument("--scheduler", metavar="SPEC",
+                   help="run the tasks on Dask: local:N (N worker processes here) or tcp://host:port "
+                        "(a running scheduler); default: in this process")
 
 
 def cmd_plugin_path(args) -> int:
@@ -155,7 +211,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", help="UsdGeom.Camera prim path (default: the first camera)")
     p.add_argument("--variant", help="Mitsuba variant (default: llvm_ad_rgb or cuda_ad_rgb)")
     p.add_argument("--force-scalar", action="store_true", help="allow scalar_* variants (very slow)")
+    _add_farm_options(p)
+    p.add_argument("--overwrite", action="store_true",
+                   help="render every frame again (default: only frames whose file is missing)")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("wedge", help="simulate (and render) the stage with FireSimulation attributes varied")
+    p.add_argument("stage")
+    p.add_argument("--vary", action="append", required=True, metavar="ATTR=v1,v2,...",
+                   help="a FireSimulation attribute and its values (repeat for a Cartesian product)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="folder for DIR/<wedge>/, DIR/wedges.csv and DIR/wedges.png")
+    p.add_argument("--sim", help="FireSimulation prim path (default: the first one)")
+    p.add_argument("--render", action="store_true", help="render each wedge's frames and a contact sheet")
+    p.add_argument("--frames", help="A:B time codes to render (default: the stage's last)")
+    p.add_argument("--sheet-frame", type=int, help="frame on the contact sheet (default: the last rendered)")
+    p.add_argument("--spp", type=int, default=16)
+    p.add_argument("--resolution", default="480x270", help="WxH")
+    p.add_argument("--camera", help="UsdGeom.Camera prim path (default: the first camera)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_farm_options(p)
+    p.set_defaults(func=cmd_wedge)
 
     p = sub.add_parser("plugin-path", help="print the folder to put on PXR_PLUGINPATH_NAME")
     p.set_defaults(func=cmd_plugin_path)
