@@ -7,7 +7,6 @@ The lead wires ``usdfire render STAGE -o out/frame.####.png --frames A:B --spp N
 """
 from __future__ import annotations
 
-import os
 import re
 import sys
 from dataclasses import dataclass
@@ -71,24 +70,17 @@ def frame_seed(frame: int) -> int:
     return int(frame) & 0xFFFFFFFF
 
 
-_THREADS_SET = False
-
-
 def _prepare_process(job: RenderJob) -> None:
-    """Once per process: the Mitsuba variant, and the renderer's thread count
-    when the cluster asked for one (``local:N`` shares the cores out)."""
-    global _THREADS_SET
+    """The Mitsuba variant, and the renderer's thread count when the cluster
+    asked for one (``local:N`` shares the cores out)."""
     import mitsuba as mi
     import usdfire  # noqa: F401  (schema registered before any stage is opened)
-    from usdfire.farm.cluster import THREADS_ENV
+    from usdfire.farm.cluster import apply_thread_limit
 
     v = pick_variant(job.variant, job.force_scalar)
     if mi.variant() != v:
         mi.set_variant(v)
-    if not _THREADS_SET and os.environ.get(THREADS_ENV):
-        import drjit as dr
-        dr.set_thread_count(int(os.environ[THREADS_ENV]))
-    _THREADS_SET = True
+    apply_thread_limit()
 
 
 def _open_stage(path: str):

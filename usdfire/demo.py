@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     for f in frames:
         pattern = str(out_dir / "frame.####.png")
-        if render_main(str(layer), pattern, (f, f), args.spp, (w, h), None) != 0:
+        if render_main(str(layer), pattern, (f, f), args.spp, (w, h), None, overwrite=True) != 0:
             return 1
         pngs.append(pattern.replace("####", f"{f:04d}"))
     sheet = out_dir / "contact_sheet.png"

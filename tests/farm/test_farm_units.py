@@ -157,3 +157,31 @@ def test_labelled_sheet_has_a_tile_per_wedge_and_text(tmp_path):
     caption = im[4 + 54:, :100]
     assert (caption > 200).any()            # light caption text on the dark strip
     assert (np.abs(im[10:50, 10:90] - (200, 80, 20)).max(-1) < 10).mean() > 0.9
+
+
+def test_workers_get_paths_and_numbers_not_stages(shot, tmp_path):
+    import pickle
+
+    from render.cli import RenderJob, frame_tasks, make_job
+    from usdfire.farm.wedge import plan_wedges, wedge_tasks
+
+    job = make_job(str(shot[1]), str(tmp_path / "f.####.png"), 1, (48, 27))
+    t = frame_tasks(job, [24])[0]
+    assert isinstance(t.args[0], RenderJob) and len(pickle.dumps(t.args)) < 1000
+    sim, wedges = plan_wedges(shot[0], ["fire:spread:speed=0.2,0.6"], tmp_path / "w")
+    for task in wedge_tasks(wedges, sim, None):
+        assert all(isinstance(a, str) for a in task.args) and len(pickle.dumps(task.args)) < 1000
+
+
+def test_farm_does_not_import_the_renderer():
+    """``render`` depends on ``usdfire``, never the reverse: a farm node can
+    simulate wedges without Mitsuba."""
+    import subprocess
+    import sys
+
+    code = ("import sys, usdfire.farm.cluster, usdfire.farm.tasks, usdfire.farm.wedge, "
+            "usdfire.farm.vary, usdfire.farm.frames, usdfire.farm.worker_cache, "
+            "usdfire.farm.contact_sheet; "
+            "bad = [m for m in ('mitsuba', 'render') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr

@@ -58,6 +58,24 @@ def local_worker_threads(n_workers: int, cores: int | None = None) -> int:
     return max(1, cores // max(1, n_workers))
 
 
+def apply_thread_limit() -> int | None:
+    """In a worker of a ``local:N`` cluster: limit Dr.Jit's thread pool to the
+    share the cluster set in :data:`THREADS_ENV` (once per process; no-op
+    elsewhere). Returns the limit applied, or None."""
+    global _THREADS_APPLIED
+    n = os.environ.get(THREADS_ENV)
+    if not n or _THREADS_APPLIED:
+        return None
+    import drjit as dr
+
+    dr.set_thread_count(int(n))
+    _THREADS_APPLIED = True
+    return int(n)
+
+
+_THREADS_APPLIED = False
+
+
 @contextmanager
 def client_for(spec: SchedulerSpec, connect_timeout: float = 30.0):
     """Yield a ``distributed.Client`` for ``spec``; a ``local:N`` cluster lives only

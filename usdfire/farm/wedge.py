@@ -110,8 +110,10 @@ def plan_wedges(stage_path: str | Path, vary_texts: list[str], out_dir: str | Pa
 
 def simulate_wedge(layer: str, output: str, sim_path: str) -> dict:
     """Task: simulate one wedge layer into ``output`` (atomic, as ``usdfire simulate``)."""
+    from usdfire.farm.cluster import apply_thread_limit
     from usdfire.sim import simulate_to_layer
 
+    apply_thread_limit()
     path, report = simulate_to_layer(layer, output, sim_path, progress=False)
     return {"output": str(path), "seconds": dict(report.seconds)}
 
