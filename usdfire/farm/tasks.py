@@ -130,8 +130,10 @@ def run_on_client(client, tasks: list[Task], progress: _Progress, retries: int =
             if f.status == "finished":
                 r = f.result()
                 o = Outcome(t.key, True, r["value"], seconds=r["seconds"], worker=r["worker"])
-            else:
+            elif f.status == "error":
                 o = Outcome(t.key, False, error=_one_line(f.exception()))
+            else:                                   # cancelled or lost with its data
+                o = Outcome(t.key, False, error=f"task {f.status} on the cluster")
             out[t.key] = o
             progress.done(o)
     except BaseException:
