@@ -113,23 +113,27 @@ def test_worker_killed_mid_job_still_gives_every_frame(shot, serial_frames, dask
     _assert_same_images(got, serial_frames)
 
 
-def test_rerun_renders_only_the_deleted_frames(shot, dask_cluster, tmp_path):
+def test_rerun_renders_only_the_deleted_frames(shot, dask_cluster, tmp_path, capsys):
     out = str(tmp_path / "f.####.png")
-    args = ["render", str(shot[1]), "-o", out, "--frames", "19:24", *TINY, "--scheduler", dask_cluster]
+    args = ["render", str(shot[1]), "-o", out, "--frames", "21:24", *TINY, "--scheduler", dask_cluster]
     assert cli.main(args) == 0
     files = _files(tmp_path)
-    assert len(files) == 6
-    # a leftover temporary of a killed write is not a frame
-    (tmp_path / ".f.0021.tmp999-abcdef.png").write_bytes(b"\x89PNG truncated")
-    for f in (20, 23):
+    assert len(files) == 4
+    for f in (22, 23):
         files[f].unlink()
-    before = {f: p.stat().st_mtime_ns for f, p in files.items() if f not in (20, 23)}
+    # a killed write of frame 22 left its temporary: not a frame, removed by the rerun
+    stale = tmp_path / ".f.0022.tmp999-abcdef.png"
+    stale.write_bytes(b"\x89PNG truncated")
+    before = {f: p.stat().st_mtime_ns for f, p in files.items() if f not in (22, 23)}
     time.sleep(0.05)
+    capsys.readouterr()
     assert cli.main(args) == 0
+    assert "2 of 4 frame(s) already written, skipped" in capsys.readouterr().err
     after = _files(tmp_path)
-    assert sorted(after) == [19, 20, 21, 22, 23, 24]
+    assert sorted(after) == [21, 22, 23, 24] and not stale.exists()
     assert {f: after[f].stat().st_mtime_ns for f in before} == before
-    assert {20, 23} <= set(after)
+    assert all(after[f].stat().st_mtime_ns > max(before.values()) for f in (22, 23))
+    assert load_png(str(after[22])).shape == (27, 48, 3)
     # --overwrite renders all of them again
     assert cli.main(args + ["--overwrite"]) == 0
     assert all(p.stat().st_mtime_ns > before.get(f, 0) for f, p in _files(tmp_path).items())
