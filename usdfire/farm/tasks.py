@@ -152,14 +152,14 @@ def run_tasks(tasks: list[Task], scheduler: SchedulerSpec | None = None, client=
     """Run ``tasks``: in-process when neither ``scheduler`` nor ``client`` is
     given, else on that cluster. Returns one :class:`Outcome` per task, in order."""
     _check(tasks)
+    if client is None and scheduler is not None:
+        with client_for(scheduler) as c:        # connect first: no bar for a job that cannot start
+            return run_tasks(tasks, client=c, desc=desc, unit=unit, progress=progress, retries=retries)
     bar = _Progress(len(tasks), desc, unit, progress)
     try:
         if client is not None:
             return run_on_client(client, tasks, bar, retries)
-        if scheduler is None:
-            return run_serial(tasks, bar)
-        with client_for(scheduler) as c:
-            return run_on_client(c, tasks, bar, retries)
+        return run_serial(tasks, bar)
     finally:
         bar.close()
 
