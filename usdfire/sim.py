@@ -118,8 +118,13 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
 
 def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str | None = None,
-                      progress: bool = True, command: str = "") -> tuple[Path, RunReport]:
-    """Read ``stage_path``, simulate, and atomically write the output layer ``output``."""
+                      progress: bool = True, command: str = "", half: bool = False) -> tuple[Path, RunReport]:
+    """Read ``stage_path``, simulate, and atomically write the output layer ``output``.
+
+    ``half``: float VDB grids stored as 16-bit halves. The layer and its cache
+    folder are committed as one unit (:mod:`usdfire.stage.layers`); a run onto
+    an output another run is writing raises :class:`usdfire.stage.layers.OutputBusy`.
+    """
     from usdfire.stage.layers import OutputLayer
     from usdfire.stage.read import read
     from usdfire.stage.write import UsdSink
@@ -128,11 +133,15 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     s = inputs.settings
     provenance = {"seed": s.seed, "frames": f"{s.start_time_code:g}-{s.end_time_code:g}",
                   "simulation": s.path or "(schema defaults)"}
-    with OutputLayer(output, stage_path, inputs.stage, provenance) as out:
+    read_files = [v.file_path for v in inputs.volumes] + [w.field_file for w in inputs.winds]
+    with OutputLayer(output, stage_path, inputs.stage, provenance, keep=read_files) as out:
         out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
                            max(inputs.stage.end_time_code, s.end_time_code))
-        sink = UsdSink(out, s.path or "/World/Fire")
+        sink = UsdSink(out, s.path or "/World/Fire", look=s.look, frame_codes=inputs.clock.codes,
+                       half=half)
         report = run(inputs, sink, progress=progress)
+        for v in inputs.volumes:          # Burn/<fuel> replaces each volume fuel in the viewport
+            sink.hide(v.path)
         out.provenance.update({k: v for k, v in report.seconds.items()})
         path = out.commit()
     return path, report

@@ -75,14 +75,20 @@ def test_writers_round_trip_through_reopened_stage_and_openvdb(fire_stage, tmp_p
     assert field.GetFieldClassAttr().Get() == "fogVolume"
     assert field.GetFilePathAttr().GetTimeSamples() == [1.0, 2.0]
     asset = field.GetFilePathAttr().Get(2)
-    assert asset.path.startswith("./fire_vdb/") and asset.resolvedPath
+    assert asset.path.startswith("./fire_vdb.") and asset.resolvedPath
     grids = read_vdb(asset.resolvedPath)
-    assert np.allclose(grids["density"].data, dens * 2) and np.allclose(grids["vel"].data, vel)
+    assert np.allclose(grids["density"].data, dens * 2)
+    # vel is the same in both frames: written once, its filePath sampled once
+    vel_field = UsdVol.OpenVDBAsset(stage.GetPrimAtPath(vol.GetFieldPath("vel")))
+    assert vel_field.GetFilePathAttr().GetTimeSamples() == [1.0]
+    vel_asset = vel_field.GetFilePathAttr().Get(2)
+    assert "vel" not in read_vdb(asset.resolvedPath)
+    assert np.allclose(read_vdb(vel_asset.resolvedPath)["vel"].data, vel)
     g = pyopenvdb.read(asset.resolvedPath, "density")
     assert g.gridClass == pyopenvdb.GridClass.FOG_VOLUME
     assert g.transform.indexToWorld((2, 0, 0)) == pytest.approx((-0.05, 0.0, -0.2))
     assert g.transform.voxelSize()[0] == pytest.approx(0.1)
-    assert isinstance(pyopenvdb.read(asset.resolvedPath, "vel"), pyopenvdb.Vec3SGrid)
+    assert isinstance(pyopenvdb.read(vel_asset.resolvedPath, "vel"), pyopenvdb.Vec3SGrid)
 
 
 def test_output_layer_clean_metadata_provenance_and_input_untouched(fire_stage, tmp_path):
@@ -122,10 +128,12 @@ def test_failed_run_leaves_nothing(fire_stage, tmp_path):
 def test_rerun_replaces_previous_output_atomically(fire_stage, tmp_path):
     out_path = tmp_path / "fire.usda"
     _write_sample_outputs(fire_stage, out_path)
-    first = sorted(p.name for p in (tmp_path / "fire_vdb").iterdir())
+    (first_dir,) = tmp_path.glob("fire_vdb.*")
+    first = sorted(p.name for p in first_dir.iterdir())
     _write_sample_outputs(fire_stage, out_path)
-    assert sorted(p.name for p in (tmp_path / "fire_vdb").iterdir()) == first
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fire.usda", "fire_vdb", "scene.usda"]
+    (second_dir,) = tmp_path.glob("fire_vdb.*")      # the previous run's folder is gone
+    assert sorted(p.name for p in second_dir.iterdir()) == first
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fire.usda", second_dir.name, "scene.usda"]
 
 
 def test_output_refuses_to_overwrite_input(fire_stage):

@@ -1,56 +1,195 @@
-"""The output layer: sublayers the input, holds only the simulation's opinions,
-and is written atomically together with its folder of per-frame .vdb files.
+"""The output layer and its cache folder, committed together as one unit.
 
-Layout next to ``fire.usda``::
+Layout next to the output (``fire.usd`` here)::
 
-    fire.usda          the layer (subLayers = [@./input.usda@])
-    fire_vdb/          Smoke.0001.vdb, Burn_Table.0001.vdb, ...
+    fire.usd                       the layer (subLayers = [@./input.usda@])
+    fire_vdb.20261215T044012-4711-a3f0/  Smoke.0001.vdb, Burn_Table.0001.vdb, ...
+    .fire.usd.lock                 while a run writes: its lock (see below)
 
-Everything is first written to hidden temporary names in the same folder and
-renamed into place only when the whole simulation succeeded; a failed run
-removes its temporaries and leaves any previous output untouched. The input
-layer is only ever opened for reading.
+**One folder per run.** A run writes its ``.vdb`` files straight into a new
+folder ``<stem>_vdb.<run id>/`` (the run id is the start time, the process
+id and 4 random hex digits), which no existing layer names. The commit is then:
+
+1. export the layer to a hidden temporary ``.<name>.<run id>.tmp<ext>`` beside
+   the output (its asset paths already name the new folder);
+2. ``os.replace`` it onto the output: the one atomic switch from the previous
+   output (old layer + old folder) to the new one (new layer + new folder);
+3. remove the previous run's folder and any temporaries of killed runs.
+
+A process killed (SIGKILL) before step 2 leaves the previous output whole and a
+stray run folder that no layer names; killed after it, the new output is whole
+and the old folder is stray. Stray folders are never read (no layer names them)
+and are removed by the next run that commits. Only folders this module made
+are removed: they hold a ``.usdfire-run`` marker, and a folder holding any file
+the run read as input (``keep``) is left alone.
+
+**One run per output.** The run holds an exclusive ``flock`` on
+``.<name>.lock`` from start to commit; a second run onto the same output is
+refused at once with :class:`OutputBusy` (the lock file names the holder's
+process id). The kernel drops the lock when its process dies, so a killed run
+never blocks the next one; the lock file is removed when the run ends (a
+killed run's is reused by the next).
+
+**Permissions.** Folders are made with ``mkdir`` and files with the default
+mode, so both follow the user's umask like any file the user writes; the layer
+is given ``0o666 & ~umask`` explicitly.
+
+**Format.** The extension picks it: ``.usda`` is text, ``.usdc`` and ``.usd``
+are binary crate files (compact and fast for per-frame samples; ``.usd`` is
+written as crate).
+
+**Anchoring.** While the run composes, the in-memory layer sublayers the input
+by its absolute path. The relative path (``./input.usda``, relative to the
+output's folder) is set only on the copy that is exported, which no stage has
+open, so USD never tries to resolve a relative path against an anonymous layer.
+
+Test-only hook: ``USDFIRE_TEST_PAUSE_AT=<step>`` with ``USDFIRE_TEST_PAUSE_FILE=<path>``
+makes the run create ``<path>`` when it reaches ``<step>`` and wait until the
+file is removed (at most 120 s), so a test can kill the process at that point.
+Steps: ``started`` (lock held, nothing written), ``vdbs-written``,
+``layer-written`` (temporary layer exported), ``layer-replaced`` (the switch
+done, old folder still there), ``cleaned``.
+
+The input layer is only ever opened for reading.
 """
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
+import secrets
 import shlex
 import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
+from typing import Iterable
 
 from pxr import Sdf, Usd, UsdGeom
 
 import usdfire
 from usdfire.model import StageInfo
 
+#: file inside every per-run cache folder: marks it as ours (safe to remove)
+RUN_MARKER = ".usdfire-run"
+#: steps of a run where the test-only pause hook can stop it
+PAUSE_STEPS = ("started", "vdbs-written", "layer-written", "layer-replaced", "cleaned")
+
+
+class OutputBusy(RuntimeError):
+    """Another ``usdfire simulate`` holds the output's lock."""
+
+
+def current_umask() -> int:
+    """The process umask, read without changing it (Linux ``/proc``; else set and restore)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _pause(step: str) -> None:
+    """Test-only: stop at ``step`` while ``USDFIRE_TEST_PAUSE_FILE`` exists (see module doc)."""
+    if os.environ.get("USDFIRE_TEST_PAUSE_AT") != step:
+        return
+    flag = os.environ.get("USDFIRE_TEST_PAUSE_FILE")
+    if not flag:
+        return
+    Path(flag).write_text(f"{os.getpid()} {step}\n")
+    deadline = time.monotonic() + 120.0
+    while Path(flag).exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
+class _RunLock:
+    """An exclusive, non-blocking ``flock`` on ``.<output name>.lock``, removed on release.
+
+    After the lock is taken the path is checked to still name the locked file
+    (a releasing run unlinks it while holding the lock), else it is retried.
+    """
+
+    def __init__(self, output: Path):
+        self.path = output.with_name(f".{output.name}.lock")
+        self.fd = -1
+        for _ in range(50):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                holder = ""
+                try:
+                    holder = os.pread(fd, 200, 0).decode(errors="replace").strip()
+                except OSError:
+                    pass
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
+                    raise OutputBusy(f"{output}: another usdfire run is writing this output "
+                                     f"({holder or 'holder unknown'}; lock {self.path}); wait for "
+                                     f"it to finish or choose another -o") from None
+                raise
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                break
+            os.close(fd)       # the holder removed it as we opened it: take the new one
+        else:
+            raise OutputBusy(f"{output}: could not take the lock {self.path}")
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%dT%H:%M:%S%z')}".encode(), 0)
+
+    def release(self) -> None:
+        if self.fd >= 0:
+            try:
+                os.unlink(self.path)     # while still holding the lock (see the class doc)
+            except OSError:
+                pass
+            os.close(self.fd)            # closing drops the flock
+            self.fd = -1
+
+
+def _layer_format_args(path: Path) -> dict:
+    return {"format": "usdc"} if path.suffix == ".usd" else {}
+
 
 class OutputLayer:
     """An in-memory stage whose root layer becomes ``output``; commit() writes it.
 
     Use as a context manager: leaving the block with an exception discards
-    everything (no half-written layer on disk).
+    everything written by this run (no half-written output on disk) and
+    releases the lock. ``keep``: files the run reads (fuel and wind VDBs); a
+    stale cache folder holding one of them is never removed.
     """
 
     def __init__(self, output: str | Path, input_path: str | Path, info: StageInfo,
-                 provenance: dict | None = None):
+                 provenance: dict | None = None, keep: Iterable[str | Path] = ()):
         self.output = Path(output).resolve()
         self.input_path = Path(input_path).resolve()
         if self.output == self.input_path:
             raise ValueError(f"output {self.output} would overwrite the input layer")
         self.info = info
         self.provenance = dict(provenance or {})
+        self.keep = {Path(p).resolve() for p in keep if p}
         self.output.parent.mkdir(parents=True, exist_ok=True)
-        self.vdb_dir_name = f"{self.output.stem}_vdb"
-        self._tmp_vdb = Path(tempfile.mkdtemp(prefix=f".{self.output.stem}_vdb.", dir=self.output.parent))
+        self._lock = _RunLock(self.output)
+        self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}-{secrets.token_hex(2)}"
+        self.vdb_dir_name = f"{self.output.stem}_vdb.{self.run_id}"
+        self.run_dir = self.output.parent / self.vdb_dir_name
+        self._run_dir_made = False
         self.layer = Sdf.Layer.CreateAnonymous(".usda")
         self.layer.subLayerPaths.append(str(self.input_path))
         self.stage = Usd.Stage.Open(self.layer)
         self.stage.SetEditTarget(self.layer)
         self._copy_metadata()
         self._committed = False
+        _pause("started")
 
     # -- metadata -----------------------------------------------------------
     def _copy_metadata(self) -> None:
@@ -60,7 +199,9 @@ class OutputLayer:
         UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.y if info.up_axis == "Y" else UsdGeom.Tokens.z)
         UsdGeom.SetStageMetersPerUnit(st, info.meters_per_unit)
         st.SetTimeCodesPerSecond(info.time_codes_per_second)
-        st.SetFramesPerSecond(info.time_codes_per_second)
+        src = Sdf.Layer.FindOrOpen(str(self.input_path))
+        if src is not None and src.HasFramesPerSecond():   # preserved as authored, never invented
+            st.SetFramesPerSecond(src.framesPerSecond)
         st.SetStartTimeCode(info.start_time_code)
         st.SetEndTimeCode(info.end_time_code)
 
@@ -78,37 +219,82 @@ class OutputLayer:
 
     # -- files --------------------------------------------------------------
     def vdb_path(self, file_name: str) -> tuple[Path, str]:
-        """(temporary path to write now, asset path relative to the final layer)."""
-        return self._tmp_vdb / file_name, f"./{self.vdb_dir_name}/{file_name}"
+        """(path to write now, asset path relative to the final layer).
+
+        The run's own folder is made on first use (``mkdir``: the umask applies).
+        """
+        if not self._run_dir_made:
+            self.run_dir.mkdir()
+            (self.run_dir / RUN_MARKER).write_text(f"usdfire {usdfire.__version__} run {self.run_id} "
+                                                  f"for {self.output.name}\n")
+            self._run_dir_made = True
+        return self.run_dir / file_name, f"./{self.vdb_dir_name}/{file_name}"
+
+    def _export_copy(self) -> Sdf.Layer:
+        """The layer as it is written: relative sublayer path, provenance (see module doc)."""
+        out = Sdf.Layer.CreateAnonymous(self.output.suffix or ".usda")
+        out.TransferContent(self.layer)
+        rel_input = os.path.relpath(self.input_path, self.output.parent)
+        out.subLayerPaths[0] = rel_input if rel_input.startswith(".") else f"./{rel_input}"
+        out.comment = self._comment()
+        out.documentation = "usdfire simulation output (only the simulation's opinions)"
+        if self._run_dir_made:
+            data = dict(out.customLayerData)
+            data["usdfire:cacheFolder"] = self.vdb_dir_name
+            out.customLayerData = data
+        return out
+
+    def _stale(self) -> list[Path]:
+        """Earlier runs' cache folders and temporaries next to the output (never this run's)."""
+        parent, stem, name = self.output.parent, self.output.stem, self.output.name
+        out = []
+        for p in parent.glob(f"{stem}_vdb.*"):
+            if p.is_dir() and p != self.run_dir and (p / RUN_MARKER).is_file():
+                out.append(p)
+        legacy = parent / f"{stem}_vdb"           # usdfire <= 0.1 wrote one shared folder
+        if legacy.is_dir() and all(f.suffix == ".vdb" and f.is_file() for f in legacy.iterdir()):
+            out.append(legacy)
+        out += [p for p in parent.glob(f".{stem}_vdb.*") if p.is_dir()]    # <= 0.1 temporaries
+        out += [p for p in parent.glob(f".{name}.*.tmp*") if p.is_file()
+                and not p.name.startswith(f".{name}.{self.run_id}.")]
+        out += [p for p in parent.glob(f".{stem}.tmp*{self.output.suffix}") if p.is_file()]
+        return [p for p in out if not self._holds_kept(p)]
+
+    def _holds_kept(self, p: Path) -> bool:
+        if not self.keep:
+            return False
+        rp = p.resolve()
+        return any(k == rp or rp in k.parents for k in self.keep)
 
     def commit(self) -> Path:
-        """Write the layer and its VDB folder into place atomically (rename)."""
-        rel_input = os.path.relpath(self.input_path, self.output.parent)
-        self.layer.subLayerPaths[0] = rel_input if rel_input.startswith(".") else f"./{rel_input}"
-        self.layer.comment = self._comment()
-        self.layer.documentation = "usdfire simulation output (only the simulation's opinions)"
-        tmp_layer = self.output.parent / f".{self.output.stem}.tmp{os.getpid()}{self.output.suffix}"
-        if not self.layer.Export(str(tmp_layer)):
-            raise RuntimeError(f"could not write {tmp_layer}")
-        final_vdb = self.output.parent / self.vdb_dir_name
-        has_vdbs = any(self._tmp_vdb.iterdir())
-        old = None
-        if final_vdb.exists():
-            old = final_vdb.with_name(f".{final_vdb.name}.old{os.getpid()}")
-            final_vdb.rename(old)
-        if has_vdbs:
-            self._tmp_vdb.rename(final_vdb)
-        else:
-            self._tmp_vdb.rmdir()
-        os.replace(tmp_layer, self.output)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        """Switch the output to this run's layer and folder (see the module doc)."""
+        _pause("vdbs-written")
+        tmp_layer = self.output.with_name(f".{self.output.name}.{self.run_id}.tmp{self.output.suffix}")
+        try:
+            if not self._export_copy().Export(str(tmp_layer), args=_layer_format_args(self.output)):
+                raise RuntimeError(f"could not write {tmp_layer}")
+            os.chmod(tmp_layer, 0o666 & ~current_umask())
+            _pause("layer-written")
+            os.replace(tmp_layer, self.output)
+        except BaseException:
+            tmp_layer.unlink(missing_ok=True)
+            raise
         self._committed = True
+        _pause("layer-replaced")
+        for p in self._stale():
+            if p.is_dir():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+        _pause("cleaned")
+        self._lock.release()
         return self.output
 
     def discard(self) -> None:
-        if not self._committed:
-            shutil.rmtree(self._tmp_vdb, ignore_errors=True)
+        """Remove what this run wrote (never after its commit) and release the lock."""
+        if not self._committed and self._run_dir_made:
+            shutil.rmtree(self.run_dir, ignore_errors=True)
+        self._lock.release()
 
     def __enter__(self) -> "OutputLayer":
         return self
@@ -116,3 +302,10 @@ class OutputLayer:
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is not None:
             self.discard()
+        else:
+            self._lock.release()
+
+    def __del__(self):
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            lock.release()

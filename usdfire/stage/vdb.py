@@ -4,8 +4,21 @@ Dense numpy grids (:class:`usdfire.model.Grid`) in and out. Debian's OpenVDB 10
 bindings are built for numpy 1.x and ``copyFromArray`` ignores strides, so every
 array is made C-contiguous float32 before it is copied in.
 
-A float grid's ``metadata["background"]`` (e.g. ambient temperature) becomes the
-OpenVDB background value: voxels equal to it are stored inactive.
+What is written, for Houdini, Blender and other OpenVDB readers:
+
+* float grids (``density``, ``temperature``) are fog volumes (``class`` =
+  fog volume) with background ``metadata["background"]``, 0 unless given (our
+  solvers write ``temperature`` as Kelvin above the ambient, background 0, the
+  ambient in the grid's ``ambient_temperature`` metadata);
+* vec3 grids are velocities: class ``unknown``, ``vector_type`` =
+  contravariant relative (so a transform of the grid rotates and scales them
+  like positions), in stage units per second along the world axes;
+* only voxels that differ from the background are active (within
+  :data:`SPARSE_TOLERANCE` of the grid's largest deviation: solver noise);
+* ``creator`` = ``usdfire <version>`` on the file and every grid; any other
+  ``Grid.metadata`` (e.g. ``units``) becomes string/float grid metadata,
+  which Houdini shows as primitive attributes;
+* ``half=True`` stores floats as 16-bit halves (``saveFloatAsHalf``).
 
 Transform convention: voxel ``(i, j, k)`` is centred at
 ``origin + (i, j, k) * voxel_size`` (OpenVDB's cell-centred index space with a
@@ -38,44 +51,81 @@ def _require():
     return _vdb
 
 
-def _to_vdb_grid(name: str, grid: Grid):
+#: OpenVDB vector types by the names its metadata uses
+_VECTOR_TYPES = {"invariant": "INVARIANT", "covariant": "COVARIANT",
+                 "covariant normalize": "COVARIANT_NORMALIZE",
+                 "contravariant relative": "CONTRAVARIANT_RELATIVE",
+                 "contravariant absolute": "CONTRAVARIANT_ABSOLUTE"}
+#: a voxel within this fraction of the grid's largest |value - background| is stored
+#: as background (inactive): float32 noise of a solver, not data
+SPARSE_TOLERANCE = 1e-6
+
+
+def creator() -> str:
+    """``creator`` metadata of every file and grid written: ``usdfire <version>``."""
+    import usdfire
+
+    return f"usdfire {usdfire.__version__}"
+
+
+def _to_vdb_grid(name: str, grid: Grid, half: bool = False):
     vdb = _require()
     data = np.asarray(grid.data)
-    background = grid.metadata.get("background")
+    background = float(grid.metadata.get("background") or 0.0)
     if data.ndim == 3:
-        out = vdb.FloatGrid(float(background or 0.0))
+        out = vdb.FloatGrid(background)
     elif data.ndim == 4 and data.shape[3] == 3:
         out = vdb.Vec3SGrid()
+        background = 0.0
     else:
         raise ValueError(f"grid {name!r}: expected (nx, ny, nz) or (nx, ny, nz, 3), got {data.shape}")
     if not np.all(np.isfinite(data)):
         raise ValueError(f"grid {name!r}: non-finite values")
     if not grid.voxel_size > 0:
         raise ValueError(f"grid {name!r}: voxel_size must be > 0, got {grid.voxel_size}")
-    tol = (0.0, 0.0, 0.0) if data.ndim == 4 else 0.0
-    out.copyFromArray(np.ascontiguousarray(data, dtype=np.float32), (0, 0, 0), tol)
+    arr = np.ascontiguousarray(data, dtype=np.float32)
+    excess = float(np.abs(arr - background).max(initial=0.0))
+    tol = SPARSE_TOLERANCE * excess
+    out.copyFromArray(arr, (0, 0, 0), (tol, tol, tol) if data.ndim == 4 else tol)
     xform = vdb.createLinearTransform(voxelSize=float(grid.voxel_size))
     xform.translate(tuple(float(c) for c in grid.origin))  # post-multiplied: scale, then move
     out.transform = xform
     out.name = name
-    out.gridClass = getattr(vdb.GridClass, _CLASSES.get(grid.grid_class, "UNKNOWN"))
+    if data.ndim == 4:
+        # vectors are velocities (stage units / s, world axes): DCCs transform them with the grid
+        vtype = str(grid.metadata.get("vector_type", "contravariant relative"))
+        if vtype not in _VECTOR_TYPES:
+            raise ValueError(f"grid {name!r}: vector_type {vtype!r} is not one of {sorted(_VECTOR_TYPES)}")
+        out.vectorType = getattr(vdb.VectorType, _VECTOR_TYPES[vtype])
+        out.gridClass = vdb.GridClass.UNKNOWN if grid.grid_class != "level_set" else vdb.GridClass.LEVEL_SET
+    else:
+        out.gridClass = getattr(vdb.GridClass, _CLASSES.get(grid.grid_class, "UNKNOWN"))
+    out.creator = creator()
+    out.saveFloatAsHalf = bool(half)
     for key, value in grid.metadata.items():
-        if key != "background":
+        if key not in ("background", "vector_type"):
             out[key] = value
     # the dense shape, so a grid whose border voxels are background reads back whole
     out["usdfire:dims"] = "x".join(str(int(n)) for n in data.shape[:3])
     return out
 
 
-def write_vdb(path: str | os.PathLike, grids: dict[str, Grid], metadata: dict | None = None) -> Path:
-    """Write ``grids`` (name -> Grid) to one .vdb file; returns the path."""
+def write_vdb(path: str | os.PathLike, grids: dict[str, Grid], metadata: dict | None = None,
+              half: bool = False) -> Path:
+    """Write ``grids`` (name -> Grid) to one .vdb file; returns the path.
+
+    See the module doc for what is stored; ``half``: float values stored as
+    16-bit halves (``saveFloatAsHalf``; ~3 decimal digits, half the size).
+    """
     vdb = _require()
     if not grids:
         raise ValueError(f"{path}: no grids to write")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    vdb_grids = [_to_vdb_grid(name, g) for name, g in grids.items()]
-    vdb.write(str(path), grids=vdb_grids, metadata=dict(metadata or {}))
+    vdb_grids = [_to_vdb_grid(name, g, half) for name, g in grids.items()]
+    meta = {"creator": creator()}
+    meta.update(metadata or {})
+    vdb.write(str(path), grids=vdb_grids, metadata=meta)
     return path
 
 
