@@ -69,7 +69,8 @@ def test_fronts_flames_and_ignition_time(simulated):
     assert fronts.GetPointsAttr().GetTimeSamples() == list(range(1, 13))
     assert len(fronts.GetCurveVertexCountsAttr().Get(12)) >= 1
     flames = UsdGeom.BasisCurves(stage.GetPrimAtPath("/World/Fire/Flames"))
-    assert flames.GetPointsAttr().GetTimeSamples() == list(range(1, 13))
+    samples = flames.GetPointsAttr().GetTimeSamples()     # only frames that change are written
+    assert samples[0] == 1 and samples[-1] == 12 and set(samples) <= set(range(1, 13))
     counts = np.asarray(flames.GetCurveVertexCountsAttr().Get(12))
     assert len(counts) > 0 and np.all(counts == 9)            # n = 8 segments, root first
     ages = UsdGeom.PrimvarsAPI(flames).GetPrimvar("fire:age").Get(12)
@@ -88,7 +89,8 @@ def test_smoke_vdbs_read_back_with_grids_and_transform(simulated):
     vol = UsdVol.Volume(stage.GetPrimAtPath("/World/Fire/Smoke"))
     assert set(vol.GetFieldPaths()) == {"density", "temperature", "vel"}
     field = UsdVol.OpenVDBAsset(stage.GetPrimAtPath(vol.GetFieldPath("temperature")))
-    assert field.GetFilePathAttr().GetTimeSamples() == list(range(1, 13))
+    samples = field.GetFilePathAttr().GetTimeSamples()    # a grid equal to the last is not rewritten
+    assert samples[0] == 1 and samples[-1] == 12 and set(samples) <= set(range(1, 13))
     path = field.GetFilePathAttr().Get(12).resolvedPath
     grids, _ = pyopenvdb.readAll(path)
     by_name = {g.name: g for g in grids}
@@ -96,13 +98,13 @@ def test_smoke_vdbs_read_back_with_grids_and_transform(simulated):
     assert isinstance(by_name["vel"], pyopenvdb.Vec3SGrid)
     t = by_name["temperature"]
     assert t.gridClass == pyopenvdb.GridClass.FOG_VOLUME
-    assert t.background > 250                              # ambient, not 0 K
+    assert t.background == 0.0 and t["value_offset"] > 250   # K above the ambient, ambient in metadata
     h = t.transform.voxelSize()[0]
     dims = tuple(int(v) for v in t["usdfire:dims"].split("x"))
     temp = np.zeros(dims, np.float32)
     t.copyToArray(temp)
     hottest = np.array(t.transform.indexToWorld(tuple(int(v) for v in np.unravel_index(temp.argmax(), dims))))
-    assert h > 0 and temp.max() > 293.15 + 20       # the flames heated the gas
+    assert h > 0 and temp.max() > 20                # the flames heated the gas (K above ambient)
     assert hottest[1] > 0.0 and abs(hottest[0]) < 0.6 and abs(hottest[2]) < 0.6  # over the ball
     ext = np.asarray(vol.GetExtentAttr().Get(12))
     assert np.all(ext[0] <= [-0.3, 0.0, -0.3]) and np.all(ext[1] >= [0.3, 0.6, 0.3])

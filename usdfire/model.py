@@ -10,8 +10,8 @@ Conventions (everything solver-side):
 
 * lengths in **stage units** (``metersPerUnit`` converts; speeds read from the
   schema in m/s are already converted to stage units per second);
-* time in **seconds** (``timeCodesPerSecond`` converts; :class:`FrameClock`
-  maps frames to both);
+* time in **seconds since the simulation's start** (``timeCodesPerSecond``
+  converts; :class:`FrameClock` maps frames to both);
 * world space: transforms are applied, ``gravity`` points down the stage's
   up axis and has magnitude 9.81 m/s² expressed in stage units/s²;
 * temperature in Kelvin.
@@ -106,7 +106,7 @@ class Ignition:
     points: np.ndarray         #: (K, 3) seeds in world space before projection
     surface_points: np.ndarray  #: (K, 3) closest points on the target's surface
     faces: np.ndarray          #: (K,) triangle index of each projected seed (-1 for volumes)
-    time: float                #: ignition time, seconds
+    time: float                #: ignition time, seconds since the simulation's start
 
 
 @dataclass
@@ -114,7 +114,7 @@ class WindBasis:
     """One wind basis field V_i with its strength b_i(t).
 
     ``speed_times``/``speed_values`` are the time samples of ``fire:wind:speed``
-    (seconds, stage units per second); b_i(t) interpolates them linearly and
+    (seconds since the simulation's start, stage units per second); b_i(t) interpolates them linearly and
     holds the end values outside. Spatial evaluation lives in
     :mod:`usdfire.flames.wind` (``evaluate``), so that the full set of wind
     types is in one module.
@@ -213,22 +213,31 @@ class Settings:
 
 @dataclass
 class FrameClock:
-    """The frames a simulation writes: time codes and the matching seconds."""
+    """The frames a simulation writes: time codes and the matching seconds.
+
+    Solver time is **seconds since the simulation's start**: the first
+    written frame (``origin``, the start time code) is t = 0. Every
+    time-dependent input (ignition times, wind speed samples, turbulence) is
+    read on this clock, so renumbering a shot (frames 1001.. instead of 1..)
+    changes nothing but the time codes the results are written at.
+    """
 
     codes: np.ndarray    #: (T,) time codes, one per written frame
     fps: float           #: timeCodesPerSecond
+    origin: float = 0.0  #: the time code at t = 0 s (the simulation's start)
 
     @classmethod
     def from_range(cls, start: float, end: float, fps: float) -> "FrameClock":
         n = int(np.floor(end - start + 1e-9)) + 1
-        return cls(codes=start + np.arange(max(n, 1), dtype=np.float64), fps=float(fps))
+        return cls(codes=start + np.arange(max(n, 1), dtype=np.float64), fps=float(fps),
+                   origin=float(start))
 
     @property
     def seconds(self) -> np.ndarray:
-        return self.codes / self.fps
+        return (self.codes - self.origin) / self.fps
 
     def to_code(self, seconds: float | np.ndarray) -> np.ndarray:
-        return np.asarray(seconds, dtype=np.float64) * self.fps
+        return np.asarray(seconds, dtype=np.float64) * self.fps + self.origin
 
 
 @dataclass

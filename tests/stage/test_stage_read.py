@@ -80,7 +80,7 @@ def test_ignition_projected_onto_sphere_surface():
     r = np.linalg.norm(ig.surface_points - [0, 3, 0], axis=1)
     assert np.all(np.abs(r - 2.0) < 2.0 * (1 - np.cos(np.pi / 20)))   # within tessellation sag
     assert ig.surface_points[0] == pytest.approx([0, 3, 2], abs=0.1)
-    assert ig.time == pytest.approx(1 / 24)   # unauthored fire:time = simulation start (code 1)
+    assert ig.time == 0.0   # unauthored fire:time = the simulation start = 0 s on its clock
 
 
 def test_units_converted_cm_z_up():
@@ -101,18 +101,18 @@ def test_units_converted_cm_z_up():
     w = inputs.winds[0]
     assert w.direction == pytest.approx([0, 1, 0])
     assert w.frequency == pytest.approx(0.02)              # 2 /m = 0.02 /cm
-    # b_i(t) from time samples, seconds, cm/s; linear in between, held outside
-    assert w.strength(1 / 24) == pytest.approx(100.0)
-    assert w.strength(13 / 24) == pytest.approx(200.0)
+    # b_i(t) from time samples, seconds since the start (code 1), cm/s; linear in between, held outside
+    assert w.strength(0.0) == pytest.approx(100.0)
+    assert w.strength(12 / 24) == pytest.approx(200.0)
     assert w.strength(10.0) == pytest.approx(300.0)
-    v = inputs.wind(np.array([[0.0, 0, 0], [5, 5, 5]]), 13 / 24)
+    v = inputs.wind(np.array([[0.0, 0, 0], [5, 5, 5]]), 12 / 24)
     assert v == pytest.approx(np.array([[0, 200.0, 0], [0, 200.0, 0]]))
 
 
 def test_frame_clock_and_defaults_from_stage(fire_stage):
     inputs = read(fire_stage)
     assert inputs.clock.codes.tolist() == [1, 2, 3, 4, 5]
-    assert inputs.clock.seconds[0] == pytest.approx(1 / 24)
+    assert inputs.clock.seconds.tolist() == [0, 1 / 24, 2 / 24, 3 / 24, 4 / 24]   # since the start
     assert inputs.settings.flames_segments == 8 and inputs.settings.seed == 0
     assert inputs.settings.look.layer_thresholds.tolist() == [16, 8, 4]
 

@@ -145,8 +145,11 @@ def test_vdb_background_value_round_trips(tmp_path):
     t = np.full((5, 4, 3), 293.0, np.float32); t[2, 1, 1] = 1500.0
     write_vdb(tmp_path / "t.vdb", {"temperature": Grid(t, 0.5, np.zeros(3), metadata={"background": 293.0})})
     g = pyopenvdb.read(str(tmp_path / "t.vdb"), "temperature")
-    assert g.background == pytest.approx(293.0) and g.activeVoxelCount() == 1
-    assert np.array_equal(read_vdb(tmp_path / "t.vdb")["temperature"].data, t)
+    # stored as a field over the background value (fog volume, background 0), offset in metadata
+    assert g.background == 0.0 and g.activeVoxelCount() == 1
+    assert g["value_offset"] == pytest.approx(293.0)
+    back = read_vdb(tmp_path / "t.vdb")["temperature"]
+    assert np.array_equal(back.data, t) and back.metadata["background"] == pytest.approx(293.0)
 
 
 def test_vdb_non_finite_and_bad_shape_rejected(tmp_path):

@@ -191,19 +191,21 @@ def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code:
         surf, faces = _closest_on_mesh(fuels[target], world)
     else:
         surf, faces = world.copy(), np.full(len(world), -1, dtype=np.int64)
+    # seconds since the simulation's start (default_time_code), see usdfire.model.FrameClock
     return Ignition(path=str(prim.GetPath()), target=target, points=world, surface_points=surf,
-                    faces=faces, time=t / fps)
+                    faces=faces, time=(t - default_time_code) / fps)
 
 
-def read_wind(prim: Usd.Prim, info: StageInfo, seed: int) -> WindBasis:
-    """A FireWind prim -> :class:`WindBasis` in world space, stage units/s, seconds."""
+def read_wind(prim: Usd.Prim, info: StageInfo, seed: int, origin_code: float = 0.0) -> WindBasis:
+    """A FireWind prim -> :class:`WindBasis` in world space, stage units/s, seconds
+    since the time code ``origin_code`` (the simulation's start)."""
     m = _world_matrix(prim, Usd.TimeCode.Default())
     d = np.asarray(_get(prim, T.WIND_DIRECTION), dtype=np.float64) @ m[:3, :3].T
     d = d / np.linalg.norm(d)
     attr = prim.GetAttribute(T.WIND_SPEED)
     times = attr.GetTimeSamples()
     if times:
-        speed_t = np.asarray(times, dtype=np.float64) / info.time_codes_per_second
+        speed_t = (np.asarray(times, dtype=np.float64) - origin_code) / info.time_codes_per_second
         speed_v = np.asarray([attr.Get(t) for t in times], dtype=np.float64)
     else:
         speed_t, speed_v = np.zeros(1), np.asarray([attr.Get()], dtype=np.float64)
@@ -351,6 +353,7 @@ def read(source: str | Path | Usd.Stage, sim_path: str | None = None) -> SimInpu
     by_path = {f.path: f for f in fuels}
     ignitions = [read_ignition(p, by_path, settings.start_time_code, info.time_codes_per_second)
                  for p in ignition_prims]
-    winds = [read_wind(p, info, settings.seed + i) for i, p in enumerate(wind_prims)]
+    winds = [read_wind(p, info, settings.seed + i, settings.start_time_code)
+             for i, p in enumerate(wind_prims)]
     return SimInputs(stage=info, settings=settings, fuels=fuels, volumes=volumes,
                      ignitions=ignitions, winds=winds)

@@ -7,9 +7,12 @@ array is made C-contiguous float32 before it is copied in.
 What is written, for Houdini, Blender and other OpenVDB readers:
 
 * float grids (``density``, ``temperature``) are fog volumes (``class`` =
-  fog volume) with background ``metadata["background"]``, 0 unless given (our
-  solvers write ``temperature`` as Kelvin above the ambient, background 0, the
-  ambient in the grid's ``ambient_temperature`` metadata);
+  fog volume) with background 0. A grid whose ``Grid.metadata["background"]``
+  is b != 0 is stored as value - b, with b in the grid metadata
+  ``value_offset``: the fluid's ``temperature`` (Kelvin, background the
+  ambient) is stored as Kelvin **above the ambient**, 0 where the air is at
+  ambient, as Houdini's and Blender's fire shaders expect; :func:`read_vdb`
+  adds ``value_offset`` back, so readers of this module get Kelvin;
 * vec3 grids are velocities: class ``unknown``, ``vector_type`` =
   contravariant relative (so a transform of the grid rotates and scales them
   like positions), in stage units per second along the world axes;
@@ -59,6 +62,8 @@ _VECTOR_TYPES = {"invariant": "INVARIANT", "covariant": "COVARIANT",
 #: a voxel within this fraction of the grid's largest |value - background| is stored
 #: as background (inactive): float32 noise of a solver, not data
 SPARSE_TOLERANCE = 1e-6
+#: grid metadata: the value a float grid was stored relative to (added back on reading)
+VALUE_OFFSET = "value_offset"
 
 
 def creator() -> str:
@@ -71,12 +76,13 @@ def creator() -> str:
 def _to_vdb_grid(name: str, grid: Grid, half: bool = False):
     vdb = _require()
     data = np.asarray(grid.data)
-    background = float(grid.metadata.get("background") or 0.0)
+    offset = float(grid.metadata.get("background") or 0.0)
+    background = 0.0
     if data.ndim == 3:
-        out = vdb.FloatGrid(background)
+        out = vdb.FloatGrid(0.0)
     elif data.ndim == 4 and data.shape[3] == 3:
         out = vdb.Vec3SGrid()
-        background = 0.0
+        offset = 0.0
     else:
         raise ValueError(f"grid {name!r}: expected (nx, ny, nz) or (nx, ny, nz, 3), got {data.shape}")
     if not np.all(np.isfinite(data)):
@@ -84,6 +90,8 @@ def _to_vdb_grid(name: str, grid: Grid, half: bool = False):
     if not grid.voxel_size > 0:
         raise ValueError(f"grid {name!r}: voxel_size must be > 0, got {grid.voxel_size}")
     arr = np.ascontiguousarray(data, dtype=np.float32)
+    if offset:
+        arr = np.ascontiguousarray(arr - np.float32(offset))   # a field over the background value
     excess = float(np.abs(arr - background).max(initial=0.0))
     tol = SPARSE_TOLERANCE * excess
     out.copyFromArray(arr, (0, 0, 0), (tol, tol, tol) if data.ndim == 4 else tol)
@@ -105,6 +113,8 @@ def _to_vdb_grid(name: str, grid: Grid, half: bool = False):
     for key, value in grid.metadata.items():
         if key not in ("background", "vector_type"):
             out[key] = value
+    if offset:
+        out[VALUE_OFFSET] = offset
     # the dense shape, so a grid whose border voxels are background reads back whole
     out["usdfire:dims"] = "x".join(str(int(n)) for n in data.shape[:3])
     return out
@@ -142,12 +152,18 @@ def _from_vdb_grid(g) -> Grid:
     vec = g.valueTypeName.startswith("vec3")
     data = np.zeros(shape + ((3,) if vec else ()), dtype=np.float32)
     g.copyToArray(data, ijk=tuple(int(c) for c in lo))
+    offset = float(g[VALUE_OFFSET]) if VALUE_OFFSET in g.metadata else 0.0
+    if offset:
+        data += np.float32(offset)
     voxel = g.transform.voxelSize()
     if not np.allclose(voxel, voxel[0]):
         raise ValueError(f"grid {g.name!r}: non-uniform voxel size {voxel} is not supported")
     origin = np.array(g.transform.indexToWorld(tuple(int(c) for c in lo)), dtype=np.float64)
     cls = {"fog volume": "fog", "level set": "level_set"}.get(str(g.gridClass), "unknown")
     meta = {k: v for k, v in g.metadata.items() if not k.startswith("usdfire:") and k not in _VDB_BUILTIN_META}
+    if offset:
+        meta.pop(VALUE_OFFSET, None)
+        meta["background"] = offset
     return Grid(data=data, voxel_size=float(voxel[0]), origin=origin, grid_class=cls, metadata=meta)
 
 
