@@ -12,15 +12,20 @@ from pathlib import Path
 import numpy as np
 
 
-def frame_path(pattern: str, frame: int) -> str:
-    """Replace the run of ``#`` in ``pattern`` by the zero-padded frame number
-    (``out/f.####.png`` → ``out/f.0012.png``); no ``#``: insert ``.NNNN`` before
-    the extension."""
+def frame_path(pattern: str, frame: float, decimals: int | None = None) -> str:
+    """Replace the run of ``#`` in ``pattern`` by the frame number, padded to the
+    run's length (``out/f.####.png`` → ``out/f.0012.png``); no ``#``: insert
+    ``.NNNN`` before the extension. Fractional frames keep their decimals
+    (``decimals``, default the fewest that write ``frame`` exactly): the rule of
+    :mod:`usdfire.frames` (``f.1000.5.png``)."""
+    from usdfire.frames import format_frame, frame_decimals
+
+    d = frame_decimals([frame]) if decimals is None else decimals
     m = re.search(r"#+", pattern)
     if m:
-        return pattern[:m.start()] + f"{frame:0{len(m.group())}d}" + pattern[m.end():]
+        return pattern[:m.start()] + format_frame(frame, d, len(m.group())) + pattern[m.end():]
     p = Path(pattern)
-    return str(p.with_name(f"{p.stem}.{frame:04d}{p.suffix}"))
+    return str(p.with_name(f"{p.stem}.{format_frame(frame, d)}{p.suffix}"))
 
 
 def pick_variant(variant: str | None, force_scalar: bool) -> str:
@@ -45,10 +50,15 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
                 variant: str | None = None) -> int:
     """Render frames ``A..B`` (inclusive time codes; None = the stage's range) of
     ``stage_path`` to ``output`` (PNG or EXR by extension, ``####`` = frame).
-    Returns 0 on success, 2 on bad input (message on stderr)."""
+    Returns 0 on success, 1 on bad input (message on stderr; exit codes:
+    :mod:`usdfire.exitcodes`, the command line's own errors are 2)."""
     try:
         import usdfire  # noqa: F401
         v = pick_variant(variant, force_scalar)
+    except ValueError as e:          # a --variant the command line should not have asked for
+        print(f"usdfire render: {e}", file=sys.stderr)
+        return 2
+    try:
         import mitsuba as mi
         mi.set_variant(v)
         from pxr import Usd
@@ -67,22 +77,25 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         if stage is None:
             raise ValueError(f"{stage_path}: USD could not open the stage")
         if frames is None:
-            frames = (int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()))
+            frames = (stage.GetStartTimeCode(), stage.GetEndTimeCode())
         a, b = frames
         if b < a:
-            raise ValueError(f"--frames {a}:{b}: end before start")
+            raise ValueError(f"--frames {a:g}:{b:g}: end before start")
         if not str(output).lower().endswith((".png", ".exr")):
             raise ValueError(f"{output}: output must end in .png or .exr")
-        for fr in tqdm(range(a, b + 1), desc="render", unit="frame"):
-            img = render_frame(stage, float(fr), (w, h), spp=spp, camera=camera, seed=fr,
+        from usdfire.frames import frame_codes, frame_decimals
+        codes = frame_codes(float(a), float(b))
+        decimals = frame_decimals(codes)
+        for fr in tqdm(codes, desc="render", unit="frame"):
+            img = render_frame(stage, float(fr), (w, h), spp=spp, camera=camera, seed=int(np.floor(fr)),
                                volumes=volumes_at(stage, float(fr)))
-            out = frame_path(output, fr)
+            out = frame_path(output, fr, decimals)
             Path(out).parent.mkdir(parents=True, exist_ok=True)
             save_image(img, out)
         return 0
     except ValueError as e:
         print(f"usdfire render: {e}", file=sys.stderr)
-        return 2
+        return 1
 
 
 def contact_sheet(pngs: list[str], out_png: str, columns: int = 4, thumb_width: int = 240) -> str:

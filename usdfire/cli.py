@@ -1,7 +1,9 @@
 """``usdfire`` command line: check / info / simulate / render / plugin-path.
 
 Thin ``main() -> int`` over library code. Bad input exits 1 with one line per
-problem naming the prim and attribute; nothing is written on failure.
+problem naming the prim and attribute; nothing is written on failure. Exit
+codes: :mod:`usdfire.exitcodes` (0 ok, 1 the input has errors, 2 usage, 3 the
+run failed, 4 the output is busy, 130 interrupted).
 """
 from __future__ import annotations
 
@@ -77,44 +79,86 @@ def cmd_info(args) -> int:
     return 0
 
 
+def default_output(stage: str) -> str:
+    """``<stage>_fire.usd`` next to the stage: a binary (crate) layer; ``-o x.usda`` gives text."""
+    return str(Path(stage).with_name(Path(stage).stem + "_fire.usd"))
+
+
 def cmd_simulate(args) -> int:
+    from usdfire import exitcodes as X
     from usdfire.sim import simulate_to_layer
+    from usdfire.stage.layers import OutputBusy
     from usdfire.stage.validate import StageError
 
-    output = args.output or str(Path(args.stage).with_name(Path(args.stage).stem + "_fire.usda"))
+    output = args.output or default_output(args.stage)
     try:
-        path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet)
+        path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet,
+                                         half=args.half)
     except StageError as exc:
         _print_problems(exc.problems)
         print(f"usdfire simulate: {args.stage} not simulated; nothing written", file=sys.stderr)
-        return 1
+        return X.STAGE_ERRORS
+    except OutputBusy as exc:
+        print(f"usdfire simulate: {exc}; nothing written", file=sys.stderr)
+        return X.OUTPUT_BUSY
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         print("usdfire simulate: failed; nothing written", file=sys.stderr)
-        return 1
+        return X.STAGE_ERRORS
+    except (OSError, RuntimeError) as exc:
+        print(f"usdfire simulate: failed: {exc}; nothing written", file=sys.stderr)
+        return X.FAILED
     for line in report.lines():
         print(line)
     print(f"wrote {path}")
-    return 0
+    return X.OK
 
 
 def _parse_frames(text: str | None):
+    """``--frames``: A:B, A-B or A (time codes, fractional allowed); argparse's usage error otherwise."""
+    from usdfire.frames import parse_frame_range
+
     if not text:
         return None
-    a, _, b = text.partition(":")
-    return int(a), int(b or a)
+    try:
+        return parse_frame_range(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _parse_resolution(text: str):
-    w, _, h = text.lower().partition("x")
-    return int(w), int(h)
+    """``--resolution``: WxH, two positive integers (``960x540``)."""
+    w, sep, h = str(text).strip().lower().partition("x")
+    try:
+        if not sep:
+            raise ValueError
+        w, h = int(w), int(h)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WxH: expected two integers such as 960x540") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: width and height must be >= 1")
+    return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
 
 
 def cmd_render(args) -> int:
     from render.cli import render_main
 
-    return render_main(args.stage, args.output, _parse_frames(args.frames), args.spp,
-                       _parse_resolution(args.resolution), args.camera,
+    if not str(args.output).lower().endswith((".png", ".exr")):
+        print(f"usdfire render: error: argument -o/--output: {args.output!r} must end in .png or .exr",
+              file=sys.stderr)
+        from usdfire import exitcodes as X
+        return X.USAGE
+    return render_main(args.stage, args.output, args.frames, args.spp, args.resolution, args.camera,
                        force_scalar=args.force_scalar, variant=args.variant)
 
 
@@ -126,7 +170,12 @@ def cmd_plugin_path(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="usdfire", description="Fire simulation for USD stages.")
+    import usdfire
+
+    ap = argparse.ArgumentParser(prog="usdfire", description="Fire simulation for USD stages.",
+                                 epilog="exit codes: 0 ok, 1 the input has errors, 2 usage, 3 the run "
+                                        "failed, 4 the output is busy (another run), 130 interrupted")
+    ap.add_argument("--version", action="version", version=f"usdfire {usdfire.__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("check", help="validate a stage's fire setup (exit 1 on errors)")
@@ -141,17 +190,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="simulate and write an output layer over the stage")
     p.add_argument("stage")
-    p.add_argument("-o", "--output", help="output layer (default: <stage>_fire.usda)")
+    p.add_argument("-o", "--output", help="output layer: .usd/.usdc binary, .usda text "
+                                          "(default: <stage>_fire.usd)")
     p.add_argument("--sim")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--half", action="store_true", help="store float VDB grids as 16-bit halves")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("render", help="render a (simulated) stage with Mitsuba 3")
     p.add_argument("stage")
     p.add_argument("-o", "--output", default="out/frame.####.png", help="image pattern, #### = frame")
-    p.add_argument("--frames", help="A:B time codes (default: the stage's range)")
-    p.add_argument("--spp", type=int, default=16)
-    p.add_argument("--resolution", default="640x360", help="WxH")
+    p.add_argument("--frames", type=_parse_frames,
+                   help="A:B, A-B or A: time codes, fractional allowed (default: the stage's range)")
+    p.add_argument("--spp", type=_positive_int, default=16)
+    p.add_argument("--resolution", type=_parse_resolution, default="640x360", help="WxH")
     p.add_argument("--camera", help="UsdGeom.Camera prim path (default: the first camera)")
     p.add_argument("--variant", help="Mitsuba variant (default: llvm_ad_rgb or cuda_ad_rgb)")
     p.add_argument("--force-scalar", action="store_true", help="allow scalar_* variants (very slow)")
@@ -163,8 +215,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    from usdfire import exitcodes as X
+
+    args = build_parser().parse_args(argv)        # usage errors: exit 2 (SystemExit)
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        print("usdfire: interrupted; nothing written", file=sys.stderr)
+        return X.INTERRUPTED
 
 
 if __name__ == "__main__":

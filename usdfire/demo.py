@@ -2,7 +2,7 @@
 
     python -m usdfire.demo examples/sphere [--frames 12:96:12] [--resolution 480x270] [--spp 16]
 
-Writes ``out/<example>/fire.usda`` (+ ``fire_vdb/``), one PNG per rendered
+Writes ``out/<example>/fire.usd`` (+ its ``fire_vdb.<run>/``), one PNG per rendered
 frame and ``contact_sheet.png``. Never writes inside ``examples/``.
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     scene = example / "scene.usda"
     out_dir = Path(args.out) / example.name
     out_dir.mkdir(parents=True, exist_ok=True)
-    layer = out_dir / "fire.usda"
+    layer = out_dir / "fire.usd"
 
     print(f"== usdfire check {scene}")
     if cli.main(["check", str(scene)]) != 0:

@@ -27,7 +27,7 @@ def test_render_main_writes_png_and_exr_and_refuses_scalar(tmp_path, capsys):
                        variant="scalar_rgb") == 2
     assert "scalar" in capsys.readouterr().err
     assert render_main(str(tmp_path / "missing.usda"), str(tmp_path / "x.png"), None, 2,
-                       (8, 8), None) == 2
+                       (8, 8), None) == 1          # an input error, not a usage error (2)
     sheet = contact_sheet([str(tmp_path / "o/f.0001.png")] * 3, str(tmp_path / "sheet.png"),
                           columns=2, thumb_width=24)
     from render.frame import load_png
