@@ -76,6 +76,27 @@ def normalise(row: dict, module: str, proc_peak_mb: float | None, backend: str) 
     return out
 
 
+def exit_status(rows: list[dict]) -> int:
+    """0 when every row of ours ran; 1 otherwise.
+
+    Ours: every row of a ``bench_*`` module and every ``tool = usdfire`` row.
+    A peer tool's row (``tool`` another name, or a whole ``peers_*`` module the
+    budget left out) that was *skipped for time* (notes ``skipped: ...``) is
+    reported in the table's "Failed or skipped" section but does not fail the
+    run; a peer row that failed for another reason (a crash) still does.
+    """
+    for r in rows:
+        if r.get("status") == "ok":
+            continue
+        peer = r.get("tool", "usdfire") != "usdfire" or (
+            str(r.get("module", "")).startswith("bench.peers_") and "tool" not in r
+            and str(r.get("kernel", "")).startswith("peers_"))
+        if peer and str(r.get("notes", "")).startswith("skipped:"):
+            continue
+        return 1
+    return 0
+
+
 # --------------------------------------------------------------------------- worker side
 def worker(module: str, quick: bool, rows_path: str) -> int:
     """Run one module's ``run(quick)`` in this (sub)process and write its rows as JSON."""
@@ -230,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     md = report.write_all(result, out)
     print(md)
     print(f"[bench] wrote {out / 'results.json'} and {out / 'results.md'} in {result['wall_s']:.0f}s")
-    return 0 if all(r.get("status") == "ok" for r in rows) else 1
+    return exit_status(rows)
 
 
 if __name__ == "__main__":

@@ -282,12 +282,15 @@ class OutputSink(Protocol):
     def curves(self, path: str, time: float, points: np.ndarray, counts: np.ndarray, *,
                wrap: str = "nonperiodic", widths: np.ndarray | None = None,
                uniform_primvars: dict[str, np.ndarray] | None = None) -> None:
-        """One time sample of a linear BasisCurves (points (P,3), counts (C,))."""
+        """One time sample of a linear BasisCurves (points (P,3), counts (C,); ``widths``
+        (P,) per vertex or a scalar: one constant width, stage units)."""
 
     def points(self, path: str, time: float, points: np.ndarray, *,
                widths: np.ndarray | None = None,
-               primvars: dict[str, np.ndarray] | None = None) -> None:
-        """One time sample of a Points prim (vertex-interpolated primvars)."""
+               primvars: dict[str, np.ndarray] | None = None,
+               ids: np.ndarray | None = None, velocities: np.ndarray | None = None) -> None:
+        """One time sample of a Points prim (vertex-interpolated primvars; ``ids``
+        (N,) int64 unique per particle across frames, ``velocities`` (N, 3) stage units/s)."""
 
     def vertex_primvar(self, mesh_path: str, name: str, values: np.ndarray,
                        time: float | None = None) -> None:
@@ -337,9 +340,9 @@ class MemorySink:
                                              wrap=wrap, widths=widths,
                                              uniform_primvars=uniform_primvars or {}))
 
-    def points(self, path, time, points, *, widths=None, primvars=None):
+    def points(self, path, time, points, *, widths=None, primvars=None, ids=None, velocities=None):
         self._add("points", path, time, dict(points=np.asarray(points), widths=widths,
-                                             primvars=primvars or {}))
+                                             primvars=primvars or {}, ids=ids, velocities=velocities))
 
     def vertex_primvar(self, mesh_path, name, values, time=None):
         self._add("primvar", f"{mesh_path}.{name}", time, dict(values=np.asarray(values)))

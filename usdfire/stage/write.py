@@ -19,7 +19,8 @@ What a viewer (usdview / Hydra, Houdini, Blender) is given:
   flames and particles take the mean of the look's layer colours
   (``fire:look:layerColors``, clipped to [0, 1]), fronts a distinct cyan;
 * fronts (surface and voxel) have purpose ``guide``: viewers show them,
-  final renders skip them; their widths (stage units) come from the caller;
+  final renders skip them; their widths (stage units) come from the caller
+  (a scalar ``widths`` is one constant width, authored once);
 * an empty frame's extent is USD's empty box (what ``ComputeExtent`` gives for
   no points), never a box at the origin;
 * :meth:`UsdSink.hide` authors ``visibility = invisible`` on an ``over`` of a
@@ -208,12 +209,12 @@ class UsdSink:
         c32 = counts.astype(np.int32)
         self._set(curves.CreateCurveVertexCountsAttr(), Vt.IntArray.FromNumpy(c32), t, c32)
         if widths is not None:
-            widths = np.broadcast_to(np.asarray(widths, dtype=np.float32), (len(points),)) \
-                if np.ndim(widths) == 0 else np.asarray(widths, dtype=np.float32)
-            w = np.ascontiguousarray(widths)
-            self._set(curves.CreateWidthsAttr(), Vt.FloatArray.FromNumpy(w), t, w)
-            if curves.GetWidthsInterpolation() != UsdGeom.Tokens.vertex:
-                curves.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+            # a scalar: one constant width for every curve (e.g. fronts); an array: per vertex
+            interp = UsdGeom.Tokens.constant if np.ndim(widths) == 0 else UsdGeom.Tokens.vertex
+            widths = np.ascontiguousarray(np.asarray(widths, dtype=np.float32).reshape(-1))
+            self._set(curves.CreateWidthsAttr(), Vt.FloatArray.FromNumpy(widths), t, widths)
+            if curves.GetWidthsInterpolation() != interp:
+                curves.SetWidthsInterpolation(interp)
         ext = _extent(points, 0.5 * widths if widths is not None else 0.0)
         self._set(curves.CreateExtentAttr(), ext, t, np.asarray(ext))
         api = UsdGeom.PrimvarsAPI(curves)

@@ -3,7 +3,8 @@
 :func:`simulate` runs every surface fuel of ``inputs.fuels`` from its ignitions
 over ``inputs.clock`` and writes, per ../shared/design/SCHEMA.md:
 
-* ``sink.curves(f"Fronts/{fuel.name}", time_code, points, counts, wrap="periodic")``
+* ``sink.curves(f"Fronts/{fuel.name}", time_code, points, counts, wrap="periodic",
+  widths=front_width(fuel))`` (one constant width, stage units)
   once per frame: every closed boundary polyline of the burning region;
 * ``sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)`` once at the end:
   the arrival time of every mesh vertex in time codes (+inf = never reached).
@@ -121,6 +122,19 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
     return result
 
 
+#: width of a drawn front, as a fraction of its mesh's bounding-box diagonal
+FRONT_WIDTH_OF_DIAGONAL = 0.004
+
+
+def front_width(fuel) -> float:
+    """Width (stage units) of a fuel's front curves in a viewer: 0.4 % of the mesh's
+    bounding-box diagonal (world space), so a metre-sized mesh in cm and in m shows
+    the same line; > 0 for any mesh with extent."""
+    pts = np.asarray(fuel.points, dtype=np.float64).reshape(-1, 3)
+    diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.0
+    return FRONT_WIDTH_OF_DIAGONAL * diag if diag > 0 else 1e-3
+
+
 def simulate(inputs: SimInputs, sink: OutputSink) -> dict[str, SurfaceResult]:
     """Run every surface fuel; write fronts per frame and ignition times. Keyed by fuel path."""
     speed = SpeedModel.from_inputs(inputs)
@@ -128,8 +142,10 @@ def simulate(inputs: SimInputs, sink: OutputSink) -> dict[str, SurfaceResult]:
     out = {}
     for fuel in inputs.fuels:
         res = simulate_fuel(fuel, inputs.ignitions_of(fuel.path), speed, clock.seconds, clock.codes)
+        width = front_width(fuel)
         for fr in res.fronts:
-            sink.curves(f"Fronts/{fuel.name}", fr.time_code, fr.points, fr.counts, wrap="periodic")
+            sink.curves(f"Fronts/{fuel.name}", fr.time_code, fr.points, fr.counts, wrap="periodic",
+                        widths=width)
         codes = np.where(np.isfinite(res.arrival_time), clock.to_code(res.arrival_time), np.inf)
         sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)
         out[fuel.path] = res

@@ -32,13 +32,15 @@ class Particles:
     age: np.ndarray = field(default_factory=lambda: np.zeros(0))         #: s
     life: np.ndarray = field(default_factory=lambda: np.zeros(0))        #: s
     t0: np.ndarray = field(default_factory=lambda: np.zeros(0))          #: K at birth
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  #: unique per particle, in birth order
+    next_id: int = 0                                                     #: the id the next particle gets
 
     def __len__(self) -> int:
         return int(self.age.shape[0])
 
     def keep(self, m: np.ndarray) -> None:
-        self.pos, self.vel, self.age, self.life, self.t0 = (
-            self.pos[m], self.vel[m], self.age[m], self.life[m], self.t0[m])
+        self.pos, self.vel, self.age, self.life, self.t0, self.ids = (
+            self.pos[m], self.vel[m], self.age[m], self.life[m], self.t0[m], self.ids[m])
 
     def temperature(self, t_amb: float) -> np.ndarray:
         return t_amb + (self.t0 - t_amb) * np.exp(-3.0 * self.age / np.maximum(self.life, 1e-9))
@@ -98,6 +100,8 @@ def emit(p: Particles, rng: np.random.Generator, x: np.ndarray, normal: np.ndarr
     p.age = np.concatenate([p.age, np.zeros(m)])
     p.life = np.concatenate([p.life, life])
     p.t0 = np.concatenate([p.t0, np.full(m, t_flame)])
+    p.ids = np.concatenate([p.ids, np.arange(p.next_id, p.next_id + m, dtype=np.int64)])
+    p.next_id += m
     if len(p) > max_count:                       # drop the oldest
         p.keep(np.argsort(p.age)[:max_count])
     return m

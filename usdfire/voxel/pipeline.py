@@ -279,4 +279,5 @@ def _write_frame(sink: OutputSink, code: float, dom: VoxelDomain, front: fr.Fron
     life_left = np.clip(1.0 - parts.age / np.maximum(parts.life, 1e-9), 0.0, 1.0)
     sink.points("Particles", code, parts.pos.copy(), widths=(1.0 + life_left) * h,
                 primvars={"fire:age": parts.age.copy(),
-                          "fire:temperature": parts.temperature(prm.t_ambient)})
+                          "fire:temperature": parts.temperature(prm.t_ambient)},
+                ids=parts.ids.copy(), velocities=parts.vel.copy())
