@@ -91,10 +91,16 @@ def build_studio_scene(root: Path, fps: float = 24.0, frames_per_second: float |
     # the fire setup, layered over the asset
     layer = Sdf.Layer.CreateNew(str(root / "scene.usda"))
     layer.subLayerPaths.append("./asset.usda")
-    layer.timeCodesPerSecond = fps              # stage metadata: the root layer's counts
-    if frames_per_second is not None:
-        layer.framesPerSecond = frames_per_second
     stage = Usd.Stage.Open(layer)
+    # stage metadata counts only on the root layer: the setup layer repeats the asset's
+    UsdGeom.SetStageUpAxis(stage, "Z")
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage.SetTimeCodesPerSecond(fps)
+    if frames_per_second is not None:
+        stage.SetFramesPerSecond(frames_per_second)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(N_FRAMES)
+    stage.SetDefaultPrim(stage.GetPrimAtPath("/World"))
     apply_fuel(stage.GetPrimAtPath("/World/Ball/geo/Render"), burn_duration=2.0)
     apply_fuel(stage.GetPrimAtPath("/World/Wood"), burn_duration=1.0)
     apply_fuel(stage.GetPrimAtPath("/World/Metal"), combustible=False)
