@@ -313,3 +313,25 @@ def test_half_floats(tmp_path):
     a = np.zeros_like(d)
     g.copyToArray(a)
     assert np.allclose(a, d, rtol=1e-3, atol=1e-3)
+
+
+def test_velocity_grids_one_convention_written_and_read(tmp_path):
+    """A vel grid as usdfire writes it (stage units/s) read back as a wind field at
+    speed 1 m/s gives the same wind, in a centimetre stage too."""
+    from usd_helpers import make_grid_mesh, new_stage
+    from usdfire.stage.author import add_wind
+    from usdfire.stage.read import read
+
+    vel = np.zeros((4, 4, 4, 3), np.float32)
+    vel[..., 0] = 150.0                                    # 150 cm/s = 1.5 m/s along +x
+    write_vdb(tmp_path / "wind.vdb", {"vel": Grid(vel, 10.0, np.zeros(3))})
+    stage = new_stage(tmp_path / "s.usda", meters_per_unit=0.01)
+    mesh = make_grid_mesh(stage, "/World/Plane", size=30.0)
+    apply_fuel(mesh.GetPrim())
+    add_ignition(stage, "/World/Fire/Ign", target="/World/Plane", points=[(15, 0, 15)])
+    add_wind(stage, "/World/Fire/Draft", type="field", file="./wind.vdb", field_name="vel", speed=1.0)
+    add_simulation(stage, "/World/Fire")
+    stage.GetRootLayer().Save()
+    inputs = read(str(tmp_path / "s.usda"))
+    w = inputs.wind(np.array([[15.0, 15.0, 15.0]]), 0.0)
+    assert w == pytest.approx(np.array([[150.0, 0.0, 0.0]]), rel=1e-5)

@@ -13,9 +13,9 @@ units/s). Types:
 * ``radial``     unit vectors away from the origin;
 * ``turbulence`` curl of a random Fourier vector potential: divergence-free
   exactly, smooth (C^inf), travelling in time; RMS speed 1 (space average);
-* ``field``      trilinear sample of a vec3 grid (values in m/s as stored in
-  the VDB, so at ``speed = 1`` m/s the result is the grid's wind in stage
-  units/s), zero outside the grid.
+* ``field``      trilinear sample of a vec3 grid (stored in stage units/s,
+  read scaled by metersPerUnit, so at ``speed = 1`` m/s the result is the
+  grid's wind as stored), zero outside the grid.
 """
 from __future__ import annotations
 

@@ -222,7 +222,9 @@ def read_wind(prim: Usd.Prim, info: StageInfo, seed: int, origin_code: float = 0
         if name not in grids or grids[name].data.ndim != 4:
             raise StageError([Problem(str(prim.GetPath()), T.WIND_FIELD_NAME,
                                       f"no vec3 grid {name!r} in {file_path} (has {sorted(grids)})")])
-        grid = grids[name].data   # m/s as stored; b_i(t) (speed, converted) scales it
+        # stored in stage units/s (the schema's convention, that of usdfire's own vel grids);
+        # wind = grid * speed / (1 m/s) = (grid * mpu) * b_i(t), b_i in stage units/s
+        grid = grids[name].data * np.float32(mpu)
         grid_m = grids[name].index_to_world
     return WindBasis(path=str(prim.GetPath()), type=kind, origin=m[:3, 3].copy(), direction=d,
                      speed_times=speed_t, speed_values=speed_v / mpu,
