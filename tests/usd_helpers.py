@@ -47,3 +47,15 @@ def add_trimesh(stage, path, tm, translate=(0.0, 0.0, 0.0)):
     mesh.CreateFaceVertexIndicesAttr(tm.faces.reshape(-1).tolist())
     mesh.AddTranslateOp().Set(Gf.Vec3d(*map(float, translate)))
     return mesh
+
+
+def add_vdb_volume(stage, path, vdb_file, field="density"):
+    """A UsdVol.Volume at ``path`` whose field ``field`` reads grid ``field`` of ``vdb_file``."""
+    from pxr import Sdf, UsdVol
+
+    vol = UsdVol.Volume.Define(stage, path)
+    f = UsdVol.OpenVDBAsset.Define(stage, f"{path}/{field}")
+    f.CreateFilePathAttr(Sdf.AssetPath(vdb_file))
+    f.CreateFieldNameAttr(field)
+    vol.CreateFieldRelationship(field, f.GetPath())
+    return vol

@@ -25,9 +25,9 @@ import usdfire  # noqa: F401
 
 import numpy as np
 import pytest
-from pxr import Sdf, UsdVol
+from pxr import Sdf
 
-from usd_helpers import new_stage
+from usd_helpers import add_vdb_volume, new_stage
 from usdfire import exitcodes
 from usdfire.model import Grid
 from usdfire.stage.author import add_ignition, add_simulation, apply_fuel
@@ -48,11 +48,7 @@ def _scene(root: Path) -> Path:
     d = np.zeros((8, 8, 8), np.float32)
     d[2:6, 2:6, 2:6] = 1.0
     write_vdb(root / "log.vdb", {"density": Grid(d, 0.05, np.zeros(3))})
-    vol = UsdVol.Volume.Define(stage, "/World/Log")
-    f = UsdVol.OpenVDBAsset.Define(stage, "/World/Log/density")
-    f.CreateFilePathAttr(Sdf.AssetPath("./log.vdb"))
-    f.CreateFieldNameAttr("density")
-    vol.CreateFieldRelationship("density", f.GetPath())
+    vol = add_vdb_volume(stage, "/World/Log", "./log.vdb")
     apply_fuel(vol.GetPrim(), burn_duration=0.5)
     add_ignition(stage, "/World/Ign", target="/World/Log", points=[(0.3, 0.2, 0.2)])
     add_simulation(stage, "/World/Fire", spread_speed=0.3, end_time=3, flames_enabled=False)

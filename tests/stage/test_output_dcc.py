@@ -23,6 +23,7 @@ import pytest
 import trimesh
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol
 
+from usd_helpers import add_vdb_volume
 from usdfire.model import Grid, Look
 from usdfire.stage.author import add_ignition, add_simulation, apply_fuel
 from usdfire.stage.vdb import read_vdb, write_vdb
@@ -38,13 +39,15 @@ def _sha(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def _volume(stage, path, vdb_file):
-    vol = UsdVol.Volume.Define(stage, path)
-    f = UsdVol.OpenVDBAsset.Define(stage, f"{path}/density")
-    f.CreateFilePathAttr(Sdf.AssetPath(vdb_file))
-    f.CreateFieldNameAttr("density")
-    vol.CreateFieldRelationship("density", f.GetPath())
-    return vol
+def _stage_metadata(stage, fps, frames_per_second):
+    """cm, Z up, frames 1..N_FRAMES (stage metadata counts only on a stage's root layer)."""
+    UsdGeom.SetStageUpAxis(stage, "Z")
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage.SetTimeCodesPerSecond(fps)
+    if frames_per_second is not None:
+        stage.SetFramesPerSecond(frames_per_second)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(N_FRAMES)
 
 
 def build_studio_scene(root: Path, fps: float = 24.0, frames_per_second: float | None = 30.0) -> Path:
@@ -73,33 +76,20 @@ def build_studio_scene(root: Path, fps: float = 24.0, frames_per_second: float |
     write_vdb(root / "metal.vdb", {"density": Grid(bar, h, np.array([60.0, -30.0, 0.0]))})
     # the asset: cm, Z up, the prop referenced in, the two volumes
     asset = Usd.Stage.CreateNew(str(root / "asset.usda"))
-    UsdGeom.SetStageUpAxis(asset, "Z")
-    UsdGeom.SetStageMetersPerUnit(asset, 0.01)
-    asset.SetTimeCodesPerSecond(fps)
-    if frames_per_second is not None:
-        asset.SetFramesPerSecond(frames_per_second)
-    asset.SetStartTimeCode(1)
-    asset.SetEndTimeCode(N_FRAMES)
+    _stage_metadata(asset, fps, frames_per_second)
     world = UsdGeom.Xform.Define(asset, "/World")
     asset.SetDefaultPrim(world.GetPrim())
     ball = UsdGeom.Xform.Define(asset, "/World/Ball")
     ball.GetPrim().GetReferences().AddReference("./prop.usda")
     ball.AddTranslateOp().Set(Gf.Vec3d(0, 0, 30))
-    _volume(asset, "/World/Wood", "./wood.vdb")
-    _volume(asset, "/World/Metal", "./metal.vdb")
+    add_vdb_volume(asset, "/World/Wood", "./wood.vdb")
+    add_vdb_volume(asset, "/World/Metal", "./metal.vdb")
     asset.GetRootLayer().Save()
     # the fire setup, layered over the asset
     layer = Sdf.Layer.CreateNew(str(root / "scene.usda"))
     layer.subLayerPaths.append("./asset.usda")
     stage = Usd.Stage.Open(layer)
-    # stage metadata counts only on the root layer: the setup layer repeats the asset's
-    UsdGeom.SetStageUpAxis(stage, "Z")
-    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
-    stage.SetTimeCodesPerSecond(fps)
-    if frames_per_second is not None:
-        stage.SetFramesPerSecond(frames_per_second)
-    stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(N_FRAMES)
+    _stage_metadata(stage, fps, frames_per_second)      # the setup layer repeats the asset's
     stage.SetDefaultPrim(stage.GetPrimAtPath("/World"))
     apply_fuel(stage.GetPrimAtPath("/World/Ball/geo/Render"), burn_duration=2.0)
     apply_fuel(stage.GetPrimAtPath("/World/Wood"), burn_duration=1.0)
