@@ -58,7 +58,8 @@ def describe(inputs) -> list[str]:
         lines.append(f"volume fuel {v.path}: grid {v.density.shape}, voxel {v.voxel_size.round(4).tolist()}, "
                      f"isovalue {v.isovalue:g}, {'combustible' if v.combustible else 'NON-combustible'}")
     for ig in inputs.ignitions:
-        lines.append(f"ignition {ig.path} -> {ig.target}: {len(ig.points)} seed(s) at t={ig.time:g} s, "
+        lines.append(f"ignition {ig.path} -> {ig.target}: {len(ig.points)} seed(s) "
+                     f"at t={ig.time:g} s after the start, "
                      f"projected {ig.surface_points.round(3).tolist()}")
     for w in inputs.winds:
         lines.append(f"wind {w.path}: {w.type} dir={w.direction.round(3).tolist()} "

@@ -289,8 +289,9 @@ class OutputSink(Protocol):
                widths: np.ndarray | None = None,
                primvars: dict[str, np.ndarray] | None = None,
                ids: np.ndarray | None = None, velocities: np.ndarray | None = None) -> None:
-        """One time sample of a Points prim (vertex-interpolated primvars; ``ids``
-        (N,) int64 unique per particle across frames, ``velocities`` (N, 3) stage units/s)."""
+        """One time sample of a Points prim (vertex-interpolated primvars; ``widths`` (N,)
+        or a scalar: one constant width; ``ids`` (N,) int64 unique per particle across
+        frames, ``velocities`` (N, 3) stage units/s)."""
 
     def vertex_primvar(self, mesh_path: str, name: str, values: np.ndarray,
                        time: float | None = None) -> None:

@@ -185,19 +185,22 @@ def test_two_runs_onto_one_output_one_wins_the_other_is_refused(previous, tmp_pa
     assert sorted(p.name for p in (root / "out").iterdir()) == sorted([folder, "fire.usd"])
 
 
-def test_stale_folder_holding_an_input_is_never_removed(fire_stage, tmp_path):
+def test_only_this_outputs_stale_folders_are_removed_never_one_holding_an_input(fire_stage, tmp_path):
     out_dir = tmp_path
     kept = out_dir / "fire_vdb.20200101T000000-1-abcd"
     kept.mkdir()
-    (kept / RUN_MARKER).write_text("old run")
+    (kept / RUN_MARKER).write_text("usdfire 0.1.0 run 1 for fire.usda\n")
     write_vdb(kept / "wind.vdb", {"vel": Grid(np.zeros((2, 2, 2, 3), np.float32), 1.0, np.zeros(3))})
     gone = out_dir / "fire_vdb.20200101T000000-2-abcd"
     gone.mkdir()
-    (gone / RUN_MARKER).write_text("old run")
+    (gone / RUN_MARKER).write_text("usdfire 0.1.0 run 2 for fire.usda\n")
     not_ours = out_dir / "fire_vdb.notes"                        # no marker: not ours
     not_ours.mkdir()
+    sibling = out_dir / "fire_vdb.20200101T000000-3-abcd"       # fire.usd's, beside fire.usda
+    sibling.mkdir()
+    (sibling / RUN_MARKER).write_text("usdfire 0.1.0 run 3 for fire.usd\n")
     out = OutputLayer(out_dir / "fire.usda", fire_stage, stage_info(open_stage(fire_stage)),
                       keep=[kept / "wind.vdb"])
     UsdSink(out).volume("Smoke", 1, {"density": Grid(np.ones((2, 2, 2), np.float32), 1.0, np.zeros(3))})
     out.commit()
-    assert kept.is_dir() and not gone.exists() and not_ours.is_dir()
+    assert kept.is_dir() and not gone.exists() and not_ours.is_dir() and sibling.is_dir()

@@ -20,8 +20,9 @@ A process killed (SIGKILL) before step 2 leaves the previous output whole and a
 stray run folder that no layer names; killed after it, the new output is whole
 and the old folder is stray. Stray folders are never read (no layer names them)
 and are removed by the next run that commits. Only folders this module made
-are removed: they hold a ``.usdfire-run`` marker, and a folder holding any file
-the run read as input (``keep``) is left alone.
+for the same output are removed: they hold a ``.usdfire-run`` marker naming
+the output file, and a folder holding any file the run read as input
+(``keep``) is left alone.
 
 **One run per output.** The run holds an exclusive ``flock`` on
 ``.<name>.lock`` from start to commit; a second run onto the same output is
@@ -249,16 +250,26 @@ class OutputLayer:
         parent, stem, name = self.output.parent, self.output.stem, self.output.name
         out = []
         for p in parent.glob(f"{stem}_vdb.*"):
-            if p.is_dir() and p != self.run_dir and (p / RUN_MARKER).is_file():
+            if p.is_dir() and p != self.run_dir and self._ours(p):
                 out.append(p)
         legacy = parent / f"{stem}_vdb"           # usdfire <= 0.1 wrote one shared folder
-        if legacy.is_dir() and all(f.suffix == ".vdb" and f.is_file() for f in legacy.iterdir()):
+        other_layers = [p for p in parent.glob(f"{stem}.usd*") if p != self.output]
+        if legacy.is_dir() and not other_layers and all(f.suffix == ".vdb" and f.is_file()
+                                                        for f in legacy.iterdir()):
             out.append(legacy)
         out += [p for p in parent.glob(f".{stem}_vdb.*") if p.is_dir()]    # <= 0.1 temporaries
         out += [p for p in parent.glob(f".{name}.*.tmp*") if p.is_file()
                 and not p.name.startswith(f".{name}.{self.run_id}.")]
         out += [p for p in parent.glob(f".{stem}.tmp*{self.output.suffix}") if p.is_file()]
         return [p for p in out if not self._holds_kept(p)]
+
+    def _ours(self, folder: Path) -> bool:
+        """A run folder of this output (its marker names the output: ``fire.usd`` and
+        ``fire.usda`` side by side keep their own folders)."""
+        try:
+            return f" for {self.output.name}\n" in (folder / RUN_MARKER).read_text()
+        except OSError:
+            return False
 
     def _holds_kept(self, p: Path) -> bool:
         if not self.keep:

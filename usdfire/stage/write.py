@@ -234,8 +234,11 @@ class UsdSink:
         p32 = np.ascontiguousarray(points, dtype=np.float32)
         self._set(prim.CreatePointsAttr(), _vec3f(p32), t, p32)
         if widths is not None:
-            widths = np.ascontiguousarray(np.asarray(widths, dtype=np.float32))
+            interp = UsdGeom.Tokens.constant if np.ndim(widths) == 0 else UsdGeom.Tokens.vertex
+            widths = np.ascontiguousarray(np.asarray(widths, dtype=np.float32).reshape(-1))
             self._set(prim.CreateWidthsAttr(), Vt.FloatArray.FromNumpy(widths), t, widths)
+            if prim.GetWidthsInterpolation() != interp:
+                prim.SetWidthsInterpolation(interp)
         if ids is not None:
             ids = np.ascontiguousarray(np.asarray(ids, dtype=np.int64))
             if len(ids) != len(points):

@@ -275,7 +275,7 @@ def _write_frame(sink: OutputSink, code: float, dom: VoxelDomain, front: fr.Fron
         if v.combustible:
             sel = fowner == k
             sink.points(f"FrontPoints/{v.name}", code, dom.to_world(front.pos[sel]),
-                        widths=np.full(int(sel.sum()), 0.5 * h))
+                        widths=0.5 * h)            # one constant width (guides)
     life_left = np.clip(1.0 - parts.age / np.maximum(parts.life, 1e-9), 0.0, 1.0)
     sink.points("Particles", code, parts.pos.copy(), widths=(1.0 + life_left) * h,
                 primvars={"fire:age": parts.age.copy(),
