@@ -114,8 +114,8 @@ class WindBasis:
     """One wind basis field V_i with its strength b_i(t).
 
     ``speed_times``/``speed_values`` are the time samples of ``fire:wind:speed``
-    (seconds since the simulation's start, stage units per second); b_i(t) interpolates them linearly and
-    holds the end values outside. Spatial evaluation lives in
+    (seconds since the simulation's start, stage units per second); b_i(t)
+    interpolates them linearly and holds the end values outside. Spatial evaluation lives in
     :mod:`usdfire.flames.wind` (``evaluate``), so that the full set of wind
     types is in one module.
     """

@@ -12,7 +12,8 @@ What is written, for Houdini, Blender and other OpenVDB readers:
   ``value_offset``: the fluid's ``temperature`` (Kelvin, background the
   ambient) is stored as Kelvin **above the ambient**, 0 where the air is at
   ambient, as Houdini's and Blender's fire shaders expect; :func:`read_vdb`
-  adds ``value_offset`` back, so readers of this module get Kelvin;
+  adds ``value_offset`` back, so readers of this module get Kelvin (a level
+  set keeps its background as the OpenVDB background);
 * vec3 grids are velocities: class ``unknown``, ``vector_type`` =
   contravariant relative (so a transform of the grid rotates and scales them
   like positions), in stage units per second along the world axes;
@@ -78,7 +79,10 @@ def _to_vdb_grid(name: str, grid: Grid, half: bool = False):
     data = np.asarray(grid.data)
     offset = float(grid.metadata.get("background") or 0.0)
     background = 0.0
-    if data.ndim == 3:
+    if data.ndim == 3 and grid.grid_class == "level_set":      # background = the band's outside distance
+        background, offset = offset, 0.0
+        out = vdb.FloatGrid(background)
+    elif data.ndim == 3:
         out = vdb.FloatGrid(0.0)
     elif data.ndim == 4 and data.shape[3] == 3:
         out = vdb.Vec3SGrid()
