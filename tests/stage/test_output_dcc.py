@@ -29,6 +29,7 @@ from usdfire.stage.author import add_ignition, add_simulation, apply_fuel
 from usdfire.stage.vdb import read_vdb, write_vdb
 from usdfire.stage.layers import OutputLayer
 from usdfire.stage.read import open_stage, stage_info
+from usdfire.stage.validate import usd_validation_problems
 from usdfire.stage.write import FRONT_COLOR, UsdSink, look_display_color
 
 REPO = Path(__file__).resolve().parents[2]
@@ -136,6 +137,7 @@ def test_no_usd_warning_and_inputs_untouched(run):
     assert {p: _sha(p) for p in inputs} == inputs
     layer = Sdf.Layer.FindOrOpen(str(root / "out" / "fire.usd"))
     assert list(layer.subLayerPaths) == ["../scene.usda"]
+    assert usd_validation_problems(stage) == []
 
 
 def test_display_colors_and_opacity(run):
