@@ -292,11 +292,14 @@ class OutputLayer:
             raise
         self._committed = True
         _pause("layer-replaced")
-        for p in self._stale():
-            if p.is_dir():
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                p.unlink(missing_ok=True)
+        try:
+            for p in self._stale():
+                if p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    p.unlink(missing_ok=True)
+        except OSError:        # committed already: a leftover is ignored and retried next run
+            pass
         _pause("cleaned")
         self._lock.release()
         return self.output
