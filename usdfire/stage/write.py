@@ -166,6 +166,8 @@ class UsdSink:
         """
         key = (str(attr.GetPrim().GetPath()), attr.GetName())
         probe = value if compare is None else compare
+        if isinstance(probe, np.ndarray):
+            probe = probe.copy()          # the caller may reuse its array
         held = self._held.get(key)
         if held is not None and held.seen_at < t and _same(held.value, probe):
             held.seen_at = t
