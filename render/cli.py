@@ -9,21 +9,26 @@ from __future__ import annotations
 
 import re
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 
-def frame_path(pattern: str, frame: int) -> str:
-    """Replace the run of ``#`` in ``pattern`` by the zero-padded frame number
-    (``out/f.####.png`` → ``out/f.0012.png``); no ``#``: insert ``.NNNN`` before
-    the extension."""
+def frame_path(pattern: str, frame: float, decimals: int | None = None) -> str:
+    """Replace the run of ``#`` in ``pattern`` by the frame number, padded to the
+    run's length (``out/f.####.png`` → ``out/f.0012.png``); no ``#``: insert
+    ``.NNNN`` before the extension. Fractional frames keep their decimals
+    (``decimals``, default the fewest that write ``frame`` exactly): the rule of
+    :mod:`usdfire.frames` (``f.1000.5.png``)."""
+    from usdfire.frames import format_frame, frame_decimals
+
+    d = frame_decimals([frame]) if decimals is None else decimals
     m = re.search(r"#+", pattern)
     if m:
-        return pattern[:m.start()] + f"{frame:0{len(m.group())}d}" + pattern[m.end():]
+        return pattern[:m.start()] + format_frame(frame, d, len(m.group())) + pattern[m.end():]
     p = Path(pattern)
-    return str(p.with_name(f"{p.stem}.{frame:04d}{p.suffix}"))
+    return str(p.with_name(f"{p.stem}.{format_frame(frame, d)}{p.suffix}"))
 
 
 def pick_variant(variant: str | None, force_scalar: bool) -> str:
@@ -59,15 +64,17 @@ class RenderJob:
     camera: str | None = None
     variant: str | None = None
     force_scalar: bool = False
+    decimals: int | None = None      # frame-number decimals in file names (:mod:`usdfire.frames`)
 
-    def frame_file(self, frame: int) -> str:
-        return frame_path(self.output, frame)
+    def frame_file(self, frame: float) -> str:
+        return frame_path(self.output, frame, self.decimals)
 
 
-def frame_seed(frame: int) -> int:
-    """The sampler seed of a frame: a function of the frame number only, so a
-    frame's samples do not depend on which worker renders it or in which order."""
-    return int(frame) & 0xFFFFFFFF
+def frame_seed(frame: float) -> int:
+    """The sampler seed of a frame: a function of the frame number only (its whole
+    part), so a frame's samples do not depend on which worker renders it or in
+    which order."""
+    return int(np.floor(frame)) & 0xFFFFFFFF
 
 
 def _prepare_process(job: RenderJob) -> None:
@@ -92,7 +99,7 @@ def _open_stage(path: str):
     return stage
 
 
-def render_frame_task(job: RenderJob, frame: int) -> dict:
+def render_frame_task(job: RenderJob, frame: float) -> dict:
     """Render one frame of ``job`` and write it atomically; usable in-process and
     as a Dask task. The stage comes from this process's cache (opened once per
     worker, not per frame). Returns ``{"frame", "path", "stage_opens"}``."""
@@ -109,15 +116,15 @@ def render_frame_task(job: RenderJob, frame: int) -> dict:
     out = job.frame_file(frame)
     with atomic_file(out) as tmp:
         save_image(img, str(tmp))
-    return {"frame": int(frame), "path": out, "stage_opens": opens(job.stage_path)}
+    return {"frame": frame, "path": out, "stage_opens": opens(job.stage_path)}
 
 
-def frame_tasks(job: RenderJob, frames: list[int], after: str | None = None,
+def frame_tasks(job: RenderJob, frames: list[float], after: str | None = None,
                 prefix: str = "frame") -> list:
     """One :class:`usdfire.farm.tasks.Task` per frame of ``job``."""
     from usdfire.farm.tasks import Task
 
-    return [Task(f"{prefix} {f}", render_frame_task, (job, int(f)), after=after) for f in frames]
+    return [Task(f"{prefix} {f:g}", render_frame_task, (job, float(f)), after=after) for f in frames]
 
 
 def make_job(stage_path: str, output: str, spp: int, resolution: tuple[int, int],
@@ -145,26 +152,38 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
 
     Each frame is a task (:func:`render_frame_task`), run in this process or, with
     ``scheduler`` (``local:N`` or ``tcp://host:port``), on a Dask cluster. Frames
-    whose file already exists are skipped unless ``overwrite``. Returns 0 when
-    every frame was written, 1 when some failed (listed on stderr), 2 on bad
-    input (message on stderr)."""
+    whose file already exists are skipped unless ``overwrite``. Returns
+    (:mod:`usdfire.exitcodes`) 0 when every frame was written, 1 on bad input,
+    2 for a ``variant`` or ``scheduler`` that cannot be used, 3 when some
+    frames failed (listed on stderr)."""
+    from usdfire import exitcodes as X
+
+    from usdfire.farm.cluster import parse_scheduler
+
     try:
         import usdfire  # noqa: F401
-        from usdfire.farm.cluster import parse_scheduler
+        pick_variant(variant, force_scalar)
+        spec = parse_scheduler(scheduler) if scheduler else None
+    except ValueError as e:          # a --variant or --scheduler the command line should not have asked for
+        print(f"usdfire render: {e}", file=sys.stderr)
+        return X.USAGE
+    try:
         from usdfire.farm.frames import frames_to_render, stale_temps
         from usdfire.farm.tasks import failure_lines, run_tasks
+        from usdfire.frames import frame_codes, frame_decimals
 
-        spec = parse_scheduler(scheduler) if scheduler else None
         job = make_job(stage_path, output, spp, resolution, camera, variant, force_scalar)
         if not Path(stage_path).exists():
             raise ValueError(f"{stage_path}: no such file")
         if frames is None:
             stage = _open_stage(job.stage_path)
-            frames = (int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()))
+            frames = (stage.GetStartTimeCode(), stage.GetEndTimeCode())
         a, b = frames
         if b < a:
-            raise ValueError(f"--frames {a}:{b}: end before start")
-        paths = {f: job.frame_file(f) for f in range(a, b + 1)}
+            raise ValueError(f"--frames {a:g}:{b:g}: end before start")
+        codes = frame_codes(float(a), float(b))
+        job = replace(job, decimals=frame_decimals(codes))
+        paths = {f: job.frame_file(f) for f in codes}
         todo = frames_to_render(paths, overwrite)
         if len(todo) < len(paths):
             print(f"usdfire render: {len(paths) - len(todo)} of {len(paths)} frame(s) already "
@@ -178,14 +197,14 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
                              progress=progress)
     except ValueError as e:
         print(f"usdfire render: {e}", file=sys.stderr)
-        return 2
+        return X.STAGE_ERRORS
     failed = failure_lines(outcomes)
     if failed:
         print(f"usdfire render: {len(failed)} of {len(outcomes)} frame(s) failed:", file=sys.stderr)
         for line in failed:
             print(f"  {line}", file=sys.stderr)
-        return 1
-    return 0
+        return X.FAILED
+    return X.OK
 
 
 def contact_sheet(pngs: list[str], out_png: str, columns: int = 4, thumb_width: int = 240) -> str:

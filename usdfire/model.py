@@ -10,8 +10,8 @@ Conventions (everything solver-side):
 
 * lengths in **stage units** (``metersPerUnit`` converts; speeds read from the
   schema in m/s are already converted to stage units per second);
-* time in **seconds** (``timeCodesPerSecond`` converts; :class:`FrameClock`
-  maps frames to both);
+* time in **seconds since the simulation's start** (``timeCodesPerSecond``
+  converts; :class:`FrameClock` maps frames to both);
 * world space: transforms are applied, ``gravity`` points down the stage's
   up axis and has magnitude 9.81 m/s² expressed in stage units/s²;
 * temperature in Kelvin.
@@ -106,7 +106,7 @@ class Ignition:
     points: np.ndarray         #: (K, 3) seeds in world space before projection
     surface_points: np.ndarray  #: (K, 3) closest points on the target's surface
     faces: np.ndarray          #: (K,) triangle index of each projected seed (-1 for volumes)
-    time: float                #: ignition time, seconds
+    time: float                #: ignition time, seconds since the simulation's start
 
 
 @dataclass
@@ -114,8 +114,8 @@ class WindBasis:
     """One wind basis field V_i with its strength b_i(t).
 
     ``speed_times``/``speed_values`` are the time samples of ``fire:wind:speed``
-    (seconds, stage units per second); b_i(t) interpolates them linearly and
-    holds the end values outside. Spatial evaluation lives in
+    (seconds since the simulation's start, stage units per second); b_i(t)
+    interpolates them linearly and holds the end values outside. Spatial evaluation lives in
     :mod:`usdfire.fields.wind` (``evaluate_basis``, ``user_wind``), so that the
     full set of wind types is in one module and this one stays plain data.
     """
@@ -207,22 +207,31 @@ class Settings:
 
 @dataclass
 class FrameClock:
-    """The frames a simulation writes: time codes and the matching seconds."""
+    """The frames a simulation writes: time codes and the matching seconds.
+
+    Solver time is **seconds since the simulation's start**: the first
+    written frame (``origin``, the start time code) is t = 0. Every
+    time-dependent input (ignition times, wind speed samples, turbulence) is
+    read on this clock, so renumbering a shot (frames 1001.. instead of 1..)
+    changes nothing but the time codes the results are written at.
+    """
 
     codes: np.ndarray    #: (T,) time codes, one per written frame
     fps: float           #: timeCodesPerSecond
+    origin: float = 0.0  #: the time code at t = 0 s (the simulation's start)
 
     @classmethod
     def from_range(cls, start: float, end: float, fps: float) -> "FrameClock":
         n = int(np.floor(end - start + 1e-9)) + 1
-        return cls(codes=start + np.arange(max(n, 1), dtype=np.float64), fps=float(fps))
+        return cls(codes=start + np.arange(max(n, 1), dtype=np.float64), fps=float(fps),
+                   origin=float(start))
 
     @property
     def seconds(self) -> np.ndarray:
-        return self.codes / self.fps
+        return (self.codes - self.origin) / self.fps
 
     def to_code(self, seconds: float | np.ndarray) -> np.ndarray:
-        return np.asarray(seconds, dtype=np.float64) * self.fps
+        return np.asarray(seconds, dtype=np.float64) * self.fps + self.origin
 
 
 @dataclass
@@ -259,12 +268,16 @@ class OutputSink(Protocol):
     def curves(self, path: str, time: float, points: np.ndarray, counts: np.ndarray, *,
                wrap: str = "nonperiodic", widths: np.ndarray | None = None,
                uniform_primvars: dict[str, np.ndarray] | None = None) -> None:
-        """One time sample of a linear BasisCurves (points (P,3), counts (C,))."""
+        """One time sample of a linear BasisCurves (points (P,3), counts (C,); ``widths``
+        (P,) per vertex or a scalar: one constant width, stage units)."""
 
     def points(self, path: str, time: float, points: np.ndarray, *,
                widths: np.ndarray | None = None,
-               primvars: dict[str, np.ndarray] | None = None) -> None:
-        """One time sample of a Points prim (vertex-interpolated primvars)."""
+               primvars: dict[str, np.ndarray] | None = None,
+               ids: np.ndarray | None = None, velocities: np.ndarray | None = None) -> None:
+        """One time sample of a Points prim (vertex-interpolated primvars; ``widths`` (N,)
+        or a scalar: one constant width; ``ids`` (N,) int64 unique per particle across
+        frames, ``velocities`` (N, 3) stage units/s)."""
 
     def vertex_primvar(self, mesh_path: str, name: str, values: np.ndarray,
                        time: float | None = None) -> None:
@@ -314,9 +327,9 @@ class MemorySink:
                                              wrap=wrap, widths=widths,
                                              uniform_primvars=uniform_primvars or {}))
 
-    def points(self, path, time, points, *, widths=None, primvars=None):
+    def points(self, path, time, points, *, widths=None, primvars=None, ids=None, velocities=None):
         self._add("points", path, time, dict(points=np.asarray(points), widths=widths,
-                                             primvars=primvars or {}))
+                                             primvars=primvars or {}, ids=ids, velocities=velocities))
 
     def vertex_primvar(self, mesh_path, name, values, time=None):
         self._add("primvar", f"{mesh_path}.{name}", time, dict(values=np.asarray(values)))

@@ -120,7 +120,7 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
 def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str | None = None,
                       progress: bool = True, command: str = "", strict: bool = False,
-                      deinstance: bool = False) -> tuple[Path, RunReport]:
+                      deinstance: bool = False, half: bool = False) -> tuple[Path, RunReport]:
     """Read ``stage_path``, simulate, and atomically write the output layer ``output``.
 
     Raises :class:`usdfire.stage.validate.StageError` before anything is written
@@ -128,6 +128,9 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     ``strict``: UsdValidation findings outside the fire setup are errors too.
     ``deinstance``: instance roots hiding fire opinions are made non-instanceable,
     in the output layer only (:mod:`usdfire.stage.instancing`).
+    ``half``: float VDB grids stored as 16-bit halves. The layer and its cache
+    folder are committed as one unit (:mod:`usdfire.stage.layers`); a run onto
+    an output another run is writing raises :class:`usdfire.stage.layers.OutputBusy`.
     """
     from usdfire.stage import instancing
     from usdfire.stage.guard import input_files, output_problems
@@ -145,21 +148,24 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
         inputs = read(stage, sim_path, strict=strict)
     except StageError as exc:             # report the refused output with the stage's errors
         raise StageError(refused + exc.problems) from None
+    read_files = [v.file_path for v in inputs.volumes] + [w.field_file for w in inputs.winds]
     if not refused:                       # the resolved fuel VDBs and wind fields, to be sure
-        refused = output_problems(output, stage, [v.file_path for v in inputs.volumes]
-                                  + [w.field_file for w in inputs.winds], files=files)
+        refused = output_problems(output, stage, read_files, files=files)
     if refused:
         raise StageError(refused)
     s = inputs.settings
     provenance = {"seed": s.seed, "frames": f"{s.start_time_code:g}-{s.end_time_code:g}",
                   "simulation": s.path or "(schema defaults)"}
-    with OutputLayer(output, stage_path, inputs.stage, provenance) as out:
+    with OutputLayer(output, stage_path, inputs.stage, provenance, keep=read_files) as out:
         out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
                            max(inputs.stage.end_time_code, s.end_time_code))
         instancing.author_deinstanced(out.stage, deinstanced)
-        sink = UsdSink(out, s.path or "/World/Fire",
+        sink = UsdSink(out, s.path or "/World/Fire", look=s.look, frame_codes=inputs.clock.codes,
+                       half=half,
                        sources=output_sources([f.path for f in inputs.fuels + inputs.volumes if f.path]))
         report = run(inputs, sink, progress=progress)
+        for v in inputs.volumes:          # Burn/<fuel> replaces each volume fuel in the viewport
+            sink.hide(v.path)
         out.provenance.update({k: v for k, v in report.seconds.items()})
         report.notes += [f"deinstanced {root}: instanceable = false authored in the output layer "
                          "only (the asset is unchanged)" for root in deinstanced]

@@ -133,7 +133,7 @@ def test_render_task_uses_the_cache_and_failures_are_listed(shot, tmp_path, caps
     rc = cli.main(["render", str(shot[1]), "-o", str(tmp_path / "g.####.png"), "--frames", "23:24",
                    *TINY, "--camera", "/World/NoSuchCam"])
     err = capsys.readouterr().err
-    assert rc == 1
+    assert rc == 3          # usdfire.exitcodes.FAILED: frames failed while rendering
     assert "2 of 2 frame(s) failed" in err and "frame 23: ValueError: /World/NoSuchCam" in err
     assert not list(tmp_path.glob("g.*"))
 

@@ -4,8 +4,25 @@ Dense numpy grids (:class:`usdfire.model.Grid`) in and out. Debian's OpenVDB 10
 bindings are built for numpy 1.x and ``copyFromArray`` ignores strides, so every
 array is made C-contiguous float32 before it is copied in.
 
-A float grid's ``metadata["background"]`` (e.g. ambient temperature) becomes the
-OpenVDB background value: voxels equal to it are stored inactive.
+What is written, for Houdini, Blender and other OpenVDB readers:
+
+* float grids (``density``, ``temperature``) are fog volumes (``class`` =
+  fog volume) with background 0. A grid whose ``Grid.metadata["background"]``
+  is b != 0 is stored as value - b, with b in the grid metadata
+  ``value_offset``: the fluid's ``temperature`` (Kelvin, background the
+  ambient) is stored as Kelvin **above the ambient**, 0 where the air is at
+  ambient, as Houdini's and Blender's fire shaders expect; :func:`read_vdb`
+  adds ``value_offset`` back, so readers of this module get Kelvin (a level
+  set keeps its background as the OpenVDB background);
+* vec3 grids are velocities: class ``unknown``, ``vector_type`` =
+  contravariant relative (so a transform of the grid rotates and scales them
+  like positions), in stage units per second along the world axes;
+* only voxels that differ from the background are active (within
+  :data:`SPARSE_TOLERANCE` of the grid's largest deviation: solver noise);
+* ``creator`` = ``usdfire <version>`` on the file and every grid; any other
+  ``Grid.metadata`` (e.g. ``units``) becomes string/float grid metadata,
+  which Houdini shows as primitive attributes;
+* ``half=True`` stores floats as 16-bit halves (``saveFloatAsHalf``).
 
 Transform convention: voxel ``(i, j, k)`` is centred at
 ``origin + (i, j, k) * voxel_size`` (OpenVDB's cell-centred index space with a
@@ -38,44 +55,91 @@ def _require():
     return _vdb
 
 
-def _to_vdb_grid(name: str, grid: Grid):
+#: OpenVDB vector types by the names its metadata uses
+_VECTOR_TYPES = {"invariant": "INVARIANT", "covariant": "COVARIANT",
+                 "covariant normalize": "COVARIANT_NORMALIZE",
+                 "contravariant relative": "CONTRAVARIANT_RELATIVE",
+                 "contravariant absolute": "CONTRAVARIANT_ABSOLUTE"}
+#: a voxel within this fraction of the grid's largest |value - background| is stored
+#: as background (inactive): float32 noise of a solver, not data
+SPARSE_TOLERANCE = 1e-6
+#: grid metadata: the value a float grid was stored relative to (added back on reading)
+VALUE_OFFSET = "value_offset"
+
+
+def creator() -> str:
+    """``creator`` metadata of every file and grid written: ``usdfire <version>``."""
+    import usdfire
+
+    return f"usdfire {usdfire.__version__}"
+
+
+def _to_vdb_grid(name: str, grid: Grid, half: bool = False):
     vdb = _require()
     data = np.asarray(grid.data)
-    background = grid.metadata.get("background")
-    if data.ndim == 3:
-        out = vdb.FloatGrid(float(background or 0.0))
+    offset = float(grid.metadata.get("background") or 0.0)
+    background = 0.0
+    if data.ndim == 3 and grid.grid_class == "level_set":      # background = the band's outside distance
+        background, offset = offset, 0.0
+        out = vdb.FloatGrid(background)
+    elif data.ndim == 3:
+        out = vdb.FloatGrid(0.0)
     elif data.ndim == 4 and data.shape[3] == 3:
         out = vdb.Vec3SGrid()
+        offset = 0.0
     else:
         raise ValueError(f"grid {name!r}: expected (nx, ny, nz) or (nx, ny, nz, 3), got {data.shape}")
     if not np.all(np.isfinite(data)):
         raise ValueError(f"grid {name!r}: non-finite values")
     if not grid.voxel_size > 0:
         raise ValueError(f"grid {name!r}: voxel_size must be > 0, got {grid.voxel_size}")
-    tol = (0.0, 0.0, 0.0) if data.ndim == 4 else 0.0
-    out.copyFromArray(np.ascontiguousarray(data, dtype=np.float32), (0, 0, 0), tol)
+    arr = np.ascontiguousarray(data, dtype=np.float32)
+    if offset:
+        arr = np.ascontiguousarray(arr - np.float32(offset))   # a field over the background value
+    excess = float(np.abs(arr - background).max(initial=0.0))
+    tol = SPARSE_TOLERANCE * excess
+    out.copyFromArray(arr, (0, 0, 0), (tol, tol, tol) if data.ndim == 4 else tol)
     xform = vdb.createLinearTransform(voxelSize=float(grid.voxel_size))
     xform.translate(tuple(float(c) for c in grid.origin))  # post-multiplied: scale, then move
     out.transform = xform
     out.name = name
-    out.gridClass = getattr(vdb.GridClass, _CLASSES.get(grid.grid_class, "UNKNOWN"))
+    if data.ndim == 4:
+        # vectors are velocities (stage units / s, world axes): DCCs transform them with the grid
+        vtype = str(grid.metadata.get("vector_type", "contravariant relative"))
+        if vtype not in _VECTOR_TYPES:
+            raise ValueError(f"grid {name!r}: vector_type {vtype!r} is not one of {sorted(_VECTOR_TYPES)}")
+        out.vectorType = getattr(vdb.VectorType, _VECTOR_TYPES[vtype])
+        out.gridClass = vdb.GridClass.UNKNOWN if grid.grid_class != "level_set" else vdb.GridClass.LEVEL_SET
+    else:
+        out.gridClass = getattr(vdb.GridClass, _CLASSES.get(grid.grid_class, "UNKNOWN"))
+    out.creator = creator()
+    out.saveFloatAsHalf = bool(half)
     for key, value in grid.metadata.items():
-        if key != "background":
+        if key not in ("background", "vector_type"):
             out[key] = value
+    if offset:
+        out[VALUE_OFFSET] = offset
     # the dense shape, so a grid whose border voxels are background reads back whole
     out["usdfire:dims"] = "x".join(str(int(n)) for n in data.shape[:3])
     return out
 
 
-def write_vdb(path: str | os.PathLike, grids: dict[str, Grid], metadata: dict | None = None) -> Path:
-    """Write ``grids`` (name -> Grid) to one .vdb file; returns the path."""
+def write_vdb(path: str | os.PathLike, grids: dict[str, Grid], metadata: dict | None = None,
+              half: bool = False) -> Path:
+    """Write ``grids`` (name -> Grid) to one .vdb file; returns the path.
+
+    See the module doc for what is stored; ``half``: float values stored as
+    16-bit halves (``saveFloatAsHalf``; ~3 decimal digits, half the size).
+    """
     vdb = _require()
     if not grids:
         raise ValueError(f"{path}: no grids to write")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    vdb_grids = [_to_vdb_grid(name, g) for name, g in grids.items()]
-    vdb.write(str(path), grids=vdb_grids, metadata=dict(metadata or {}))
+    vdb_grids = [_to_vdb_grid(name, g, half) for name, g in grids.items()]
+    meta = {"creator": creator()}
+    meta.update(metadata or {})
+    vdb.write(str(path), grids=vdb_grids, metadata=meta)
     return path
 
 
@@ -92,12 +156,18 @@ def _from_vdb_grid(g) -> Grid:
     vec = g.valueTypeName.startswith("vec3")
     data = np.zeros(shape + ((3,) if vec else ()), dtype=np.float32)
     g.copyToArray(data, ijk=tuple(int(c) for c in lo))
+    offset = float(g[VALUE_OFFSET]) if VALUE_OFFSET in g.metadata else 0.0
+    if offset:
+        data += np.float32(offset)
     voxel = g.transform.voxelSize()
     if not np.allclose(voxel, voxel[0]):
         raise ValueError(f"grid {g.name!r}: non-uniform voxel size {voxel} is not supported")
     origin = np.array(g.transform.indexToWorld(tuple(int(c) for c in lo)), dtype=np.float64)
     cls = {"fog volume": "fog", "level set": "level_set"}.get(str(g.gridClass), "unknown")
     meta = {k: v for k, v in g.metadata.items() if not k.startswith("usdfire:") and k not in _VDB_BUILTIN_META}
+    if offset:
+        meta.pop(VALUE_OFFSET, None)
+        meta["background"] = offset
     return Grid(data=data, voxel_size=float(voxel[0]), origin=origin, grid_class=cls, metadata=meta)
 
 
