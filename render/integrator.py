@@ -12,6 +12,11 @@ if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
 
+#: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
+AOV_CHANNELS = ("fire_r", "fire_g", "fire_b", "albedo_r", "albedo_g", "albedo_b",
+                "normal_x", "normal_y", "normal_z", "depth_hit", "alpha", "hit")
+
+
 class LayeredFlamesIntegrator(mi.SamplingIntegrator):
     r"""
     .. _integrator-layered_flames:
@@ -49,6 +54,24 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
      * - hide_emitters
        - |bool|
        - Hide directly visible emitters (default: no).
+     * - aovs
+       - |bool|
+       - Also return the AOV channels of :data:`AOV_CHANNELS` (default: no):
+         the fire emission alone (flames and fire volumes, attenuated like the
+         beauty, no surfaces), the first hit's diffuse albedo and world-space
+         shading normal (turned to face the camera; 0 on a miss), the hit
+         distance times the hit mask (stage units; camera rays are unit
+         length), alpha (1 on a surface or inside a flame layer, else the
+         opacity 1 − T of the volumes) and the hit mask.
+     * - skip_empty
+       - |bool|
+       - Empty-space skipping (default: yes): march only the box of occupied
+         cells of a coarse occupancy grid (:mod:`render.occupancy`) and jump
+         over its empty cells. The samples kept are the same as without it,
+         and the skipped ones are exactly zero, so the image is the same.
+     * - occupancy_block
+       - |int|
+       - Cell edge of that grid in field voxels (default: 4, ≥ 1).
 
     **What it computes.** Each camera ray is intersected with the scene's
     surfaces (distance t_s). The part of the ray inside the flame volume (the
@@ -117,6 +140,13 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         if self.emitter_samples < 1:
             raise ValueError(f"layered_flames: 'emitter_samples' must be >= 1, got {self.emitter_samples}")
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
+        self.aovs = bool(props.get("aovs", False)) if "aovs" in props else False
+        self.skip_empty = bool(props.get("skip_empty", True)) if "skip_empty" in props else True
+        self.occupancy_block = int(props.get("occupancy_block", 4)) if "occupancy_block" in props else 4
+        if self.occupancy_block < 1:
+            raise ValueError(f"layered_flames: 'occupancy_block' must be >= 1, got {self.occupancy_block}")
+        self.occupancy = None        # render.occupancy.OccupancyGrid of the frame (skip_empty)
+        self._occ_buffer = None
         self.count_steps = False     # benchmarks only: keep the per-ray step counts
         self.planned_steps = None
         self.field = None
@@ -140,12 +170,21 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             tex_s = mi.Texture3f(mi.TensorXf(np.ascontiguousarray(nz)))
             tex_e = mi.Texture3f(mi.TensorXf(np.ascontiguousarray(em.transpose(2, 1, 0, 3))))
             self.volumes.append((np.asarray(v.bbox_min, float), np.asarray(v.bbox_max, float),
-                                 tex_s, tex_e))
+                                 tex_s, tex_e, bool(getattr(v, "fire", True))))
         if ref_length is None:
             ref_length = 8.0 * field.voxel if self.field is not None else 1.0
         if not ref_length > 0:
             raise ValueError(f"layered_flames: reference length must be > 0, got {ref_length}")
         self.ref_length = float(ref_length)
+        self.occupancy = self._occ_buffer = None
+        bounds = self._bounds()
+        if self.skip_empty and bounds is not None and look is not None:
+            from render.occupancy import build_occupancy
+            th_min = float(np.min(look.layer_thresholds)) if len(look.layer_thresholds) else np.inf
+            og = build_occupancy(bounds, self.field, th_min, volumes, block=self.occupancy_block)
+            if not og.empty:
+                self.occupancy = og
+                self._occ_buffer = mi.Float(og.flat())
 
     def _layer(self, vals, k):
         return vals[min(k, len(vals) - 1)]
@@ -154,7 +193,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         los, his = [], []
         if self.field is not None:
             los.append(self.field.bbox_min); his.append(self.field.bbox_max)
-        for lo, hi, _, _ in self.volumes:
+        for lo, hi, *_ in self.volumes:
             los.append(lo); his.append(hi)
         if not los:
             return None
@@ -162,6 +201,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
     # ------------------------------------------------------------------ surfaces
     def _surface(self, scene, sampler, ray, active):
+        """First surface hit and its radiance: emission + ``emitter_samples``
+        shadow rays through the BSDF. Returns (si, L, albedo, normal)."""
         si = scene.ray_intersect(ray, active)
         L = mi.Spectrum(0.0)
         if not self.hide_emitters:
@@ -175,23 +216,40 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             wo = si.to_local(ds.d)
             f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
             L += dr.select(on, f * em_w * inv_n, 0.0)
-        return si, L
+        albedo = normal = None
+        if self.aovs:
+            albedo = dr.select(on, mi.Color3f(bsdf.eval_diffuse_reflectance(si, on)), 0.0)
+            n = si.sh_frame.n
+            n = dr.select(dr.dot(n, ray.d) > 0, -n, n)       # facing the camera
+            normal = dr.select(on, mi.Vector3f(n), 0.0)
+        return si, L, albedo, normal
 
     # ------------------------------------------------------------------ march
     def sample(self, scene, sampler, ray, medium=None, active=True):
         ray = mi.Ray3f(ray)
         active = mi.Bool(active)
-        si, Ls = self._surface(scene, sampler, ray, active)
-        t_surf = dr.select(si.is_valid(), si.t, dr.inf)
+        si, Ls, albedo, normal = self._surface(scene, sampler, ray, active)
+        hit = active & si.is_valid()
+        t_surf = dr.select(hit, si.t, dr.inf)
         bounds = self._bounds()
         if bounds is None or self.look is None:
-            return Ls, active, []
-        L, T = self._march(sampler, ray, active, t_surf, bounds)
-        return L + T * Ls, active, []
+            L, T, Lf, covered = mi.Spectrum(0.0), mi.Float(1.0), mi.Color3f(0.0), mi.Bool(False)
+        elif self.skip_empty:
+            L, T, Lf, covered = self._march_skip(sampler, ray, active, t_surf, bounds)
+        else:
+            L, T, Lf, covered = self._march(sampler, ray, active, t_surf, bounds)
+        out = L + T * Ls
+        if not self.aovs:
+            return out, active, []
+        hitf = dr.select(hit, 1.0, 0.0)
+        alpha = dr.select(hit | covered, 1.0, 1.0 - T)
+        aovs = [Lf[0], Lf[1], Lf[2], albedo[0], albedo[1], albedo[2],
+                normal[0], normal[1], normal[2], dr.select(hit, si.t, 0.0), alpha, hitf]
+        return out, active, aovs
 
-    @dr.syntax
-    def _march(self, sampler, ray, active, t_surf, bounds):
-        """Emission-absorption march over [t0, min(t1, t_surf)]: returns (L, T)."""
+    def _march_setup(self, sampler, ray, active, t_surf, bounds):
+        """The march interval [t0, min(t1, t_surf)] of the march box, its step
+        count n (≤ max_steps) and step dt, and the ray's jitter in [0, 1)."""
         bb = mi.BoundingBox3f(mi.ScalarPoint3f(bounds[0].tolist()), mi.ScalarPoint3f(bounds[1].tolist()))
         hit, t0, t1 = bb.ray_intersect(ray)
         t0 = dr.maximum(t0, 0.0)
@@ -205,7 +263,10 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         jitter = sampler.next_1d(active)
         if dr.hint(self.count_steps, mode="scalar"):
             self.planned_steps = n          # benchmarks: dr.sum() after the render
+        return march, t0, n, dt, jitter
 
+    def _medium_model(self):
+        """Per-layer constants of the flame medium (see the class docstring)."""
         look = self.look
         th = [float(x) for x in look.layer_thresholds]
         cols = [np.asarray(c, float) for c in look.layer_colors]
@@ -214,60 +275,131 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         emit = [mi.Color3f(*(A * self._layer(self.layer_emission, k) * cols[k] * inv_l).tolist())
                 for k in range(len(th))]
         sig = [self._layer(self.layer_opacity, k) * inv_l for k in range(len(th))]
-        tip = mi.Color3f(*self.tip_color)
-        cooling = self.cooling
+        return th, emit, sig
+
+    def _point(self, p, th, emit, sig):
+        """Medium at world points p: (σ_t, ε_fire, ε_other, inside a flame layer).
+
+        ε_fire: emission of flames and fire volumes (hot gas, particles);
+        ε_other: emission of the other volumes (lit remaining material)."""
+        sigma = mi.Float(0.0)
+        e_fire = mi.Color3f(0.0)
+        e_other = mi.Color3f(0.0)
+        in_flame = mi.Bool(False)
         fld = self.field
-        f_lo = f_inv = tex = None
-        if dr.hint(fld is not None, mode="scalar"):
+        if fld is not None:
             f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
             f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
-            tex = fld.texture
-        vols = self.volumes
+            uvw = (p - f_lo) * f_inv
+            inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
+            val = fld.texture.eval(mi.Point3f(uvw), inside)
+            I = dr.select(inside, val[0], 0.0)
+            u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
+            c = dr.lerp(mi.Color3f(1.0), mi.Color3f(*self.tip_color), self.cooling * u * dr.sqrt(u))
+            e_l = mi.Color3f(0.0)
+            s_l = mi.Float(0.0)
+            done = mi.Bool(False)
+            for k in range(len(th)):            # unrolled: innermost first
+                here = ~done & (I >= th[k])
+                e_l = dr.select(here, emit[k], e_l)
+                s_l = dr.select(here, sig[k], s_l)
+                done |= here
+            e_fire += e_l * c
+            sigma += s_l
+            in_flame = done
+        for lo, hi, ts, te, is_fire in self.volumes:     # unrolled over volumes
+            vlo = mi.ScalarPoint3f(lo.tolist())
+            vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
+            q = (p - vlo) * vinv
+            vin = dr.all((q >= 0.0) & (q <= 1.0))
+            sv = ts.eval(mi.Point3f(q), vin)
+            ev = te.eval(mi.Point3f(q), vin)
+            sigma += dr.select(vin, sv[0], 0.0)
+            e = dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
+            if is_fire:
+                e_fire += e
+            else:
+                e_other += e
+        return sigma, e_fire, e_other, in_flame
 
+    @dr.syntax
+    def _march(self, sampler, ray, active, t_surf, bounds):
+        """Emission-absorption march over [t0, min(t1, t_surf)] at every step
+        (no skipping; the reference path). Returns (L, T, L_fire, in_flame)."""
+        march, t0, n, dt, jitter = self._march_setup(sampler, ray, active, t_surf, bounds)
+        th, emit, sig = self._medium_model()
         L = mi.Spectrum(0.0)
+        Lf = mi.Color3f(0.0)
         T = mi.Float(1.0)
+        covered = mi.Bool(False)
         i = mi.Float(0.0)
         while dr.hint(march & (i < n), label="layered_flames_march", max_iterations=-1):
-            t = t0 + (i + jitter) * dt
-            p = ray(t)
-            sigma = mi.Float(0.0)
-            eps = mi.Color3f(0.0)
-            if dr.hint(fld is not None, mode="scalar"):
-                uvw = (p - f_lo) * f_inv
-                inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
-                val = tex.eval(mi.Point3f(uvw), inside)
-                I = dr.select(inside, val[0], 0.0)
-                u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
-                c = dr.lerp(mi.Color3f(1.0), tip, cooling * u * dr.sqrt(u))
-                e_l = mi.Color3f(0.0)
-                s_l = mi.Float(0.0)
-                done = mi.Bool(False)
-                for k in range(len(th)):            # unrolled: innermost first
-                    here = ~done & (I >= th[k])
-                    e_l = dr.select(here, emit[k], e_l)
-                    s_l = dr.select(here, sig[k], s_l)
-                    done |= here
-                eps += e_l * c
-                sigma += s_l
-            for lo, hi, ts, te in vols:             # unrolled over volumes
-                vlo = mi.ScalarPoint3f(lo.tolist())
-                vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
-                q = (p - vlo) * vinv
-                vin = dr.all((q >= 0.0) & (q <= 1.0))
-                sv = ts.eval(mi.Point3f(q), vin)
-                ev = te.eval(mi.Point3f(q), vin)
-                sigma += dr.select(vin, sv[0], 0.0)
-                eps += dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
+            p = ray(t0 + (i + jitter) * dt)
+            sigma, e_fire, e_other, in_flame = self._point(p, th, emit, sig)
             att = dr.exp(-sigma * dt)
             w = dr.select(sigma * dt > 1e-6, (1.0 - att) / dr.maximum(sigma, 1e-20), dt)
-            L += T * eps * w
+            Lf += T * e_fire * w
+            L += T * (e_fire + e_other) * w
+            covered |= in_flame
             T *= att
             i += 1.0
             i = dr.select(T < 1e-3, n, i)
-        return L, T
+        return L, T, Lf, covered
+
+    @dr.syntax
+    def _march_skip(self, sampler, ray, active, t_surf, bounds):
+        """The same samples as :meth:`_march` (t_k = t0 + (k + jitter) dt), but
+        only inside the box of occupied cells, jumping over empty cells of
+        :attr:`occupancy` (their samples are exactly zero)."""
+        march, t0, n, dt, jitter = self._march_setup(sampler, ray, active, t_surf, bounds)
+        th, emit, sig = self._medium_model()
+        og = self.occupancy
+        L = mi.Spectrum(0.0)
+        Lf = mi.Color3f(0.0)
+        T = mi.Float(1.0)
+        covered = mi.Bool(False)
+        i = mi.Float(0.0)
+        if dr.hint(og is None, mode="scalar"):
+            return L, T, Lf, covered
+        ob_lo, ob_hi = og.occupied_bounds()
+        ob = mi.BoundingBox3f(mi.ScalarPoint3f(ob_lo.tolist()), mi.ScalarPoint3f(ob_hi.tolist()))
+        ohit, ta, tb = ob.ray_intersect(ray)
+        inv_dt = 1.0 / dr.maximum(dt, 1e-30)
+        i = dr.select(ohit, dr.maximum(dr.ceil((ta - t0) * inv_dt - jitter), 0.0), n)
+        n = dr.minimum(n, dr.floor((tb - t0) * inv_dt - jitter) + 1.0)
+        g_lo = mi.ScalarPoint3f(og.lo.tolist())
+        cell = float(og.cell)
+        nx, ny, nz = og.dims
+        g_max = mi.ScalarVector3f(float(nx - 1), float(ny - 1), float(nz - 1))
+        occ = self._occ_buffer
+        inv_d = dr.rcp(ray.d)
+        while dr.hint(march & (i < n), label="layered_flames_march_skip", max_iterations=-1):
+            p = ray(t0 + (i + jitter) * dt)
+            c = dr.clip(dr.floor((p - g_lo) * (1.0 / cell)), 0.0, g_max)
+            idx = mi.UInt32(c[0]) + nx * (mi.UInt32(c[1]) + ny * mi.UInt32(c[2]))
+            live = dr.gather(mi.Float, occ, idx, march) > 0.5
+            if live:
+                sigma, e_fire, e_other, in_flame = self._point(p, th, emit, sig)
+                att = dr.exp(-sigma * dt)
+                w = dr.select(sigma * dt > 1e-6, (1.0 - att) / dr.maximum(sigma, 1e-20), dt)
+                Lf += T * e_fire * w
+                L += T * (e_fire + e_other) * w
+                covered |= in_flame
+                T *= att
+                i += 1.0
+                i = dr.select(T < 1e-3, n, i)
+            else:
+                c_lo = g_lo + c * cell
+                far = dr.select(ray.d > 0, c_lo + cell, c_lo)
+                tx = dr.select(ray.d != 0, (far - ray.o) * inv_d, dr.inf)
+                t_exit = dr.minimum(dr.minimum(tx[0], tx[1]), tx[2])
+                i = dr.maximum(i + 1.0, dr.ceil((t_exit - t0) * inv_dt - jitter))
+        return L, T, Lf, covered
 
     def aov_names(self):
-        return []
+        """With ``aovs``: the channels of :data:`AOV_CHANNELS` (fire RGB, albedo
+        RGB, normal XYZ, depth × hit, alpha, hit), in that order."""
+        return list(AOV_CHANNELS) if self.aovs else []
 
     def to_string(self):
         return (f"LayeredFlamesIntegrator[step={self.step}, max_steps={self.max_steps}, "

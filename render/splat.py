@@ -80,10 +80,11 @@ def splat_particles(positions: np.ndarray, widths: np.ndarray, temperature: np.n
 def material_volume(density: np.ndarray, origin: np.ndarray, voxel_size: float, *,
                     albedo=(0.45, 0.3, 0.18), density_scale: float = 200.0,
                     name: str = "Burn") -> EmissiveVolume:
-    """Remaining material as an absorbing/scattering volume (no emission)."""
+    """Remaining material as an absorbing/scattering volume (no emission; not fire,
+    so light baked into it later stays out of the ``fire`` layer)."""
     d = np.asarray(density, np.float32)
     lo, hi = _bbox(origin, voxel_size, d.shape)
     return EmissiveVolume(name=name, bbox_min=lo, bbox_max=hi,
                           sigma_t=(density_scale * np.clip(d, 0, None)).astype(np.float32),
                           albedo=np.asarray(albedo, np.float32),
-                          emission=np.zeros(d.shape + (3,), np.float32))
+                          emission=np.zeros(d.shape + (3,), np.float32), fire=False)

@@ -10,7 +10,9 @@ Units: positions in stage units; ``sigma_t`` is the extinction coefficient per
 stage unit (≥ 0); ``albedo`` in [0, 1] is the single-scattering albedo;
 ``emission`` is emitted radiance per stage unit of path (linear RGB, ≥ 0), so a
 ray through a cell of length ds gains ``T · emission · ds`` where T is the
-transmittance so far.
+transmittance so far. ``fire`` tells the renderer whether that emission is
+fire (smoke's hot gas, flame particles: it goes to the EXR ``fire`` layer) or
+light baked into remaining material (beauty only).
 """
 from __future__ import annotations
 
@@ -27,6 +29,9 @@ class EmissiveVolume:
     sigma_t: np.ndarray        #: (nx, ny, nz) float32 extinction, 1 / stage unit
     albedo: np.ndarray         #: (nx, ny, nz, 3) or (3,) float32 in [0, 1]
     emission: np.ndarray       #: (nx, ny, nz, 3) float32 radiance per stage unit
+    #: True when the emission is fire (hot gas, flame particles): it then goes
+    #: to the ``fire`` layer too; False for light baked into material (beauty only)
+    fire: bool = True
 
     def __post_init__(self) -> None:
         self.bbox_min = np.asarray(self.bbox_min, dtype=np.float64)
