@@ -42,9 +42,12 @@ def pick_variant(variant: str | None, force_scalar: bool) -> str:
 
 def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, spp: int,
                 resolution: tuple[int, int], camera: str | None, force_scalar: bool = False,
-                variant: str | None = None) -> int:
+                variant: str | None = None, alpha: bool = False, half: bool = False,
+                denoise: bool = False, aov: tuple = (), motion_blur: float = 0.0) -> int:
     """Render frames ``A..B`` (inclusive time codes; None = the stage's range) of
     ``stage_path`` to ``output`` (PNG or EXR by extension, ``####`` = frame).
+    ``alpha``/``half``/``denoise``/``aov``/``motion_blur``: see
+    :meth:`render.frame.FrameOptions.for_output`.
     Returns 0 on success, 2 on bad input (message on stderr)."""
     try:
         import usdfire  # noqa: F401
@@ -53,7 +56,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         mi.set_variant(v)
         from pxr import Usd
         from tqdm import tqdm
-        from render.frame import render_frame, save_image
+        from render.frame import FrameOptions, render_layers, save_image
         from render.stage_volumes import volumes_at
 
         if spp < 1:
@@ -73,12 +76,16 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             raise ValueError(f"--frames {a}:{b}: end before start")
         if not str(output).lower().endswith((".png", ".exr")):
             raise ValueError(f"{output}: output must end in .png or .exr")
+        opt = FrameOptions.for_output(output, alpha=alpha, half=half, denoise=denoise, aov=aov,
+                                      motion_blur=motion_blur)
         for fr in tqdm(range(a, b + 1), desc="render", unit="frame"):
-            img = render_frame(stage, float(fr), (w, h), spp=spp, camera=camera, seed=fr,
-                               volumes=volumes_at(stage, float(fr)))
+            vols = ((lambda t: volumes_at(stage, t)) if opt.motion_blur > 0
+                    else volumes_at(stage, float(fr)))
+            img = render_layers(stage, float(fr), (w, h), spp=spp, camera=camera, seed=fr,
+                                volumes=vols, options=opt)
             out = frame_path(output, fr)
             Path(out).parent.mkdir(parents=True, exist_ok=True)
-            save_image(img, out)
+            save_image(img, out, opt)
         return 0
     except ValueError as e:
         print(f"usdfire render: {e}", file=sys.stderr)

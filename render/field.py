@@ -106,7 +106,8 @@ class FlameSkeletons:
     points: (P, 3) world positions, stage units, each curve root first;
     counts: (C,) vertices per curve (≥ 2; shorter curves are dropped);
     widths: (C,) flame diameter per curve (stage units) or None;
-    age: (C,) seconds or None; detached: (C,) bool or None.
+    age: (C,) seconds or None; detached: (C,) bool or None;
+    ids: (C,) int, the ``fire:id`` of each flame (stable over frames), or None.
     """
 
     points: np.ndarray
@@ -114,6 +115,7 @@ class FlameSkeletons:
     widths: np.ndarray | None = None
     age: np.ndarray | None = None
     detached: np.ndarray | None = None
+    ids: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)

@@ -1,13 +1,61 @@
-"""Render one frame of a composed stage: scene translation + field bake + march."""
+"""Render one frame of a composed stage: scene translation + field bake + march,
+and write it (PNG, or multi-layer EXR with alpha and AOVs).
+
+:func:`render_frame` is the plain beauty (an array); :func:`render_layers`
+gives every layer of :mod:`render.aov` with the options of
+:class:`FrameOptions` (AOVs, box filter + denoiser, motion blur), and
+:func:`save_image` writes either.
+"""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from render.scene import FrameScene, build_scene, ensure_variant
 from render.field import FieldParams, bake
+from render.aov import FrameLayers, layers_from_film
 import render.integrator as _integ  # noqa: F401  (registers "layered_flames")
 
 import mitsuba as mi
+
+
+@dataclass
+class FrameOptions:
+    """What a frame holds and how it is written.
+
+    ``aovs``: render the AOV layers (alpha, fire, albedo, normal, depth);
+    ``alpha``: PNG with an alpha channel; ``half``: EXR as float16;
+    ``denoise``: OIDN on the beauty (box filter, needs AOVs); ``keep_raw``:
+    keep the noisy beauty as the ``raw`` layer; ``motion_blur``: shutter in
+    frames (0 = off, ≤ 4); ``rfilter``: Mitsuba reconstruction filter, None =
+    box when denoising, else the scene's (Gaussian).
+    """
+
+    aovs: bool = False
+    alpha: bool = False
+    half: bool = False
+    denoise: bool = False
+    keep_raw: bool = False
+    motion_blur: float = 0.0
+    rfilter: str | None = None
+
+    @classmethod
+    def for_output(cls, path: str, alpha: bool = False, half: bool = False, denoise: bool = False,
+                   aov: list[str] | tuple = (), motion_blur: float = 0.0) -> "FrameOptions":
+        """Options for writing ``path`` (EXR frames always carry the AOV layers)."""
+        unknown = [a for a in aov if a != "raw"]
+        if unknown:
+            raise ValueError(f"--aov {unknown[0]!r}: unknown layer (have: raw)")
+        exr = str(path).lower().endswith(".exr")
+        if half and not exr:
+            raise ValueError(f"--half applies to EXR output, not {path}")
+        if "raw" in aov and not denoise:
+            raise ValueError("--aov raw keeps the beauty before denoising: it needs --denoise")
+        if "raw" in aov and not exr:
+            raise ValueError(f"--aov raw needs an EXR output (a PNG has no layers), got {path}")
+        return cls(aovs=exr or alpha or denoise, alpha=alpha, half=half, denoise=denoise,
+                   keep_raw="raw" in aov, motion_blur=float(motion_blur))
 
 
 def field_params(look) -> FieldParams:
@@ -25,36 +73,87 @@ def reference_length(fs: FrameScene, baked) -> float | None:
     return None
 
 
-def render_frame(stage, time: float, resolution=(64, 48), spp: int = 16, camera: str | None = None,
-                 volumes=(), integrator_props: dict | None = None, seed: int = 0,
-                 max_voxels: int = 6_000_000, flame_light_scale: float = 1.0) -> np.ndarray:
-    """Render ``stage`` at time code ``time``; returns an (H, W, 3) float32 linear RGB image.
-
-    ``volumes``: EmissiveVolume objects composited with the flames;
-    ``integrator_props``: parameters of ``layered_flames`` (see its docstring).
-    """
-    ensure_variant()
-    if spp < 1:
-        raise ValueError(f"spp must be >= 1, got {spp}")
-    fs = build_scene(stage, time, resolution, camera, flame_light_scale=flame_light_scale)
+def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props, seed,
+                 max_voxels, flame_light_scale, aovs, rfilter, flame_reader=None) -> np.ndarray:
+    """One ``mi.render`` at ``time``: (H, W, 3) beauty, or (H, W, 15) with AOVs."""
+    fs = build_scene(stage, time, resolution, camera, flame_light_scale=flame_light_scale,
+                     flame_reader=flame_reader)
     fs.scene_dict["sensor"]["sampler"]["sample_count"] = int(spp)
+    if rfilter:
+        fs.scene_dict["sensor"]["film"]["rfilter"] = {"type": rfilter}
     scene = mi.load_dict(fs.scene_dict)
     baked = bake(fs.flames, field_params(fs.look), max_voxels=max_voxels) if len(fs.flames) else None
     props = {"type": "layered_flames"}
     props.update(integrator_props or {})
+    if aovs:
+        props["aovs"] = True
     integ = mi.load_dict(props)
-    integ.set_frame(baked, fs.look, volumes, reference_length(fs, baked))
-    img = mi.render(scene, integrator=integ, spp=int(spp), seed=seed)
-    return np.array(img, dtype=np.float32)[..., :3]
+    vols = volumes(time) if callable(volumes) else volumes
+    integ.set_frame(baked, fs.look, vols, reference_length(fs, baked))
+    img = np.array(mi.render(scene, integrator=integ, spp=int(spp), seed=seed), dtype=np.float32)
+    return img if aovs else img[..., :3]
 
 
-def save_image(img: np.ndarray, path: str) -> None:
-    """PNG (sRGB, 8-bit) or EXR (linear float) by extension, through mi.Bitmap."""
-    bmp = mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32), mi.Bitmap.PixelFormat.RGB)
+def render_layers(stage, time: float, resolution=(64, 48), spp: int = 16, camera: str | None = None,
+                  volumes=(), integrator_props: dict | None = None, seed: int = 0,
+                  max_voxels: int = 6_000_000, flame_light_scale: float = 1.0,
+                  options: FrameOptions | None = None) -> FrameLayers:
+    """Render ``stage`` at time code ``time`` with ``options`` → :class:`FrameLayers`.
+
+    ``volumes``: a list of EmissiveVolume, or a callable ``time -> list`` (read
+    again at each motion-blur slice). With motion blur the frame is the
+    spp-weighted mean of the films of :func:`render.motion.shutter_times`.
+    """
+    from render.motion import flames_between, shutter_times
+
+    ensure_variant()
+    opt = options or FrameOptions()
+    if spp < 1:
+        raise ValueError(f"spp must be >= 1, got {spp}")
+    aovs = opt.aovs or opt.denoise or opt.alpha
+    rfilter = opt.rfilter or ("box" if opt.denoise else None)
+    slices = shutter_times(time, opt.motion_blur, spp)
+    film = None
+    for j, (t, n) in enumerate(slices):
+        if n < 1:
+            continue
+        f = _render_film(stage, t, resolution, n, camera, volumes, integrator_props,
+                         seed * len(slices) + j, max_voxels, flame_light_scale, aovs, rfilter,
+                         flame_reader=flames_between if len(slices) > 1 else None)
+        film = f * (n / spp) if film is None else film + f * (n / spp)
+    layers = layers_from_film(film) if aovs else FrameLayers(rgb=film)
+    if opt.denoise:
+        from render.denoise import denoise_layers
+        layers = denoise_layers(layers, keep_raw=opt.keep_raw)
+    return layers
+
+
+def render_frame(stage, time: float, resolution=(64, 48), spp: int = 16, camera: str | None = None,
+                 volumes=(), integrator_props: dict | None = None, seed: int = 0,
+                 max_voxels: int = 6_000_000, flame_light_scale: float = 1.0,
+                 options: FrameOptions | None = None) -> np.ndarray:
+    """Render ``stage`` at time code ``time``; returns an (H, W, 3) float32 linear RGB image.
+
+    ``volumes``: EmissiveVolume objects composited with the flames;
+    ``integrator_props``: parameters of ``layered_flames`` (see its docstring);
+    ``options``: see :class:`FrameOptions` (the beauty of :func:`render_layers`).
+    """
+    return render_layers(stage, time, resolution, spp, camera, volumes, integrator_props, seed,
+                         max_voxels, flame_light_scale, options).rgb
+
+
+def save_image(img, path: str, options: FrameOptions | None = None) -> None:
+    """Write an (H, W, 3) array or :class:`FrameLayers` atomically: PNG (sRGB,
+    8-bit; RGBA with ``options.alpha``) or EXR (linear, every layer present;
+    float16 with ``options.half``) by extension."""
+    from render.exr import write_exr, write_png
+
+    opt = options or FrameOptions()
+    layers = img if isinstance(img, FrameLayers) else FrameLayers(rgb=np.asarray(img, np.float32))
     if str(path).lower().endswith(".exr"):
-        bmp.write(str(path))
+        write_exr(layers, str(path), half=opt.half)
     else:
-        bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(str(path))
+        write_png(layers, str(path), alpha=opt.alpha)
 
 
 def load_png(path: str) -> np.ndarray:

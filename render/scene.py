@@ -221,7 +221,7 @@ def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None
     if not curves:
         curves = [(p, p.GetParent()) for p in stage.Traverse()
                   if p.IsA(UsdGeom.BasisCurves) and str(p.GetPath()).endswith("/Flames")]
-    pts_all, cnt_all, wid_all, age_all, det_all = [], [], [], [], []
+    pts_all, cnt_all, wid_all, age_all, det_all, id_all = [], [], [], [], [], []
     for c, _ in curves:
         bc = UsdGeom.BasisCurves(c)
         pts = bc.GetPointsAttr().Get(time)
@@ -261,12 +261,13 @@ def read_flames(stage: Usd.Stage, time) -> tuple[FlameSkeletons, Usd.Prim | None
         pts_all.append(P); cnt_all.append(C); wid_all.append(wc)
         age_all.append(uni("fire:age", 0.0).astype(np.float64))
         det_all.append(uni("fire:detached", False).astype(bool))
+        id_all.append(uni("fire:id", -1).astype(np.int64))
     sim = curves[0][1] if curves else (sims[0] if sims else None)
     if not pts_all:
         return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64)), sim
     return FlameSkeletons(np.concatenate(pts_all), np.concatenate(cnt_all),
                           widths=np.concatenate(wid_all), age=np.concatenate(age_all),
-                          detached=np.concatenate(det_all)), sim
+                          detached=np.concatenate(det_all), ids=np.concatenate(id_all)), sim
 
 
 def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
@@ -319,8 +320,11 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
 
 def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (640, 360),
                 camera: str | None = None, flame_light_scale: float = 1.0,
-                max_flame_lights: int = 24) -> FrameScene:
-    """Translate the composed ``stage`` at time code ``time`` (see the module doc)."""
+                max_flame_lights: int = 24, flame_reader=None) -> FrameScene:
+    """Translate the composed ``stage`` at time code ``time`` (see the module doc).
+
+    ``flame_reader(stage, Usd.TimeCode)`` → (FlameSkeletons, sim prim) replaces
+    :func:`read_flames` (motion blur reads flames between time samples)."""
     ensure_variant()
     fps = float(stage.GetTimeCodesPerSecond() or 24.0)
     tc = Usd.TimeCode(time)
@@ -388,7 +392,7 @@ def build_scene(stage: Usd.Stage, time: float, resolution: tuple[int, int] = (64
         elif prim.IsA(UsdLux.DomeLight):
             d[key] = {"type": "constant", "radiance": _rgb(_light_radiance(prim, tc))}
             n += 1
-    flames, sim = read_flames(stage, tc)
+    flames, sim = (flame_reader or read_flames)(stage, tc)
     look = read_look(sim)
     if len(flames):
         lo = np.minimum(lo, flames.points.min(0)); hi = np.maximum(hi, flames.points.max(0))

@@ -115,7 +115,10 @@ def cmd_render(args) -> int:
 
     return render_main(args.stage, args.output, _parse_frames(args.frames), args.spp,
                        _parse_resolution(args.resolution), args.camera,
-                       force_scalar=args.force_scalar, variant=args.variant)
+                       force_scalar=args.force_scalar, variant=args.variant,
+                       alpha=args.alpha, half=args.half, denoise=args.denoise,
+                       aov=tuple(x for a in (args.aov or []) for x in a.split(",") if x),
+                       motion_blur=args.motion_blur)
 
 
 def cmd_plugin_path(args) -> int:
@@ -155,6 +158,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", help="UsdGeom.Camera prim path (default: the first camera)")
     p.add_argument("--variant", help="Mitsuba variant (default: llvm_ad_rgb or cuda_ad_rgb)")
     p.add_argument("--force-scalar", action="store_true", help="allow scalar_* variants (very slow)")
+    p.add_argument("--alpha", action="store_true", help="PNG frames with an alpha channel (EXR always has A)")
+    p.add_argument("--half", action="store_true", help="EXR frames as 16-bit half float (default: 32-bit)")
+    p.add_argument("--denoise", action="store_true",
+                   help="Intel Open Image Denoise on the beauty (box filter; albedo + normal guides)")
+    p.add_argument("--aov", action="append", metavar="LAYER",
+                   help="extra EXR layer: raw (the beauty before --denoise); repeatable")
+    p.add_argument("--motion-blur", type=float, default=0.0, metavar="FRAMES",
+                   help="shutter interval in frames, centred on each frame (default 0: off)")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("plugin-path", help="print the folder to put on PXR_PLUGINPATH_NAME")

@@ -23,6 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", default="480x270")
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--no-render", action="store_true", help="simulate only")
+    ap.add_argument("--denoise", action="store_true", help="denoise the frames (Open Image Denoise)")
     args = ap.parse_args(argv)
 
     example = Path(args.example)
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     for f in frames:
         pattern = str(out_dir / "frame.####.png")
-        if render_main(str(layer), pattern, (f, f), args.spp, (w, h), None) != 0:
+        if render_main(str(layer), pattern, (f, f), args.spp, (w, h), None, denoise=args.denoise) != 0:
             return 1
         pngs.append(pattern.replace("####", f"{f:04d}"))
     sheet = out_dir / "contact_sheet.png"
