@@ -9,11 +9,15 @@ pixels and the noise reaches the denoiser as blobs it cannot tell from
 detail.
 
 What is denoised: the beauty minus the fire layer (surfaces and lit
-material, the part that carries shadow-ray noise) with the albedo and
-normal, and the fire layer separately without them (the flames are emission
-in front of the surfaces, their albedo and normal would describe the wrong
-thing); the two are added back together. Quality against spp is measured in
-``tests/render/test_render_denoise.py`` and reported in the README.
+material, the part that carries the shadow-ray noise) with the albedo and
+normal; the fire layer is added back as rendered. The flames are emission in
+front of the surfaces, so the surfaces' albedo and normal describe the wrong
+thing for them, and their noise is small (one jittered march per sample):
+measured on the burning sphere at 96×72, 4 spp, against 1024 spp, the fire
+carries 0.02 of the raw RMSE of 0.31, and denoising it too made the result
+no better while it smeared light into the exactly-zero parts of the fire
+layer. Quality against spp is measured by
+``tests/render/test_render_denoise.py`` and tabled in the README.
 """
 from __future__ import annotations
 
@@ -39,16 +43,15 @@ def oidn_denoise(color: np.ndarray, albedo: np.ndarray | None = None,
 
 
 def denoise_layers(layers: FrameLayers, keep_raw: bool = False) -> FrameLayers:
-    """Denoise ``layers.rgb`` (see the module docstring); the fire layer is
-    denoised too. With ``keep_raw`` the noisy beauty is kept in ``raw``."""
+    """Denoise ``layers.rgb`` (see the module docstring); the other layers
+    are kept. With ``keep_raw`` the noisy beauty is kept in ``raw``."""
     if layers.albedo is None or layers.normal is None or layers.fire is None:
         raise ValueError("denoise needs the fire, albedo and normal layers (render with AOVs)")
     fire = layers.fire
     rest = np.maximum(layers.rgb - fire, 0.0)
     rest_d = oidn_denoise(rest, layers.albedo, layers.normal)
-    fire_d = oidn_denoise(fire) if np.any(fire > 0) else fire
-    out = FrameLayers(**{k: getattr(layers, k) for k in ("alpha", "albedo", "normal", "depth")},
-                      rgb=(rest_d + fire_d).astype(np.float32), fire=fire_d.astype(np.float32))
+    out = FrameLayers(**{k: getattr(layers, k) for k in ("alpha", "fire", "albedo", "normal", "depth")},
+                      rgb=(rest_d + fire).astype(np.float32))
     if keep_raw:
         out.raw = layers.rgb.copy()
     return out
