@@ -149,6 +149,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         self._occ_buffer = None
         self.count_steps = False     # benchmarks only: keep the per-ray step counts
         self.planned_steps = None
+        self.taken_steps = None      # benchmarks: samples evaluated by the skipping march
+        self.loop_iterations = None  # benchmarks: its loop iterations (evaluations + jumps)
         self.field = None
         self.volumes: list = []
         self.look = None
@@ -373,11 +375,16 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         g_max = mi.ScalarVector3f(float(nx - 1), float(ny - 1), float(nz - 1))
         occ = self._occ_buffer
         inv_d = dr.rcp(ray.d)
+        taken = mi.Float(0.0)            # benchmarks (count_steps): samples evaluated,
+        iters = mi.Float(0.0)            # and loop iterations (evaluations + jumps)
         while dr.hint(march & (i < n), label="layered_flames_march_skip", max_iterations=-1):
             p = ray(t0 + (i + jitter) * dt)
             c = dr.clip(dr.floor((p - g_lo) * (1.0 / cell)), 0.0, g_max)
             idx = mi.UInt32(c[0]) + nx * (mi.UInt32(c[1]) + ny * mi.UInt32(c[2]))
             live = dr.gather(mi.Float, occ, idx, march) > 0.5
+            if dr.hint(self.count_steps, mode="scalar"):
+                taken += dr.select(live, 1.0, 0.0)
+                iters += 1.0
             if live:
                 sigma, e_fire, e_other, in_flame = self._point(p, th, emit, sig)
                 att = dr.exp(-sigma * dt)
@@ -394,6 +401,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
                 tx = dr.select(ray.d != 0, (far - ray.o) * inv_d, dr.inf)
                 t_exit = dr.minimum(dr.minimum(tx[0], tx[1]), tx[2])
                 i = dr.maximum(i + 1.0, dr.ceil((t_exit - t0) * inv_dt - jitter))
+        if dr.hint(self.count_steps, mode="scalar"):
+            self.taken_steps = taken
+            self.loop_iterations = iters
         return L, T, Lf, covered
 
     def aov_names(self):
