@@ -107,8 +107,11 @@ def flames_between(stage, time_code):
     prim = sim.GetChild("Flames") if sim else None
     if not prim or not prim.IsA(UsdGeom.BasisCurves):
         return flames, sim
-    ok, lo, hi = UsdGeom.BasisCurves(prim).GetPointsAttr().GetBracketingTimeSamples(t)
-    if not ok or hi <= lo or t in (lo, hi):
+    bracket = UsdGeom.BasisCurves(prim).GetPointsAttr().GetBracketingTimeSamples(t)
+    if len(bracket) != 2:                      # () when the points have no time samples
+        return flames, sim
+    lo, hi = bracket
+    if hi <= lo or t in (lo, hi):
         return flames, sim
     a, _ = read_flames(stage, Usd.TimeCode(lo))
     b, _ = read_flames(stage, Usd.TimeCode(hi))
