@@ -324,6 +324,16 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
                 e_other += e
         return sigma, e_fire, e_other, in_flame
 
+    @staticmethod
+    def _step(medium, dt, L, Lf, T, covered):
+        """One march step of length dt through ``medium`` = (σ_t, ε_fire,
+        ε_other, in_flame) of :meth:`_point` (Beer–Lambert, see the class
+        docstring); returns the updated (L, L_fire, T, covered)."""
+        sigma, e_fire, e_other, in_flame = medium
+        att = dr.exp(-sigma * dt)
+        w = dr.select(sigma * dt > 1e-6, (1.0 - att) / dr.maximum(sigma, 1e-20), dt)
+        return (L + T * (e_fire + e_other) * w, Lf + T * e_fire * w, T * att, covered | in_flame)
+
     @dr.syntax
     def _march(self, sampler, ray, active, t_surf, bounds):
         """Emission-absorption march over [t0, min(t1, t_surf)] at every step
@@ -337,13 +347,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         i = mi.Float(0.0)
         while dr.hint(march & (i < n), label="layered_flames_march", max_iterations=-1):
             p = ray(t0 + (i + jitter) * dt)
-            sigma, e_fire, e_other, in_flame = self._point(p, th, emit, sig)
-            att = dr.exp(-sigma * dt)
-            w = dr.select(sigma * dt > 1e-6, (1.0 - att) / dr.maximum(sigma, 1e-20), dt)
-            Lf += T * e_fire * w
-            L += T * (e_fire + e_other) * w
-            covered |= in_flame
-            T *= att
+            L, Lf, T, covered = self._step(self._point(p, th, emit, sig), dt, L, Lf, T, covered)
             i += 1.0
             i = dr.select(T < 1e-3, n, i)
         return L, T, Lf, covered
@@ -386,13 +390,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
                 taken += dr.select(live, 1.0, 0.0)
                 iters += 1.0
             if live:
-                sigma, e_fire, e_other, in_flame = self._point(p, th, emit, sig)
-                att = dr.exp(-sigma * dt)
-                w = dr.select(sigma * dt > 1e-6, (1.0 - att) / dr.maximum(sigma, 1e-20), dt)
-                Lf += T * e_fire * w
-                L += T * (e_fire + e_other) * w
-                covered |= in_flame
-                T *= att
+                L, Lf, T, covered = self._step(self._point(p, th, emit, sig), dt, L, Lf, T, covered)
                 i += 1.0
                 i = dr.select(T < 1e-3, n, i)
             else:
