@@ -2,6 +2,7 @@
 interleaved (the machine is noisy): what each change to the march bought.
 
     .venv/bin/python -m bench.bench_render_compare [--base /tmp/base-worktree] [--reps 3] [--quick]
+        [--variants base,skip_empty]    # a subset, e.g. the before/after pair alone
 
 Variants, all in this process except ``base``:
 
@@ -84,13 +85,17 @@ def _steps(scene, integ, spp):
     return planned, taken, iters
 
 
-def run(base: str | None = None, reps: int = 3, quick: bool = False) -> list[dict]:
+def run(base: str | None = None, reps: int = 3, quick: bool = False,
+        only: list[str] | None = None) -> list[dict]:
     from render.scene import ensure_variant
     from bench.bench_render import _timed_render
 
     ensure_variant()
     res, spp = ((320, 180), 16) if quick else ((960, 540), 64)
     scene, integs = _variants(res, spp)
+    if only:
+        integs = {k: v for k, v in integs.items() if k in only}
+        base = base if "base" in only else None
     for it in integs.values():
         _timed_render(scene, it, min(spp, 16))          # warm-up (compile)
     secs: dict[str, list[float]] = {k: [] for k in (["base"] if base else []) + list(integs)}
@@ -99,7 +104,7 @@ def run(base: str | None = None, reps: int = 3, quick: bool = False) -> list[dic
             secs["base"].append(_base_seconds(base, res, spp))
         for k, it in integs.items():
             secs[k].append(_timed_render(scene, it, spp))
-    ref_key = "base" if base else "march_every_step"
+    ref_key = "base" if base else next(iter(secs))
     n = res[0] * res[1] * spp
     rows = []
     for k, s in secs.items():
@@ -119,6 +124,7 @@ if __name__ == "__main__":
     base = args[args.index("--base") + 1] if "--base" in args else None
     reps = int(args[args.index("--reps") + 1]) if "--reps" in args else 3
     t = time.perf_counter()
-    for r in run(base, reps, quick="--quick" in args):
+    only = args[args.index("--variants") + 1].split(",") if "--variants" in args else None
+    for r in run(base, reps, quick="--quick" in args, only=only):
         print(json.dumps(r))
     print(f"# total {time.perf_counter() - t:.0f} s", flush=True)
