@@ -8,7 +8,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	$(PY) -m examples.run $(EXAMPLE)
+	$(PY) -m examples.run $(EXAMPLE) --denoise
 
 test: setup
 	$(PY) -m pytest -q

@@ -53,7 +53,7 @@ class RenderJob:
     """Everything a frame task needs, small and picklable: absolute paths and numbers.
 
     ``output``: image pattern (``####`` = frame; ``.png`` 8-bit sRGB or ``.exr``
-    linear); ``resolution``: (width, height) pixels; ``spp``: samples per pixel
+    linear, multi-layer); ``options``: :class:`render.frame.FrameOptions`; ``resolution``: (width, height) pixels; ``spp``: samples per pixel
     (>= 1); ``camera``: a UsdGeom.Camera path or None for the first camera.
     """
 
@@ -65,6 +65,7 @@ class RenderJob:
     variant: str | None = None
     force_scalar: bool = False
     decimals: int | None = None      # frame-number decimals in file names (:mod:`usdfire.frames`)
+    options: object = None           # render.frame.FrameOptions (layers, alpha, denoise, motion blur); None = RGB
 
     def frame_file(self, frame: float) -> str:
         return frame_path(self.output, frame, self.decimals)
@@ -104,18 +105,20 @@ def render_frame_task(job: RenderJob, frame: float) -> dict:
     as a Dask task. The stage comes from this process's cache (opened once per
     worker, not per frame). Returns ``{"frame", "path", "stage_opens"}``."""
     _prepare_process(job)
-    from render.frame import render_frame, save_image
+    from render.frame import FrameOptions, render_layers, save_image
     from render.stage_volumes import volumes_at
     from usdfire.farm.frames import atomic_file
     from usdfire.farm.worker_cache import cached_open, opens
 
     stage = cached_open(job.stage_path, _open_stage)
     t = float(frame)
-    img = render_frame(stage, t, tuple(job.resolution), spp=job.spp, camera=job.camera,
-                       seed=frame_seed(frame), volumes=volumes_at(stage, t))
+    opt = job.options or FrameOptions.for_output(job.output)
+    vols = (lambda tc: volumes_at(stage, tc)) if opt.motion_blur > 0 else volumes_at(stage, t)
+    img = render_layers(stage, t, tuple(job.resolution), spp=job.spp, camera=job.camera,
+                        seed=frame_seed(frame), volumes=vols, options=opt)
     out = job.frame_file(frame)
     with atomic_file(out) as tmp:
-        save_image(img, str(tmp))
+        save_image(img, str(tmp), opt)
     return {"frame": frame, "path": out, "stage_opens": opens(job.stage_path)}
 
 
@@ -129,7 +132,7 @@ def frame_tasks(job: RenderJob, frames: list[float], after: str | None = None,
 
 def make_job(stage_path: str, output: str, spp: int, resolution: tuple[int, int],
              camera: str | None = None, variant: str | None = None,
-             force_scalar: bool = False) -> RenderJob:
+             force_scalar: bool = False, options=None) -> RenderJob:
     """A checked :class:`RenderJob` with absolute paths; ``ValueError`` naming the bad value."""
     if spp < 1:
         raise ValueError(f"--spp must be >= 1, got {spp}")
@@ -140,31 +143,41 @@ def make_job(stage_path: str, output: str, spp: int, resolution: tuple[int, int]
         raise ValueError(f"{output}: output must end in .png or .exr")
     pick_variant(variant, force_scalar)
     return RenderJob(str(Path(stage_path).resolve()), str(Path(output).resolve()), int(spp),
-                     (int(w), int(h)), camera, variant, force_scalar)
+                     (int(w), int(h)), camera, variant, force_scalar, options=options)
 
 
 def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, spp: int,
                 resolution: tuple[int, int], camera: str | None, force_scalar: bool = False,
                 variant: str | None = None, scheduler: str | None = None,
-                overwrite: bool = False, progress: bool = True) -> int:
+                overwrite: bool = False, progress: bool = True, alpha: bool = False,
+                half: bool = False, denoise: bool = False, aov: tuple = (),
+                motion_blur: float = 0.0) -> int:
     """Render frames ``A..B`` (inclusive time codes; None = the stage's range) of
     ``stage_path`` to ``output`` (PNG or EXR by extension, ``####`` = frame).
+    ``alpha``/``half``/``denoise``/``aov``/``motion_blur``: see
+    :meth:`render.frame.FrameOptions.for_output`.
 
     Each frame is a task (:func:`render_frame_task`), run in this process or, with
     ``scheduler`` (``local:N`` or ``tcp://host:port``), on a Dask cluster. Frames
     whose file already exists are skipped unless ``overwrite``. Returns
     (:mod:`usdfire.exitcodes`) 0 when every frame was written, 1 on bad input,
-    2 for a ``variant`` or ``scheduler`` that cannot be used, 3 when some
-    frames failed (listed on stderr)."""
+    2 for a ``variant``, ``scheduler`` or frame option that cannot be used, 3 when
+    some frames failed (listed on stderr)."""
     from usdfire import exitcodes as X
 
     from usdfire.farm.cluster import parse_scheduler
 
     try:
         import usdfire  # noqa: F401
-        pick_variant(variant, force_scalar)
+        import mitsuba as mi
+
+        mi.set_variant(pick_variant(variant, force_scalar))
+        from render.frame import FrameOptions
+
         spec = parse_scheduler(scheduler) if scheduler else None
-    except ValueError as e:          # a --variant or --scheduler the command line should not have asked for
+        options = FrameOptions.for_output(output, alpha=alpha, half=half, denoise=denoise, aov=aov,
+                                          motion_blur=motion_blur)
+    except ValueError as e:          # a --variant, --scheduler or frame option the command line should not have asked for
         print(f"usdfire render: {e}", file=sys.stderr)
         return X.USAGE
     try:
@@ -172,7 +185,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         from usdfire.farm.tasks import failure_lines, run_tasks
         from usdfire.frames import frame_codes, frame_decimals
 
-        job = make_job(stage_path, output, spp, resolution, camera, variant, force_scalar)
+        job = make_job(stage_path, output, spp, resolution, camera, variant, force_scalar, options)
         if not Path(stage_path).exists():
             raise ValueError(f"{stage_path}: no such file")
         if frames is None:

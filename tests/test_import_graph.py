@@ -34,6 +34,7 @@ PXR_ALLOWED = {
     "render/cli.py",            # opens the simulated stage for the frame range and camera
     "render/scene.py",          # stage -> Mitsuba scene dict (meshes, materials, lights, camera)
     "render/stage_volumes.py",  # UsdVol volumes of the stage -> dense grids for the renderer
+    "render/motion.py",         # the flames' bracketing time samples for motion blur
 }
 
 

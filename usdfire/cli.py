@@ -175,7 +175,10 @@ def cmd_render(args) -> int:
         return X.USAGE
     return render_main(args.stage, args.output, args.frames, args.spp, args.resolution, args.camera,
                        force_scalar=args.force_scalar, variant=args.variant,
-                       scheduler=args.scheduler, overwrite=args.overwrite)
+                       scheduler=args.scheduler, overwrite=args.overwrite,
+                       alpha=args.alpha, half=args.half, denoise=args.denoise,
+                       aov=tuple(x for a in (args.aov or []) for x in a.split(",") if x),
+                       motion_blur=args.motion_blur)
 
 
 def cmd_wedge(args) -> int:
@@ -296,6 +299,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_farm_options(p)
     p.add_argument("--overwrite", action="store_true",
                    help="render every frame again (default: only frames whose file is missing)")
+    p.add_argument("--alpha", action="store_true", help="PNG frames with an alpha channel (EXR always has A)")
+    p.add_argument("--half", action="store_true", help="EXR frames as 16-bit half float (default: 32-bit)")
+    p.add_argument("--denoise", action="store_true",
+                   help="Intel Open Image Denoise on the beauty (box filter; albedo + normal guides)")
+    p.add_argument("--aov", action="append", metavar="LAYER",
+                   help="extra EXR layer: raw (the beauty before --denoise); repeatable")
+    p.add_argument("--motion-blur", type=float, default=0.0, metavar="FRAMES",
+                   help="shutter interval in frames, centred on each frame (default 0: off)")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("wedge", help="simulate (and render) the stage with FireSimulation attributes varied")
