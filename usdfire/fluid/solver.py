@@ -20,6 +20,10 @@ from usdfire.fluid import sources as src
 from usdfire.fluid.grid import AMBIENT_K, FluidGrid
 
 
+#: smallest normal float32
+_FLT_MIN = 1.1754943508222875e-38
+
+
 @dataclass
 class FluidParams:
     """Solver parameters (units: stage units, seconds, Kelvin)."""
@@ -132,6 +136,21 @@ class FluidSolver:
             target.append(dr.select(w > 0, wv / dr.maximum(w, 1e-30), 0.0))
         self.u = frc.relax_velocity(g, self.u, tuple(target), tuple(cover), p.source_relax_time, dt)
 
+    def _flush_subnormals(self) -> None:
+        """Set subnormal values (|x| < 2^-126) of the state to 0.
+
+        Dr.Jit's worker threads and the calling thread may differ in
+        flush-to-zero mode, so subnormals (a decaying smoke tail) came out as
+        0 or not depending on which thread ran a block: results then differed in
+        their lowest bits with the thread count. Flushing them here makes a step
+        the same on any number of threads (fused into the step's kernels).
+        """
+        def flush(x):
+            return dr.select(dr.abs(x) < _FLT_MIN, 0.0, x)
+        self.density = flush(self.density)
+        self.temperature = flush(self.temperature)
+        self.u = tuple(flush(c) for c in self.u)
+
     # -- one step -------------------------------------------------------------
     def step(self, dt: float, sources: src.Emitters | None = None) -> StepStats:
         """Advance by ``dt`` seconds (any dt >= 0): Stam's four steps plus the scalars."""
@@ -162,5 +181,6 @@ class FluidSolver:
         self.temperature = frc.cool(self.temperature, p.cooling, dt, p.ambient)
         self.density = frc.decay(self.density, p.smoke_dissipation, dt)
         self.u = u4
+        self._flush_subnormals()
         self.time += dt
         return stats

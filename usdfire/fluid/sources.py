@@ -3,7 +3,8 @@
 An emitter set is N world points with per-point weights; each point spreads its
 weight over the 8 nearest samples of a lattice with trilinear weights that sum
 to 1 (points beyond a fixed wall are clamped onto the box, so nothing is lost;
-periodic wraps). One ``scatter_reduce`` kernel per lattice field.
+periodic wraps). The sums are taken in a fixed order (``numpy.bincount``), so the
+result is the same on every run and any thread count.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdfire.backend import Array3f, Float, Int, UInt, dr
+from usdfire.backend import Array3f, Float, dr
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 
@@ -55,37 +56,47 @@ def to_grid_units(g: FluidGrid, positions: np.ndarray) -> Array3f:
 
 
 def splat(g: FluidGrid, X: Array3f, values: list[Float], lattice: int | None) -> list[Float]:
-    """Σ_points w(x) · value for each value array, on one lattice (evaluated)."""
-    outs = [dr.zeros(Float, g.n) for _ in values]
+    """Σ_points w(x) · value for each value array, on one lattice (evaluated).
+
+    Deterministic: the 8 corner weights are computed in float32 as before, but the
+    sums are taken by ``numpy.bincount`` (float64, in point order) instead of a
+    parallel ``scatter_reduce``, whose atomic adds land in a different order on
+    every run and thread count and so changed the low bits of the result.
+    """
     if dr.width(X[0]) == 0:
-        return outs
+        return [dr.zeros(Float, g.n) for _ in values]
+    xs = [np.asarray(X[a], dtype=np.float32) for a in range(3)]
+    vals = [np.asarray(v, dtype=np.float32) for v in values]
     ax = []
     for a in range(3):
         n = g.shape[a]
-        s = X[a] - st.offsets(lattice)[a]
+        s = xs[a] - np.float32(st.offsets(lattice)[a])
         if g.periodic:
-            s = s - n * dr.floor(s / n)
-            i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
-            f = dr.clip(s - Float(i0), 0.0, 1.0)
-            i1 = dr.select(i0 + 1 >= n, 0, i0 + 1)
+            s = s - np.float32(n) * np.floor(s / np.float32(n))
+            i0 = np.clip(np.floor(s).astype(np.int64), 0, n - 1)
+            f = np.clip(s - i0.astype(np.float32), 0.0, 1.0).astype(np.float32)
+            i1 = np.where(i0 + 1 >= n, 0, i0 + 1)
         else:
             hi = float(n - 1) if a != lattice else float(n) - 1.0
             lo = 0.0 if a != lattice else 1.0   # do not deposit on the wall faces
             if hi < lo:  # a single layer of faces: only the wall itself
                 lo = hi = 0.0
-            s = dr.clip(s, lo, hi)
-            i0 = dr.clip(Int(dr.floor(s)), 0, n - 1)
-            f = s - Float(i0)
-            i1 = dr.minimum(i0 + 1, n - 1)
+            s = np.clip(s, np.float32(lo), np.float32(hi))
+            i0 = np.clip(np.floor(s).astype(np.int64), 0, n - 1)
+            f = (s - i0.astype(np.float32)).astype(np.float32)
+            i1 = np.minimum(i0 + 1, n - 1)
         ax.append((i0, i1, f))
     _, ny, nz = g.shape
+    one = np.float32(1.0)
+    idx_all, w_all = [], []
     for ci in range(2):
         for cj in range(2):
             for ck in range(2):
-                w = ((ax[0][2] if ci else 1.0 - ax[0][2]) * (ax[1][2] if cj else 1.0 - ax[1][2])
-                     * (ax[2][2] if ck else 1.0 - ax[2][2]))
-                idx = UInt((ax[0][ci] * ny + ax[1][cj]) * nz + ax[2][ck])
-                for o, v in zip(outs, values):
-                    dr.scatter_reduce(dr.ReduceOp.Add, o, w * v, idx)
-    dr.eval(*outs)
-    return outs
+                w = ((ax[0][2] if ci else one - ax[0][2]) * (ax[1][2] if cj else one - ax[1][2])
+                     * (ax[2][2] if ck else one - ax[2][2]))
+                idx_all.append((ax[0][ci] * ny + ax[1][cj]) * nz + ax[2][ck])
+                w_all.append(w)
+    idx = np.concatenate(idx_all)
+    w = np.concatenate(w_all)
+    return [Float(np.bincount(idx, weights=(w * np.tile(v, 8)).astype(np.float64),
+                              minlength=g.n).astype(np.float32)) for v in vals]

@@ -14,6 +14,7 @@ linear transform: scale by ``voxel_size``, then translate by ``origin``).
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,8 @@ def write_vdb(path: str | os.PathLike, grids: dict[str, Grid], metadata: dict | 
     path.parent.mkdir(parents=True, exist_ok=True)
     vdb_grids = [_to_vdb_grid(name, g) for name, g in grids.items()]
     vdb.write(str(path), grids=vdb_grids, metadata=dict(metadata or {}))
+    from usdfire.stage.reproducible import stable_vdb_uuid
+    stable_vdb_uuid(path)   # same grids -> same bytes (OpenVDB's header UUID is random)
     return path
 
 
@@ -106,13 +109,83 @@ _VDB_BUILTIN_META = {"class", "file_bbox_min", "file_bbox_max", "file_compressio
                      "is_saved_as_half_float", "vector_type", "is_local_space", "creator"}
 
 
-def read_vdb(path: str | os.PathLike) -> dict[str, Grid]:
-    """Read every grid of a .vdb file as dense :class:`Grid` objects (name -> Grid)."""
+@dataclass(frozen=True)
+class GridInfo:
+    """One grid of a .vdb file as its metadata describes it (no voxel read)."""
+
+    name: str
+    value_type: str               #: e.g. "float", "vec3s"
+    active_voxels: int            #: active voxel count stored in the file
+    bbox_min: tuple[int, int, int]  #: active bounding box, index space (inclusive)
+    bbox_max: tuple[int, int, int]
+    voxel_size: tuple[float, float, float]
+    dims: tuple[int, int, int] | None = None  #: the dense shape usdfire recorded when it wrote the file
+
+    @property
+    def vector(self) -> bool:
+        return self.value_type.startswith("vec3")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Dense shape of the active bounding box (what :func:`read_vdb` allocates)."""
+        if self.dims:
+            return self.dims
+        return tuple(max(int(h) - int(l) + 1, 1) for l, h in zip(self.bbox_min, self.bbox_max))
+
+    @property
+    def dense_voxels(self) -> int:
+        n = 1
+        for s in self.shape:
+            n *= s
+        return n
+
+    @property
+    def dense_bytes(self) -> int:
+        return self.dense_voxels * 4 * (3 if self.vector else 1)
+
+    @property
+    def uniform_voxels(self) -> bool:
+        return bool(np.allclose(self.voxel_size, self.voxel_size[0]))
+
+
+def read_grid_info(path: str | os.PathLike) -> dict[str, GridInfo]:
+    """Name -> :class:`GridInfo` for every grid of a .vdb, from the file's metadata only.
+
+    Sizes are known before any voxel is read, so a caller can refuse a sparse grid
+    whose active bounding box is far too big to densify (two voxels 3000 apart
+    span 2.7e10 voxels) instead of allocating it.
+    """
+    vdb = _require()
+    out = {}
+    for g in vdb.readAllGridMetadata(str(path)):
+        meta = g.metadata
+        lo = tuple(int(c) for c in meta.get("file_bbox_min", (0, 0, 0)))
+        hi = tuple(int(c) for c in meta.get("file_bbox_max", (-1, -1, -1)))
+        out[g.name] = GridInfo(name=g.name, value_type=str(g.valueTypeName),
+                               active_voxels=int(meta.get("file_voxel_count", 0)),
+                               bbox_min=lo, bbox_max=hi,
+                               voxel_size=tuple(float(c) for c in g.transform.voxelSize()),
+                               dims=tuple(int(n) for n in meta["usdfire:dims"].split("x"))
+                               if "usdfire:dims" in meta else None)
+    return out
+
+
+def read_vdb(path: str | os.PathLike, names: list[str] | None = None) -> dict[str, Grid]:
+    """Read grids of a .vdb file as dense :class:`Grid` objects (name -> Grid).
+
+    Each grid is densified over its active bounding box only (or the dense shape
+    usdfire recorded when it wrote the file). ``names``: only these grids (all
+    when None). Check sizes first with :func:`read_grid_info` (the guarded reader
+    :mod:`usdfire.stage.files` does).
+    """
     vdb = _require()
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"VDB file not found: {path}")
-    grids, _meta = vdb.readAll(str(path))
+    if names is None:
+        grids, _meta = vdb.readAll(str(path))
+    else:
+        grids = [vdb.read(str(path), name) for name in names]
     return {g.name: _from_vdb_grid(g) for g in grids}
 
 
