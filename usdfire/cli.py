@@ -65,15 +65,15 @@ def describe(inputs) -> list[str]:
 
 
 def cmd_info(args) -> int:
-    from usdfire.stage.read import read
+    from usdfire.stage.read import read_with_estimate
     from usdfire.stage.validate import StageError
 
     try:
-        inputs = read(args.stage, args.sim)
+        inputs, estimate = read_with_estimate(args.stage, args.sim, force=getattr(args, "force", False))
     except StageError as exc:
         _print_problems(exc.problems)
         return 1
-    print("\n".join(describe(inputs)))
+    print("\n".join(describe(inputs) + estimate.lines()))
     return 0
 
 
@@ -83,14 +83,17 @@ def cmd_simulate(args) -> int:
 
     output = args.output or str(Path(args.stage).with_name(Path(args.stage).stem + "_fire.usda"))
     try:
-        path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet)
+        path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet,
+                                         force=getattr(args, "force", False))
     except StageError as exc:
         _print_problems(exc.problems)
         print(f"usdfire simulate: {args.stage} not simulated; nothing written", file=sys.stderr)
         return 1
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        print("usdfire simulate: failed; nothing written", file=sys.stderr)
+    except (ValueError, OSError, RuntimeError, ArithmeticError) as exc:
+        reason = str(exc).strip() or repr(exc)
+        print(f"error: {type(exc).__name__}: {reason}", file=sys.stderr)
+        print(f"usdfire simulate: {args.stage} failed ({reason.splitlines()[0]}); nothing written",
+              file=sys.stderr)
         return 1
     for line in report.lines():
         print(line)
@@ -137,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print what would be simulated")
     p.add_argument("stage")
     p.add_argument("--sim")
+    p.add_argument("--force", action="store_true",
+                   help="read the stage even when the memory estimate exceeds what is available")
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("simulate", help="simulate and write an output layer over the stage")
@@ -144,6 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="output layer (default: <stage>_fire.usda)")
     p.add_argument("--sim")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the memory estimate exceeds what the machine has available")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("render", help="render a (simulated) stage with Mitsuba 3")

@@ -79,7 +79,9 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
     def solve(label: str, fn):
         """Run ``fn(sink)`` behind a progress bar and time it as ``label``."""
-        bar = _FrameProgress(sink, label, n_frames, progress)
+        from usdfire.finite import FiniteSink
+
+        bar = _FrameProgress(FiniteSink(sink, label), label, n_frames, progress)
         t0 = time.perf_counter()
         try:
             return fn(bar)
@@ -118,13 +120,16 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
 
 def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str | None = None,
-                      progress: bool = True, command: str = "") -> tuple[Path, RunReport]:
-    """Read ``stage_path``, simulate, and atomically write the output layer ``output``."""
+                      progress: bool = True, command: str = "", force: bool = False) -> tuple[Path, RunReport]:
+    """Read ``stage_path``, simulate, and atomically write the output layer ``output``.
+
+    ``force``: run even when the preflight estimate exceeds the available memory.
+    """
     from usdfire.stage.layers import OutputLayer
     from usdfire.stage.read import read
     from usdfire.stage.write import UsdSink
 
-    inputs = read(stage_path, sim_path)
+    inputs = read(stage_path, sim_path, force=force)
     s = inputs.settings
     provenance = {"seed": s.seed, "frames": f"{s.start_time_code:g}-{s.end_time_code:g}",
                   "simulation": s.path or "(schema defaults)"}

@@ -79,16 +79,24 @@ def _transform_points(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 def _vertex_primvar(prim: Usd.Prim, name: str, n: int, fallback: float) -> np.ndarray:
+    """A per-vertex fuel primvar (indices applied with ``ComputeFlattened``), or ``fallback``."""
+    from usdfire.stage.typed import flattened_primvar
+
     attr = prim.GetAttribute(name)
     if not attr or not attr.HasAuthoredValue():
         return np.full(n, float(fallback))
-    vals = np.asarray(attr.Get(), dtype=np.float64)
-    if UsdGeom.Primvar(attr).GetInterpolation() == "constant":
-        return np.full(n, float(vals.reshape(-1)[0]))
+    vals, interp = flattened_primvar(prim, name)
+    if interp == "constant":
+        return np.full(n, float(vals[0]))
     return vals
 
 
 def _get(prim: Usd.Prim, name: str, time=Usd.TimeCode.Default()):
+    """The typed value of a fire:* property (schema fallback when unauthored); see :mod:`.typed`."""
+    from usdfire.stage.typed import expected_types, get
+
+    if name in expected_types(prim):
+        return get(prim, name, time)
     attr = prim.GetAttribute(name)
     return attr.Get(time) if attr else None
 
@@ -125,7 +133,7 @@ def _resolve_field_file(field: Usd.Prim, time: Usd.TimeCode) -> str:
 
 def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> FuelVolume:
     """A Volume prim with FireFuelAPI -> :class:`FuelVolume` (density grid from its VDB field)."""
-    from usdfire.stage import vdb
+    from usdfire.stage import files
 
     path = str(prim.GetPath())
     field_name = _get(prim, T.FUEL_DENSITY_FIELD) or "density"
@@ -136,11 +144,7 @@ def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> 
         raise StageError([Problem(str(field.GetPath()), "filePath",
                                   f"the VDB of field {field_name!r} of {path} does not resolve")])
     grid_name = UsdVol.OpenVDBAsset(field).GetFieldNameAttr().Get() or field_name
-    grids = vdb.read_vdb(file_path)
-    if grid_name not in grids:
-        raise StageError([Problem(str(field.GetPath()), "fieldName",
-                                  f"grid {grid_name!r} not in {file_path} (has {sorted(grids)})")])
-    g = grids[grid_name]
+    g = files.read_vdb_grid(file_path, str(field.GetPath()), "filePath", str(grid_name))
     m = _world_matrix(prim, time) @ g.index_to_world
     return FuelVolume(path=path, name=prim.GetName(), density=g.data.astype(np.float32),
                       index_to_world=m, isovalue=float(_get(prim, T.FUEL_ISOVALUE)),
@@ -212,16 +216,16 @@ def read_wind(prim: Usd.Prim, info: StageInfo, seed: int) -> WindBasis:
     grid = grid_m = None
     file_path = ""
     if kind == "field":
-        from usdfire.stage import vdb
+        from usdfire.stage import files
 
         file_path = _get(prim, T.WIND_FILE).resolvedPath
         name = _get(prim, T.WIND_FIELD_NAME)
-        grids = vdb.read_vdb(file_path)
-        if name not in grids or grids[name].data.ndim != 4:
+        g = files.read_vdb_grid(file_path, str(prim.GetPath()), T.WIND_FILE, name)
+        if g.data.ndim != 4:
             raise StageError([Problem(str(prim.GetPath()), T.WIND_FIELD_NAME,
-                                      f"no vec3 grid {name!r} in {file_path} (has {sorted(grids)})")])
-        grid = grids[name].data   # m/s as stored; b_i(t) (speed, converted) scales it
-        grid_m = grids[name].index_to_world
+                                      f"grid {name!r} in {file_path} is not a vec3 grid")])
+        grid = g.data   # m/s as stored; b_i(t) (speed, converted) scales it
+        grid_m = g.index_to_world
     return WindBasis(path=str(prim.GetPath()), type=kind, origin=m[:3, 3].copy(), direction=d,
                      speed_times=speed_t, speed_values=speed_v / mpu,
                      radius=float(_get(prim, T.WIND_RADIUS)),
@@ -326,8 +330,53 @@ def find_simulation(stage: Usd.Stage, sim_path: str | None = None) -> Usd.Prim |
     return sims[0] if sims else None
 
 
-def read(source: str | Path | Usd.Stage, sim_path: str | None = None) -> SimInputs:
-    """Validate a stage and turn it into :class:`SimInputs`. Raises :class:`StageError`."""
+def read(source: str | Path | Usd.Stage, sim_path: str | None = None, *, force: bool = False) -> SimInputs:
+    """Validate a stage and turn it into :class:`SimInputs`. Raises :class:`StageError`.
+
+    A run whose preflight estimate exceeds the available memory is refused
+    (``force`` overrides); see :func:`read_with_estimate`.
+    """
+    return read_with_estimate(source, sim_path, force=force)[0]
+
+
+def _volume_spec(prim: Usd.Prim, mesh: FuelMesh | None, voxel: float):
+    """World bounds and voxel size of a voxel fuel, from its mesh or its VDB's metadata (no voxels read)."""
+    from usdfire.preflight import VolumeSpec
+    from usdfire.stage import files
+
+    if mesh is not None:
+        lo, hi = mesh.points.min(0), mesh.points.max(0)
+        return VolumeSpec(tuple(lo), tuple(hi), voxel)
+    field_name = _get(prim, T.FUEL_DENSITY_FIELD) or "density"
+    field = prim.GetStage().GetPrimAtPath(prim.GetRelationship(f"field:{field_name}").GetTargets()[0])
+    file_path = _resolve_field_file(field, Usd.TimeCode.Default())
+    grid_name = UsdVol.OpenVDBAsset(field).GetFieldNameAttr().Get() or field_name
+    g = files.vdb_grid_info(file_path, str(field.GetPath()), "filePath")[str(grid_name)]
+    ijk = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.float64)
+    corners = np.asarray(g.index_lo) + ijk * (np.asarray(g.shape) - 1)
+    local = np.asarray(g.origin) + corners * np.asarray(g.voxel_size)
+    world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
+    scale = float(np.linalg.norm(_world_matrix(prim, Usd.TimeCode.Default())[:3, 0]))
+    return VolumeSpec(tuple(world.min(0)), tuple(world.max(0)), float(g.voxel_size[0]) * scale)
+
+
+def _surface_area(fuel: FuelMesh) -> float:
+    a, b, c = (fuel.points[fuel.faces[:, i]] for i in range(3))
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
+def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = None, *,
+                       force: bool = False):
+    """(:class:`SimInputs`, :class:`usdfire.preflight.Estimate`) of a stage.
+
+    Order: :func:`check` (every error reported at once), surface meshes (cheap),
+    the preflight estimate from mesh bounds and VDB metadata, and only then the
+    voxel grids (voxelized meshes, VDB fuels) and wind fields. Over the available
+    memory and not ``force``: :class:`StageError` with the numbers, before any
+    grid is allocated.
+    """
+    from usdfire import preflight
+
     stage = source if isinstance(source, Usd.Stage) else open_stage(source)
     problems = errors(check(stage, sim_path))
     if problems:
@@ -336,16 +385,34 @@ def read(source: str | Path | Usd.Stage, sim_path: str | None = None) -> SimInpu
     sim = find_simulation(stage, sim_path)
     settings = read_settings(sim, info)
     fuel_prims, ignition_prims, wind_prims = participants(stage, sim)
+    meshes: dict[str, FuelMesh] = {}
+    voxel_sizes: dict[str, float] = {}
+    for prim in fuel_prims:
+        if prim.IsA(UsdGeom.Mesh):
+            meshes[str(prim.GetPath())] = read_mesh(prim)
+            voxel_sizes[str(prim.GetPath())] = float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0)
+    surface = [m for p, m in meshes.items() if voxel_sizes[p] <= 0]
+    specs = [_volume_spec(p, meshes.get(str(p.GetPath())), voxel_sizes.get(str(p.GetPath()), 0.0))
+             for p in fuel_prims if not (p.IsA(UsdGeom.Mesh) and voxel_sizes[str(p.GetPath())] <= 0)]
+    clock_frames = len(SimInputs(stage=info, settings=settings).clock.codes)
+    est = preflight.estimate(
+        frames=clock_frames, fps=info.time_codes_per_second,
+        surface_vertices=[m.vertex_count for m in surface], surface_area=sum(map(_surface_area, surface)),
+        flames_enabled=settings.flames_enabled, flames_density=settings.flames_density,
+        flames_segments=settings.flames_segments, flames_lifetime=settings.flames_lifetime,
+        volumes=specs, fluid_enabled=settings.fluid_enabled, fluid_resolution=settings.fluid_resolution,
+        available_bytes=preflight.available_memory())
+    if est.over_memory and not force:
+        raise StageError([Problem(settings.path or "/", "", est.refusal())])
     fuels: list[FuelMesh] = []
     volumes: list[FuelVolume] = []
     for prim in fuel_prims:
-        if prim.IsA(UsdGeom.Mesh):
-            mesh = read_mesh(prim)
-            voxel = float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0)
-            if voxel > 0:
-                volumes.append(voxelize_mesh(mesh, voxel))
+        path = str(prim.GetPath())
+        if path in meshes:
+            if voxel_sizes[path] > 0:
+                volumes.append(voxelize_mesh(meshes[path], voxel_sizes[path]))
             else:
-                fuels.append(mesh)
+                fuels.append(meshes[path])
         else:
             volumes.append(read_volume(prim))
     by_path = {f.path: f for f in fuels}
@@ -353,4 +420,4 @@ def read(source: str | Path | Usd.Stage, sim_path: str | None = None) -> SimInpu
                  for p in ignition_prims]
     winds = [read_wind(p, info, settings.seed + i) for i, p in enumerate(wind_prims)]
     return SimInputs(stage=info, settings=settings, fuels=fuels, volumes=volumes,
-                     ignitions=ignitions, winds=winds)
+                     ignitions=ignitions, winds=winds), est

@@ -120,6 +120,7 @@ class GridInfo:
     bbox_max: tuple[int, int, int]
     voxel_size: tuple[float, float, float]
     dims: tuple[int, int, int] | None = None  #: the dense shape usdfire recorded when it wrote the file
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: world position of index (0, 0, 0)
 
     @property
     def vector(self) -> bool:
@@ -131,6 +132,11 @@ class GridInfo:
         if self.dims:
             return self.dims
         return tuple(max(int(h) - int(l) + 1, 1) for l, h in zip(self.bbox_min, self.bbox_max))
+
+    @property
+    def index_lo(self) -> tuple[int, int, int]:
+        """Index of the first voxel :func:`read_vdb` reads."""
+        return (0, 0, 0) if self.dims else self.bbox_min
 
     @property
     def dense_voxels(self) -> int:
@@ -166,7 +172,8 @@ def read_grid_info(path: str | os.PathLike) -> dict[str, GridInfo]:
                                bbox_min=lo, bbox_max=hi,
                                voxel_size=tuple(float(c) for c in g.transform.voxelSize()),
                                dims=tuple(int(n) for n in meta["usdfire:dims"].split("x"))
-                               if "usdfire:dims" in meta else None)
+                               if "usdfire:dims" in meta else None,
+                               origin=tuple(float(c) for c in g.transform.indexToWorld((0, 0, 0))))
     return out
 
 
