@@ -71,6 +71,11 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         a, b = frames
         if b < a:
             raise ValueError(f"--frames {a}:{b}: end before start")
+        from render.stage_volumes import missing_vdb_files
+        missing = missing_vdb_files(stage, a, b)
+        if missing:
+            raise ValueError(f"{stage_path}: {len(missing)} .vdb file(s) of frames {a}:{b} are missing:\n  "
+                             + "\n  ".join(missing[:20]) + ("\n  ..." if len(missing) > 20 else ""))
         if not str(output).lower().endswith((".png", ".exr")):
             raise ValueError(f"{output}: output must end in .png or .exr")
         for fr in tqdm(range(a, b + 1), desc="render", unit="frame"):

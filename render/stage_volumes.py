@@ -35,7 +35,8 @@ def _field_grid(volume: UsdVol.Volume, name: str, time: Usd.TimeCode):
     field = UsdVol.OpenVDBAsset(volume.GetPrim().GetStage().GetPrimAtPath(path))
     asset = field.GetFilePathAttr().Get(time)
     if asset is None or not asset.resolvedPath:
-        raise ValueError(f"{path}.filePath: {asset} does not resolve at time {time}")
+        where = "" if asset is None else f" (file {asset.path!r} is missing)"
+        raise ValueError(f"{path}.filePath: does not resolve at time {time}{where}")
     grid_name = field.GetFieldNameAttr().Get() or name
     grids = read_vdb(asset.resolvedPath)
     if grid_name not in grids:
@@ -129,6 +130,32 @@ def voxel_volumes(stage: Usd.Stage, time: float) -> list[EmissiveVolume]:
         gain = PARTICLE_GLOW * intensity / float(np.median(widths))
         out.append(splat_particles(pts, widths, temp, lo, voxel, shape, intensity=gain,
                                    name=str(parts.GetPath())))
+    return out
+
+
+def missing_vdb_files(stage: Usd.Stage, first: float, last: float) -> list[str]:
+    """``<field prim>.filePath @ frame: file`` for every .vdb a simulated volume names in
+    [first, last] that does not exist (e.g. a deleted ``fire_vdb/`` folder)."""
+    from pathlib import Path
+
+    from pxr import Sdf
+
+    out = []
+    for sim in (p for p in stage.Traverse() if p.GetTypeName() == T.FIRE_SIMULATION):
+        for prim in Usd.PrimRange(sim):
+            if not prim.IsA(UsdVol.OpenVDBAsset):
+                continue
+            attr = UsdVol.OpenVDBAsset(prim).GetFilePathAttr()
+            times = [t for t in attr.GetTimeSamples() if first <= t <= last] or [Usd.TimeCode.Default()]
+            for t in times:
+                asset = attr.Get(t)
+                if asset is None or not asset.path:
+                    continue
+                if not asset.resolvedPath or not Path(asset.resolvedPath).is_file():
+                    layer = attr.GetPropertyStack(t)[0].layer if attr.GetPropertyStack(t) else None
+                    where = Sdf.ComputeAssetPathRelativeToLayer(layer, asset.path) if layer else asset.path
+                    frame = "default" if isinstance(t, Usd.TimeCode) else f"{t:g}"
+                    out.append(f"{prim.GetPath()}.filePath @ {frame}: {where}")
     return out
 
 

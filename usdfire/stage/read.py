@@ -29,7 +29,8 @@ def open_stage(path: str | Path) -> Usd.Stage:
     try:
         stage = Usd.Stage.Open(str(path))
     except Exception as exc:  # pxr raises Tf.ErrorException
-        raise StageError([Problem(str(path), "", f"cannot open stage: {exc}")]) from exc
+        from usdfire.stage.validate import safe_message
+        raise StageError([Problem(str(path), "", f"cannot open stage: {safe_message(exc)}")]) from None
     if stage is None:
         raise StageError([Problem(str(path), "", "cannot open stage")])
     return stage

@@ -93,14 +93,14 @@ def property_problems(prim: Usd.Prim) -> list[Problem]:
                 out.append(Problem(path, name, "not a usdFire property of this prim (misspelt?); ignored",
                                    "warning"))
             continue
-        is_rel = isinstance(prop, Usd.Relationship)
+        is_rel = _authored_as_relationship(prop)
         if want == "rel" or is_rel:
             if (want == "rel") != is_rel:
-                found = "a relationship" if is_rel else f"an attribute ({prop.GetTypeName()})"
+                found = "a relationship" if is_rel else f"an attribute ({_spec_type(prop)})"
                 wanted = "a relationship" if want == "rel" else f"an attribute of type {want}"
                 out.append(Problem(path, name, f"authored as {found}; expected {wanted}"))
             continue
-        found = str(prop.GetTypeName())
+        found = _authored_type(prop) if isinstance(prop, Usd.Attribute) else _spec_type(prop)
         if family(found) != family(want):
             out.append(Problem(path, name, f"authored as {found or 'an untyped attribute'}; "
                                            f"expected {want}"))
@@ -113,6 +113,41 @@ def property_problems(prim: Usd.Prim) -> list[Problem]:
         elif n and name.endswith(":indices"):
             out.append(Problem(path, name, f"has {n} time sample(s); the indices must not be animated"))
     return out
+
+
+def _authored_as_relationship(prop: Usd.Property) -> bool:
+    """Whether the layers author ``prop`` as a relationship (the schema's kind wins in the
+    composed object, so the specs are asked)."""
+    try:
+        specs = prop.GetPropertyStack(Usd.TimeCode.Default())
+    except Exception:  # noqa: BLE001
+        specs = []
+    if specs:
+        return isinstance(specs[0], Sdf.RelationshipSpec)
+    return isinstance(prop, Usd.Relationship)
+
+
+def _authored_type(attr: Usd.Attribute) -> str:
+    """The value type the layers author (the strongest spec that differs from the composed one wins).
+
+    For a schema property ``Usd.Attribute.GetTypeName`` reports the schema's type
+    whatever a layer says, so the specs themselves are asked.
+    """
+    composed = str(attr.GetTypeName())
+    try:
+        specs = attr.GetPropertyStack(Usd.TimeCode.Default())
+    except Exception:  # noqa: BLE001 - a composition error: report the composed type
+        return composed
+    for spec in specs:
+        t = str(getattr(spec, "typeName", "") or "")
+        if t and family(t) != family(composed):
+            return t
+    return composed
+
+
+def _spec_type(prop: Usd.Property) -> str:
+    specs = prop.GetPropertyStack(Usd.TimeCode.Default())
+    return str(getattr(specs[0], "typeName", "")) if specs else ""
 
 
 def samples(attr: Usd.Attribute) -> list[tuple[float | None, object]]:

@@ -164,7 +164,7 @@ def _check_layers(stage: Usd.Stage) -> list[Problem]:
                     child = Sdf.Layer.FindOrOpen(resolved)
                 except Exception as exc:  # Tf.ErrorException from the file format
                     bad = Problem(layer.realPath or layer.identifier, "subLayers",
-                                  f"layer {resolved} cannot be read: {str(exc).strip().splitlines()[-1]}")
+                                  f"layer {resolved} cannot be read: {safe_message(exc)}")
                 else:
                     if child is None:
                         bad = Problem(layer.realPath or layer.identifier, "subLayers",
@@ -316,8 +316,7 @@ def _check_volume(prim: Usd.Prim, reader: _Reader, mpu: float) -> list[Problem]:
     path = str(prim.GetPath())
     out, _m = _check_transform(prim, mpu, invertible=True)
     field_name = reader.get(T.FUEL_DENSITY_FIELD) or "density"
-    rel = prim.GetRelationship(f"field:{field_name}")
-    targets = rel.GetTargets() if rel else []
+    targets = relationship_targets(prim, f"field:{field_name}")
     if not targets:
         return out + [Problem(path, f"field:{field_name}",
                               f"volume fuel has no field named {field_name!r} ({T.FUEL_DENSITY_FIELD})")]
@@ -373,8 +372,7 @@ def _check_ignition(stage: Usd.Stage, prim: Usd.Prim, mpu: float) -> list[Proble
     path = str(prim.GetPath())
     out: list[Problem] = []
     r = _Reader(prim, out)
-    rel = prim.GetRelationship(T.IGNITION_TARGET)
-    targets = rel.GetTargets() if rel and T.IGNITION_TARGET not in r.bad else []
+    targets = relationship_targets(prim, T.IGNITION_TARGET) if T.IGNITION_TARGET not in r.bad else []
     if T.IGNITION_TARGET in r.bad:
         pass
     elif len(targets) != 1:
@@ -474,8 +472,7 @@ def _check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
     for rel_name in (T.SIM_FUELS, T.SIM_IGNITIONS, T.SIM_WINDS):
         if rel_name in r.bad:
             continue
-        rel = sim.GetRelationship(rel_name)
-        for target in (rel.GetTargets() if rel else []):
+        for target in relationship_targets(sim, rel_name):
             p = stage.GetPrimAtPath(target)
             if not p:
                 out.append(Problem(path, rel_name, f"target {target} does not exist"))
@@ -551,6 +548,28 @@ def _check_run_bounds(stage: Usd.Stage, sim: Usd.Prim | None, surface: bool) -> 
     return out
 
 
+def relationship_targets(prim: Usd.Prim, name: str) -> list:
+    """Targets of relationship ``name`` ([] when it is absent or authored as something else)."""
+    rel = prim.GetRelationship(name)
+    if not rel:
+        return []
+    try:
+        return list(rel.GetTargets())
+    except Exception:  # Tf.ErrorException: "is not a relationship" (reported by the type check)
+        return []
+
+
+def safe_message(exc: BaseException) -> str:
+    """``str(exc)`` for USD's exceptions, whose text may hold bytes that are not UTF-8."""
+    try:
+        text = str(exc)
+    except UnicodeDecodeError:
+        return (f"{type(exc).__name__} (its message holds bytes that are not UTF-8: the file has "
+                "corrupt or non-text bytes)")
+    lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
+    return " / ".join(dict.fromkeys(lines)) or type(exc).__name__
+
+
 def _is_surface_fuel(prim: Usd.Prim) -> bool:
     """A mesh fuel burnt as a surface (no positive fire:fuel:voxelSize)."""
     if not (prim.IsA(UsdGeom.Mesh) and prim.HasAPI(T.FIRE_FUEL_API)):
@@ -569,8 +588,7 @@ def participants(stage: Usd.Stage, sim: Usd.Prim | None):
     lists them (``check`` warns about those).
     """
     def chosen(rel_name, predicate):
-        rel = sim.GetRelationship(rel_name) if sim else None
-        targets = rel.GetTargets() if rel else []
+        targets = relationship_targets(sim, rel_name) if sim else []
         if targets:
             return [p for p in (stage.GetPrimAtPath(t) for t in targets) if p and p.IsActive()]
         return [p for p in stage.Traverse() if predicate(p)]
@@ -583,10 +601,16 @@ def participants(stage: Usd.Stage, sim: Usd.Prim | None):
 def check(stage: Usd.Stage, sim_path: str | None = None) -> list[Problem]:
     """Every problem that would stop (errors) or surprise (warnings) a simulation."""
     # missing stage metadata is common on input assets and has safe defaults: warn only
-    out = [Problem(p.path, p.attribute, p.message, "warning")
-           if ("Metadata" in p.message or "defaultPrim" in p.message) else p
-           for p in usd_validation_problems(stage)]
-    out += _check_layers(stage)
+    out = _check_layers(stage)
+    if errors(out):   # a layer that does not open: USD's validators would only repeat it, or raise
+        return out
+    try:
+        found = usd_validation_problems(stage)
+    except Exception as exc:  # Tf.ErrorException from a composition error
+        found = [Problem("/", "", f"USD validation failed: {safe_message(exc)}")]
+    out += [Problem(p.path, p.attribute, p.message, "warning")
+            if ("Metadata" in p.message or "defaultPrim" in p.message) else p
+            for p in found]
     out += _check_metadata(stage)
     mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
     mpu = mpu if math.isfinite(mpu) and mpu > 0 else 1.0
