@@ -52,6 +52,108 @@ def file_problem(path: str | os.PathLike | None, prim: str, attribute: str,
     return None
 
 
+#: seconds the isolated trial read of a VDB may take before the file is called corrupt
+VDB_PROBE_SECONDS = 60.0
+
+
+def vdb_layout_problem(data: bytes) -> str | None:
+    """Why the bytes of a .vdb are not a whole OpenVDB file (None if its layout holds).
+
+    Walks the header, the file metadata and every grid descriptor, checking that
+    each length and offset lies inside the file: a truncated file is named here,
+    before OpenVDB (which loops forever on some truncations) sees it.
+    """
+    import struct
+
+    size = len(data)
+
+    def need(o, n):
+        if o < 0 or n < 0 or o + n > size:
+            raise ValueError(f"truncated: needs bytes {o}..{o + n} but the file has {size}")
+
+    def i32(o):
+        need(o, 4)
+        return struct.unpack_from("<i", data, o)[0]
+
+    def string(o):
+        n = i32(o)
+        need(o + 4, n)
+        return data[o + 4:o + 4 + n], o + 4 + n
+
+    try:
+        need(0, 12)
+        version = struct.unpack_from("<I", data, 8)[0]
+        if not 222 <= version <= 300:
+            return f"OpenVDB file version {version} is not supported (222..300)"
+        o = 12 + 8
+        need(o, 1)
+        has_offsets = data[o]
+        o += 1 + 36
+        n_meta = i32(o)
+        o += 4
+        if not 0 <= n_meta <= 100_000:
+            return f"corrupt: {n_meta} file metadata entries"
+        for _ in range(n_meta):
+            _, o = string(o)
+            _, o = string(o)
+            n = i32(o)
+            need(o + 4, n)
+            o += 4 + n
+        if not has_offsets:
+            return None
+        n_grids = i32(o)
+        o += 4
+        if not 0 <= n_grids <= 100_000:
+            return f"corrupt: {n_grids} grids"
+        for _ in range(n_grids):
+            name, o = string(o)
+            _, o = string(o)
+            _, o = string(o)
+            need(o, 24)
+            gpos, bpos, epos = struct.unpack_from("<qqq", data, o)
+            o += 24
+            if not (o <= gpos <= bpos <= epos <= size):
+                return (f"truncated or corrupt: grid {name.decode('latin1')!r} spans bytes {gpos}..{epos} "
+                        f"but the file has {size}")
+            o = epos
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+#: the trial read: parse every tree (sparse; no dense copy) and walk its active voxels' bounds
+_PROBE = ("import sys\n"
+          "import pyopenvdb as vdb\n"
+          "grids, _ = vdb.readAll(sys.argv[1])\n"
+          "for g in grids:\n"
+          "    g.evalActiveVoxelBoundingBox(); g.activeVoxelCount()\n")
+
+
+@functools.lru_cache(maxsize=64)
+def _probe(stamp: tuple) -> str | None:
+    """Read the file once in a child process: a crash or a hang there is a corrupt file, here."""
+    import subprocess
+    import sys
+
+    path = stamp[0]
+    with open(path, "rb") as f:
+        layout = vdb_layout_problem(f.read())
+    if layout:
+        return layout
+    try:
+        proc = subprocess.run([sys.executable, "-c", _PROBE, path], capture_output=True, text=True,
+                              timeout=VDB_PROBE_SECONDS, errors="replace")
+    except subprocess.TimeoutExpired:
+        return f"reading it did not finish in {VDB_PROBE_SECONDS:g} s"
+    if proc.returncode != 0:
+        lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+        last = lines[-1] if lines else ""
+        if proc.returncode < 0:
+            return f"reading it crashed OpenVDB (signal {-proc.returncode})"
+        return last or f"reading it failed (exit {proc.returncode})"
+    return None
+
+
 def _stamp(path: str) -> tuple:
     st = os.stat(path)
     return (os.path.realpath(path), st.st_size, st.st_mtime_ns)
@@ -81,7 +183,13 @@ def vdb_grid_info(path, prim: str, attribute: str) -> dict:
     if bad:
         raise StageError([bad])
     try:
-        return _vdb_metadata(_stamp(str(path)))
+        stamp = _stamp(str(path))
+        why = _probe(stamp)
+        if why:
+            raise StageError([Problem(prim, attribute, f"VDB file {path} is corrupt or truncated: {why}")])
+        return _vdb_metadata(stamp)
+    except StageError:
+        raise
     except Exception as exc:  # pyopenvdb raises OSError, KeyError, RuntimeError, ValueError...
         raise StageError([_fail(prim, attribute, path, exc)]) from None
 
