@@ -13,6 +13,7 @@ Order of the solvers (one-way coupling, each reads what the previous wrote):
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,7 +139,8 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
                            max(inputs.stage.end_time_code, s.end_time_code))
         sink = UsdSink(out, s.path or "/World/Fire")
         report = run(inputs, sink, progress=progress)
-        out.provenance.update({k: v for k, v in report.seconds.items()})
+        if not os.environ.get("SOURCE_DATE_EPOCH"):   # reproducible runs: no wall-clock timings
+            out.provenance.update({k: v for k, v in report.seconds.items()})
         path = out.commit()
     return path, report
 

@@ -92,7 +92,8 @@ def _classify(text: str) -> str:
     for line in text.splitlines():
         m = re.match(r"^error: (\S+?)(?:\.([\w:]+))?: (.*)", line)
         if m:
-            words = re.sub(r"[-0-9.e+]+|/\S+|'[^']*'", "#", " ".join(m.group(3).split()[:4]))
+            words = re.sub(r"(?<![\w.])[-+]?(\d[\d.]*(e[-+]?\d+)?|nan|inf)|/\S+|'[^']*'|\(.*?\)", "#",
+                           " ".join(m.group(3).split()[:4]))
             return f"{m.group(2) or 'prim'}: {words}"
     return "other"
 

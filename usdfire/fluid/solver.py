@@ -22,6 +22,8 @@ from usdfire.fluid.grid import AMBIENT_K, FluidGrid
 
 #: smallest normal float32
 _FLT_MIN = 1.1754943508222875e-38
+#: smoke density below which a cell holds no smoke (zeroed after every step)
+SMOKE_FLOOR = 1e-20
 
 
 @dataclass
@@ -137,19 +139,20 @@ class FluidSolver:
         self.u = frc.relax_velocity(g, self.u, tuple(target), tuple(cover), p.source_relax_time, dt)
 
     def _flush_subnormals(self) -> None:
-        """Set subnormal values (|x| < 2^-126) of the state to 0.
+        """Set the vanishing tail of the state to 0: smoke density below
+        :data:`SMOKE_FLOOR`, and subnormal temperature and velocity values.
 
-        Dr.Jit's worker threads and the calling thread may differ in
-        flush-to-zero mode, so subnormals (a decaying smoke tail) came out as
-        0 or not depending on which thread ran a block: results then differed in
-        their lowest bits with the thread count. Flushing them here makes a step
-        the same on any number of threads (fused into the step's kernels).
+        The decaying edge of a plume reaches densities of 1e-35 and below, where
+        float32 arithmetic runs through subnormals; there the results were seen
+        to differ in their low digits between Dr.Jit thread counts (1e-5
+        relative at 1e-35, 38 of 90k cells after 16 frames of the smoke
+        example), which then changed the written VDBs. Such densities are no
+        smoke at all; zeroing them makes a step the same on any number of
+        threads. Fused into the step's kernels (no extra pass).
         """
-        def flush(x):
-            return dr.select(dr.abs(x) < _FLT_MIN, 0.0, x)
-        self.density = flush(self.density)
-        self.temperature = flush(self.temperature)
-        self.u = tuple(flush(c) for c in self.u)
+        self.density = dr.select(dr.abs(self.density) < SMOKE_FLOOR, 0.0, self.density)
+        self.temperature = dr.select(dr.abs(self.temperature) < _FLT_MIN, 0.0, self.temperature)
+        self.u = tuple(dr.select(dr.abs(c) < _FLT_MIN, 0.0, c) for c in self.u)
 
     # -- one step -------------------------------------------------------------
     def step(self, dt: float, sources: src.Emitters | None = None) -> StepStats:

@@ -69,8 +69,11 @@ class OutputLayer:
         self.stage.SetEndTimeCode(end)
 
     def _comment(self) -> str:
+        # SOURCE_DATE_EPOCH (reproducible-builds convention): a fixed date, so reruns are byte-identical
+        epoch = os.environ.get("SOURCE_DATE_EPOCH")
+        when = time.gmtime(int(epoch)) if epoch and epoch.isdigit() else time.localtime()
         lines = [f"Written by usdfire {usdfire.__version__} on "
-                 f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}.",
+                 f"{time.strftime('%Y-%m-%dT%H:%M:%S%z', when)}.",
                  f"Command: {shlex.join(sys.argv)}",
                  f"Input: {os.path.relpath(self.input_path, self.output.parent)}"]
         lines += [f"{k}: {v}" for k, v in self.provenance.items()]

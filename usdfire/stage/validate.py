@@ -200,6 +200,11 @@ def _check_transform(prim: Usd.Prim, mpu: float, *, invertible: bool) -> tuple[l
     if m is None or not np.all(np.isfinite(m)):
         return [Problem(path, where, "the world transform is not finite (an ancestor's xformOp holds "
                                      "NaN/inf)")], None
+    if float(np.abs(m[:3, 3]).max()) * mpu > limits.MAX_COORDINATE_M:
+        name = next((op.GetOpName() for op in ops if op.GetOpType() == UsdGeom.XformOp.TypeTranslate), where)
+        return [Problem(path, name, f"the prim sits {float(np.abs(m[:3, 3]).max()) * mpu:.3g} m from the "
+                                    f"origin (over {limits.MAX_COORDINATE_M:g} m): check its transform "
+                                    "and the stage's metersPerUnit")], None
     if invertible:
         sv = np.linalg.svd(m[:3, :3], compute_uv=False)
         if sv.min() <= 1e-12 * max(sv.max(), 1e-300) or sv.min() * mpu < 1e-12:
@@ -340,7 +345,23 @@ def _check_volume(prim: Usd.Prim, reader: _Reader, mpu: float) -> list[Problem]:
     if asset is None or not asset.resolvedPath:
         return out + [Problem(fpath, "filePath", f"the VDB {asset.path if asset else None!r} of field "
                                                  f"{field_name!r} of {path} does not resolve to a file")]
-    return out + files.vdb_problems(asset.resolvedPath, fpath, "filePath", str(grid_name), False, "fieldName")
+    found = files.vdb_problems(asset.resolvedPath, fpath, "filePath", str(grid_name), False, "fieldName")
+    if found or _m is None or out:
+        return out + found
+    g = files.vdb_grid_info(asset.resolvedPath, fpath, "filePath")[str(grid_name)]
+    lo = np.asarray(g.origin) + np.asarray(g.index_lo) * np.asarray(g.voxel_size)
+    hi = lo + (np.asarray(g.shape) - 1) * np.asarray(g.voxel_size)
+    with np.errstate(all="ignore"):
+        world = np.stack([lo, hi]) @ _m[:3, :3].T + _m[:3, 3]
+        h = float(g.voxel_size[0]) * float(np.linalg.svd(_m[:3, :3], compute_uv=False).min())
+    far = float(np.abs(world).max()) * mpu if np.all(np.isfinite(world)) else math.inf
+    if far > limits.MAX_COORDINATE_M:
+        return [Problem(fpath, "filePath", f"the grid {grid_name!r} lies {far:.3g} m from the origin in "
+                                           f"world space (over {limits.MAX_COORDINATE_M:g} m)")]
+    if not (math.isfinite(h) and h * mpu >= limits.MIN_FUEL_EXTENT_M / 100):
+        return [Problem(fpath, "filePath", f"the grid {grid_name!r} has voxels {h * mpu:.3g} m wide in "
+                                           f"world space: check the prim's scale and the VDB's transform")]
+    return []
 
 
 def _check_fuel(prim: Usd.Prim, mpu: float) -> list[Problem]:
@@ -396,7 +417,15 @@ def _check_ignition(stage: Usd.Stage, prim: Usd.Prim, mpu: float) -> list[Proble
     elif not np.all(np.isfinite(pts)):
         out.append(Problem(path, T.IGNITION_POINTS, "non-finite point (NaN/inf)"))
     r.scalar(T.IGNITION_TIME)
-    xf, _ = _check_transform(prim, mpu, invertible=False)
+    xf, m = _check_transform(prim, mpu, invertible=False)
+    if m is not None and pts is not None and len(pts) and T.IGNITION_POINTS not in r.bad \
+            and np.all(np.isfinite(pts)):
+        with np.errstate(all="ignore"):
+            world = pts @ m[:3, :3].T + m[:3, 3]
+        far = float(np.abs(world).max()) * mpu if np.all(np.isfinite(world)) else math.inf
+        if far > limits.MAX_COORDINATE_M:
+            out.append(Problem(path, T.IGNITION_POINTS, f"a seed lies {far:.3g} m from the origin (over "
+                                                        f"{limits.MAX_COORDINATE_M:g} m)"))
     return out + xf
 
 
