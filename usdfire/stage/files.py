@@ -75,6 +75,12 @@ def vdb_layout_problem(data: bytes) -> str | None:
         need(o, 4)
         return struct.unpack_from("<i", data, o)[0]
 
+    def count(o, what):
+        n = i32(o)
+        if not 0 <= n <= 100_000:
+            raise ValueError(f"corrupt: {n} {what}")
+        return n, o + 4
+
     def string(o):
         n = i32(o)
         need(o + 4, n)
@@ -89,10 +95,7 @@ def vdb_layout_problem(data: bytes) -> str | None:
         need(o, 1)
         has_offsets = data[o]
         o += 1 + 36
-        n_meta = i32(o)
-        o += 4
-        if not 0 <= n_meta <= 100_000:
-            return f"corrupt: {n_meta} file metadata entries"
+        n_meta, o = count(o, "file metadata entries")
         for _ in range(n_meta):
             _, o = string(o)
             _, o = string(o)
@@ -101,10 +104,7 @@ def vdb_layout_problem(data: bytes) -> str | None:
             o += 4 + n
         if not has_offsets:
             return None
-        n_grids = i32(o)
-        o += 4
-        if not 0 <= n_grids <= 100_000:
-            return f"corrupt: {n_grids} grids"
+        n_grids, o = count(o, "grids")
         for _ in range(n_grids):
             name, o = string(o)
             _, o = string(o)
