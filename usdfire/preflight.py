@@ -125,9 +125,14 @@ def estimate(*, frames: int, fps: float, surface_vertices: list[int], surface_ar
              flames_enabled: bool, flames_density: float, flames_segments: int, flames_lifetime: float,
              volumes: list[VolumeSpec], fluid_enabled: bool, fluid_resolution: tuple[int, int, int],
              voxel_padding: int = 6, voxel_max_particles: int = 200_000,
-             available_bytes: int | None = None) -> Estimate:
-    """Estimate each enabled solver. Lengths in stage units, ``flames_density`` per stage unit²."""
+             wind_grid_voxels: list[int] = (), available_bytes: int | None = None) -> Estimate:
+    """Estimate each enabled solver. Lengths in stage units, ``flames_density`` per stage unit²;
+    ``wind_grid_voxels``: dense voxel count of each ``field`` wind's VDB grid (vec3 float32)."""
     est = Estimate(frames=frames, available_bytes=available_bytes)
+    if wind_grid_voxels:
+        n = float(sum(wind_grid_voxels))
+        est.solvers.append(SolverEstimate("wind fields", n * 12, 0.0,
+                                          f"{len(wind_grid_voxels)} VDB vec3 grid(s), {n:.3g} voxels"))
     if surface_vertices:
         v = sum(surface_vertices)
         mem = v * SURFACE_BYTES_PER_VERTEX + 2 * v * frames * FRONT_VERTEX_FRAME_BYTES

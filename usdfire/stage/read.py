@@ -361,6 +361,14 @@ def _volume_spec(prim: Usd.Prim, mesh: FuelMesh | None, voxel: float):
     return VolumeSpec(tuple(world.min(0)), tuple(world.max(0)), float(g.voxel_size[0]) * scale)
 
 
+def _wind_grid_voxels(prim: Usd.Prim) -> int:
+    """Dense voxel count of a ``field`` wind's grid, from its VDB's metadata."""
+    from usdfire.stage import files
+
+    info = files.vdb_grid_info(_get(prim, T.WIND_FILE).resolvedPath, str(prim.GetPath()), T.WIND_FILE)
+    return info[_get(prim, T.WIND_FIELD_NAME)].dense_voxels
+
+
 def _surface_area(fuel: FuelMesh) -> float:
     a, b, c = (fuel.points[fuel.faces[:, i]] for i in range(3))
     return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
@@ -402,6 +410,7 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
         flames_enabled=settings.flames_enabled, flames_density=settings.flames_density,
         flames_segments=settings.flames_segments, flames_lifetime=settings.flames_lifetime,
         volumes=specs, fluid_enabled=settings.fluid_enabled, fluid_resolution=settings.fluid_resolution,
+        wind_grid_voxels=[_wind_grid_voxels(p) for p in wind_prims if _get(p, T.WIND_TYPE) == "field"],
         available_bytes=preflight.available_memory())
     if est.over_memory and not force:
         raise StageError([Problem(settings.path or "/", "", est.refusal())])
