@@ -50,6 +50,10 @@ def usd_validation_problems(stage: Usd.Stage) -> list[Problem]:
     return out
 
 
+#: where the output goes when no FireSimulation is authored (usdfire.sim.simulate_to_layer)
+DEFAULT_SIM_PATH = "/World/Fire"
+
+
 def simulation_prims(stage: Usd.Stage) -> list[Usd.Prim]:
     return [p for p in stage.Traverse() if p.GetTypeName() == T.FIRE_SIMULATION]
 
@@ -654,6 +658,11 @@ def check(stage: Usd.Stage, sim_path: str | None = None) -> list[Problem]:
                            f"{len(sims)} FireSimulation prims; choose one with --sim", "warning"))
     if sim is None and sims:
         sim = sims[0]
+    where = sim if sim is not None else stage.GetPrimAtPath(DEFAULT_SIM_PATH)
+    if where and not where.IsActive():
+        return out + [Problem(str(where.GetPath()), "active",
+                              "the FireSimulation is inactive (active = false), and the output is written "
+                              "under it: activate it, or remove it to simulate with the schema defaults")]
     if sim is not None:
         out += _check_simulation(stage, sim)
     fuels, ignitions, winds = participants(stage, sim)
