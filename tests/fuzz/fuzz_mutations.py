@@ -37,6 +37,13 @@ def _fire_prims(stage):
     return [p for p in stage.Traverse() if typed.expected_types(p)]
 
 
+def _draw_prim(data, stage, prims):
+    """Draw a prim by its path: Hypothesis keeps what it drew, and a kept Usd.Prim would keep
+    the stage and its layers loaded (stale) after the files under them are rewritten."""
+    path = data.draw(st.sampled_from([str(p.GetPath()) for p in prims]), label="prim")
+    return stage.GetPrimAtPath(path)
+
+
 def _value_for(data, fam: str):
     if fam == "real":
         return data.draw(reals)
@@ -63,7 +70,7 @@ def _value_for(data, fam: str):
 
 
 def _pick_attribute(data, stage):
-    prim = data.draw(st.sampled_from(_fire_prims(stage)), label="prim")
+    prim = _draw_prim(data, stage, _fire_prims(stage))
     names = sorted(n for n, t in typed.expected_types(prim).items() if t != "rel")
     return prim, data.draw(st.sampled_from(names), label="attribute")
 
@@ -98,7 +105,7 @@ _SAMPLE = {"string": "7", "int": 3, "float": 0.5, "double": 0.5, "float[]": Vt.F
 
 def wrong_type(data, folder, stage) -> str:
     """Re-author a fire:* attribute (or relationship) with another type in the root layer."""
-    prim = data.draw(st.sampled_from(_fire_prims(stage)), label="prim")
+    prim = _draw_prim(data, stage, _fire_prims(stage))
     name = data.draw(st.sampled_from(sorted(typed.expected_types(prim))), label="property")
     layer = stage.GetRootLayer()
     spec = layer.GetPrimAtPath(prim.GetPath()) or Sdf.CreatePrimInLayer(layer, prim.GetPath())
@@ -116,7 +123,7 @@ def array_length(data, folder, stage) -> str:
     choice = data.draw(st.sampled_from(["points", "faceVertexIndices", "faceVertexCounts", "primvar",
                                         "indices", "fire:points", "layerColors"]))
     if choice in ("points", "faceVertexIndices", "faceVertexCounts", "primvar", "indices") and fuels:
-        mesh = UsdGeom.Mesh(data.draw(st.sampled_from(fuels)))
+        mesh = UsdGeom.Mesh(_draw_prim(data, stage, fuels))
         if choice == "points":
             pts = list(mesh.GetPointsAttr().Get())
             n = data.draw(st.integers(0, len(pts) + 3))
@@ -238,7 +245,7 @@ def time_metadata(data, folder, stage) -> str:
 def transform(data, folder, stage) -> str:
     """An xformOp with extreme values on a fuel, an ignition or a wind."""
     prims = [p for p in _fire_prims(stage) if p.IsA(UsdGeom.Xformable)]
-    prim = data.draw(st.sampled_from(prims), label="prim")
+    prim = _draw_prim(data, stage, prims)
     x = UsdGeom.Xformable(prim)
     kind = data.draw(st.sampled_from(["translate", "scale", "rotateX"]))
     v = [data.draw(reals) for _ in range(3)]
@@ -260,10 +267,10 @@ def stage_metadata(data, folder, stage) -> str:
         UsdGeom.SetStageMetersPerUnit(stage, data.draw(st.sampled_from([0.01, 1.0, 0.0, -1.0, 1e-30, 1e30,
                                                                         math.nan])))
     elif what == "inactive":
-        prim = data.draw(st.sampled_from(_fire_prims(stage)))
+        prim = _draw_prim(data, stage, _fire_prims(stage))
         prim.SetActive(False)
     else:
-        prim = data.draw(st.sampled_from([p for p in _fire_prims(stage) if p.HasAPI(T.FIRE_FUEL_API)]))
+        prim = _draw_prim(data, stage, [p for p in _fire_prims(stage) if p.HasAPI(T.FIRE_FUEL_API)])
         parent = prim.GetParent()
         if parent and str(parent.GetPath()) != "/":
             parent.SetInstanceable(True)
