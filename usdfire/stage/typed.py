@@ -161,7 +161,8 @@ def samples(attr: Usd.Attribute) -> list[tuple[float | None, object]]:
     return [(t, v) for t, v in out if v is not None]
 
 
-def _convert(want_family: str, v):
+def convert(want_family: str, v):
+    """``v`` as the Python/numpy value of its type family (float, int, bool, str, arrays)."""
     if v is None:
         return None
     if want_family == "real":
@@ -193,7 +194,7 @@ def get(prim: Usd.Prim, name: str, time=Usd.TimeCode.Default(), fallback=True):
     if not attr or (not fallback and not attr.HasAuthoredValue()):
         return None
     want = expected_types(prim).get(name, str(attr.GetTypeName()))
-    return _convert(family(want), attr.Get(time))
+    return convert(family(want), attr.Get(time))
 
 
 def flattened_primvar(prim: Usd.Prim, name: str, time=Usd.TimeCode.Default()):

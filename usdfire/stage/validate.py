@@ -88,7 +88,7 @@ class _Reader:
         out = []
         for t, v in typed.samples(attr):
             try:
-                out.append((t, typed._convert(want, v)))
+                out.append((t, typed.convert(want, v)))
             except (TypeError, ValueError) as exc:
                 self.out.append(Problem(self.path, name, f"value {v!r} cannot be read: {exc}"))
                 self.bad.add(name)
