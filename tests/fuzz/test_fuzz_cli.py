@@ -98,32 +98,40 @@ def _classify(text: str) -> str:
     return "other"
 
 
+def _finite(path: str, name: str, v) -> None:
+    if v is None or isinstance(v, (str, bool, Sdf.AssetPath)):
+        return
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        return
+    ok = np.isfinite(a) | (np.isposinf(a) if name == "primvars:fire:ignitionTime" else False)
+    assert ok.all(), f"{path}.{name}: non-finite value written"
+
+
 def _finite_layer(out: Path) -> None:
+    """Every value the output layer itself holds (not the input it sublayers) is finite, and so
+    is every voxel of the VDBs it names."""
     layer = Sdf.Layer.FindOrOpen(str(out))
     assert layer is not None, f"{out} does not open"
-    stage = Usd.Stage.Open(str(out))
-    assert stage is not None
-    for prim in Usd.PrimRange(stage.GetPseudoRoot()):
-        for attr in prim.GetAttributes():
-            if not attr.HasAuthoredValue():
-                continue
-            pos_inf_ok = attr.GetName() == "primvars:fire:ignitionTime"
-            for t in [Usd.TimeCode.Default()] + list(attr.GetTimeSamples()):
-                v = attr.Get(t)
-                if v is None or isinstance(v, (str, bool, Sdf.AssetPath)):
-                    continue
-                try:
-                    a = np.asarray(v, dtype=np.float64)
-                except (TypeError, ValueError):
-                    continue
-                ok = np.isfinite(a) | (np.isposinf(a) if pos_inf_ok else False)
-                assert ok.all(), f"{prim.GetPath()}.{attr.GetName()} at {t}: non-finite"
-        if prim.IsA(UsdVol.OpenVDBAsset):
-            attr = UsdVol.OpenVDBAsset(prim).GetFilePathAttr()
-            for t in attr.GetTimeSamples()[:3]:
-                from usdfire.stage.vdb import read_vdb
-                for name, g in read_vdb(attr.Get(t).resolvedPath).items():
-                    assert np.all(np.isfinite(g.data)), f"{prim.GetPath()} {name} at {t}: non-finite voxels"
+    assert Usd.Stage.Open(str(out)) is not None
+    specs = []
+    layer.Traverse(Sdf.Path.absoluteRootPath,
+                   lambda p: specs.append(p) if p.IsPropertyPath() else None)
+    vdbs = set()
+    for p in specs:
+        spec = layer.GetAttributeAtPath(p)
+        if spec is None:
+            continue
+        values = [spec.default] + [layer.QueryTimeSample(p, t) for t in layer.ListTimeSamplesForPath(p)]
+        for v in values:
+            if isinstance(v, Sdf.AssetPath) and v.path.endswith(".vdb"):
+                vdbs.add(layer.ComputeAbsolutePath(v.path))
+            _finite(str(p.GetPrimPath()), p.name, v)
+    from usdfire.stage.vdb import read_vdb
+    for path in sorted(vdbs)[:6]:
+        for name, g in read_vdb(path).items():
+            assert np.all(np.isfinite(g.data)), f"{path} {name}: non-finite voxels"
 
 
 def fuzz_once(data) -> str:

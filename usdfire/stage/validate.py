@@ -387,6 +387,8 @@ def _check_fuel(prim: Usd.Prim, mpu: float) -> list[Problem]:
         out += _check_mesh(prim, r, mpu)
     elif prim.GetTypeName() == "Volume":
         out += _check_volume(prim, r, mpu)
+        out += [Problem(path, pv, "per-vertex fuel primvars apply to meshes; ignored on a Volume", "warning")
+                for pv in typed.FUEL_PRIMVARS if prim.GetAttribute(pv).HasAuthoredValue()]
     else:
         out.append(Problem(path, "apiSchemas", f"FireFuelAPI on a {prim.GetTypeName() or 'typeless'} prim; "
                                                "it must be a Mesh or a Volume"))
