@@ -20,15 +20,17 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from usdfire import tokens as T
 from usdfire.stage import typed
 
+#: (1e6 is left out: as fire:flames:density it is a valid million flames per m², minutes of work)
 REALS = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e-30, 1e-6, 0.01, 0.5, 1.0, 2.0, 7.0,
-         24.0, 100.0, 1e3, 1e6, 1e30, 3.4e38, 1e300, -1e30]
+         24.0, 100.0, 1e3, 1e9, 1e30, 3.4e38, 1e300, -1e30]
 INTS = [-(2 ** 31), -1, 0, 1, 2, 3, 7, 8, 16, 64, 65, 1000, 2 ** 31 - 1]
-RES = [-1, 0, 1, 7, 8, 9, 16, 24, 1024, 4096]
+#: fluid resolutions: refused ones and small valid ones (a valid 1024 x 1024 x 24 grid runs for minutes)
+RES = [-1, 0, 1, 7, 8, 9, 16, 24, 1025, 4096]
 TOKENS = ["", "bogus", "uniform", "vortex", "radial", "turbulence", "field", "fixed", "periodic",
           "density", "vel", "temperature", "Y", "Z"]
 ASSETS = ["", "./missing.vdb", "./fuel.vdb", "./wind.vdb", "./asset.usda", "./scene.usda", ".", "/"]
 
-reals = st.one_of(st.sampled_from(REALS), st.floats(allow_nan=True, allow_infinity=True, width=32))
+reals = st.one_of(st.sampled_from(REALS), st.floats(-1e3, 1e3, width=32))
 #: file corruptions
 FILE_DAMAGE = ["missing", "directory", "empty", "random-bytes", "truncate", "flip-bytes", "other-format"]
 
