@@ -33,6 +33,8 @@ VOXEL_PARTICLE_FRAME_BYTES = 80
 FRONT_VERTEX_FRAME_BYTES = 48
 #: one surface-fuel vertex held by the front solver (topology, arrival times, trimesh copy)
 SURFACE_BYTES_PER_VERTEX = 600
+#: voxelizing a mesh fuel: 4^3 finer shell + filled matrices (bool, then float32 copies) per voxel
+VOXELIZE_BYTES_PER_VOXEL = 64 * 9
 #: fixed cost of the process (Python, USD, Dr.Jit/LLVM), not counted against the estimate
 BASE_BYTES = 700 * 2 ** 20
 
@@ -119,6 +121,14 @@ class VolumeSpec:
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     voxel_size: float
+    voxelized: bool = False      #: a mesh voxelized at read time (trimesh fills it 4x finer)
+
+
+def _cells(v: VolumeSpec) -> float:
+    n = 1.0
+    for a in range(3):
+        n *= math.ceil((v.hi[a] - v.lo[a]) / v.voxel_size) + 5
+    return n
 
 
 def estimate(*, frames: int, fps: float, surface_vertices: list[int], surface_area: float,
@@ -156,6 +166,8 @@ def estimate(*, frames: int, fps: float, surface_vertices: list[int], surface_ar
         shape = [int(math.ceil((hi[a] - lo[a]) / h)) + 1 + 2 * voxel_padding for a in range(3)]
         cells = float(shape[0]) * shape[1] * shape[2]
         mem = cells * VOXEL_BYTES_PER_CELL + voxel_max_particles * frames * VOXEL_PARTICLE_FRAME_BYTES
+        # voxelizing a mesh: trimesh's shell and filled matrices at 4x the resolution, as float32
+        mem += max((_cells(v) * VOXELIZE_BYTES_PER_VOXEL for v in volumes if v.voxelized), default=0.0)
         est.solvers.append(SolverEstimate(
             "voxel fire", mem, cells * frames * limits.VOXEL_MAX_SUBSTEPS_PER_FRAME,
             f"grid {'×'.join(map(str, shape))} ({cells:.3g} voxels) × {frames} frames × "

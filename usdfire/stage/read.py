@@ -347,7 +347,7 @@ def _volume_spec(prim: Usd.Prim, mesh: FuelMesh | None, voxel: float):
 
     if mesh is not None:
         lo, hi = mesh.points.min(0), mesh.points.max(0)
-        return VolumeSpec(tuple(lo), tuple(hi), voxel)
+        return VolumeSpec(tuple(lo), tuple(hi), voxel, voxelized=True)
     field_name = _get(prim, T.FUEL_DENSITY_FIELD) or "density"
     field = prim.GetStage().GetPrimAtPath(prim.GetRelationship(f"field:{field_name}").GetTargets()[0])
     file_path = _resolve_field_file(field, Usd.TimeCode.Default())

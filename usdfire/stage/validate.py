@@ -272,6 +272,12 @@ def _check_mesh(prim: Usd.Prim, reader: _Reader, mpu: float) -> list[Problem]:
             voxel = reader.get(T.FUEL_VOXEL_SIZE)
             if voxel:
                 out += _check_voxel_size(path, extent, float(voxel))
+                import trimesh
+                if not out and not trimesh.Trimesh(world, tris, process=False).is_watertight:
+                    out.append(Problem(path, T.FUEL_VOXEL_SIZE,
+                                       f"value {voxel:g} asks to burn this mesh as a volume, but the mesh "
+                                       "is not watertight (its inside is undefined); use 0 to burn its "
+                                       "surface"))
     n = len(pts)
     for pv in typed.FUEL_PRIMVARS:
         attr = prim.GetAttribute(pv)
