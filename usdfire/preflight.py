@@ -23,8 +23,9 @@ from usdfire import limits
 #: temporaries, multigrid hierarchy, PCG vectors, per-frame numpy copies);
 #: measured 170-220 B/cell at 64^3-112^3
 FLUID_BYTES_PER_CELL = 220
-#: voxel fire: two D3Q19 float32 lattices (152 B) and ~35 float fields per voxel
-VOXEL_BYTES_PER_CELL = 300
+#: voxel fire: two D3Q19 float32 lattices (152 B), ~35 float fields per voxel and the
+#: float64 resampling temporaries of the domain build; a 1.1e7-voxel domain peaked near 9 GB
+VOXEL_BYTES_PER_CELL = 800
 #: one flame particle kept for one frame (float64 skeleton + float32 layer copy + widths/age)
 FLAME_PARTICLE_FRAME_BYTES = 64
 #: one voxel-fire particle kept for one frame (position, velocity, temperature; numpy + layer)

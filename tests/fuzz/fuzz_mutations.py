@@ -24,6 +24,9 @@ from usdfire.stage import typed
 REALS = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e-30, 1e-6, 0.01, 0.5, 1.0, 2.0, 7.0,
          24.0, 100.0, 1e3, 1e9, 1e30, 3.4e38, 1e300, -1e30]
 INTS = [-(2 ** 31), -1, 0, 1, 2, 3, 7, 8, 16, 64, 65, 1000, 2 ** 31 - 1]
+#: scales: refused ones and modest valid ones (a valid x1000 stretch of a volume fuel makes a
+#: 10^7-voxel domain that runs for minutes)
+SCALES = [math.nan, math.inf, -math.inf, 0.0, -1.0, 1e-30, 1e-20, 1e-3, 0.5, 1.0, 2.0, 3.0, 1e30, 3.4e38]
 #: fluid resolutions: refused ones and small valid ones (a valid 1024 x 1024 x 24 grid runs for minutes)
 RES = [-1, 0, 1, 7, 8, 9, 16, 24, 1025, 4096]
 TOKENS = ["", "bogus", "uniform", "vortex", "radial", "turbulence", "field", "fixed", "periodic",
@@ -250,7 +253,8 @@ def transform(data, folder, stage) -> str:
     prim = _draw_prim(data, stage, prims)
     x = UsdGeom.Xformable(prim)
     kind = data.draw(st.sampled_from(["translate", "scale", "rotateX"]))
-    v = [data.draw(reals) for _ in range(3)]
+    pool = reals if kind != "scale" else st.sampled_from(SCALES)
+    v = [data.draw(pool) for _ in range(3)]
     if kind == "translate":
         x.AddTranslateOp(opSuffix="fuzz").Set(Gf.Vec3d(*v))
     elif kind == "scale":
