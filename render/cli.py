@@ -196,6 +196,14 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             raise ValueError(f"--frames {a:g}:{b:g}: end before start")
         codes = frame_codes(float(a), float(b))
         job = replace(job, decimals=frame_decimals(codes))
+        if codes:
+            from render.stage_volumes import missing_vdb_files
+
+            missing = missing_vdb_files(_open_stage(job.stage_path), codes[0], codes[-1])
+            if missing:
+                raise ValueError(f"{stage_path}: {len(missing)} .vdb file(s) of frames {a:g}:{b:g} are "
+                                 "missing:\n  " + "\n  ".join(missing[:20])
+                                 + ("\n  ..." if len(missing) > 20 else ""))
         paths = {f: job.frame_file(f) for f in codes}
         todo = frames_to_render(paths, overwrite)
         if len(todo) < len(paths):

@@ -74,7 +74,7 @@ def describe(inputs) -> list[str]:
 
 
 def cmd_info(args) -> int:
-    from usdfire.stage.read import open_stage, read
+    from usdfire.stage.read import open_stage, read_with_estimate
     from usdfire.stage.validate import StageError
 
     try:
@@ -85,11 +85,11 @@ def cmd_info(args) -> int:
             for root in deinstance(stage):
                 print(f"deinstanced {root} (simulate --deinstance authors instanceable = false "
                       "in the output layer only)")
-        inputs = read(stage, args.sim, strict=args.strict)
+        inputs, estimate = read_with_estimate(stage, args.sim, strict=args.strict, force=args.force)
     except StageError as exc:
         _print_problems(exc.problems)
         return 1
-    print("\n".join(describe(inputs)))
+    print("\n".join(describe(inputs) + estimate.lines()))
     return 0
 
 
@@ -108,7 +108,7 @@ def cmd_simulate(args) -> int:
     try:
         path, report = simulate_to_layer(args.stage, output, args.sim, progress=not args.quiet,
                                          strict=args.strict, deinstance=args.deinstance,
-                                         half=args.half)
+                                         half=args.half, force=args.force)
     except StageError as exc:
         _print_problems(exc.problems)
         print(f"usdfire simulate: {args.stage} not simulated; nothing written", file=sys.stderr)
@@ -116,13 +116,15 @@ def cmd_simulate(args) -> int:
     except OutputBusy as exc:
         print(f"usdfire simulate: {exc}; nothing written", file=sys.stderr)
         return X.OUTPUT_BUSY
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        print("usdfire simulate: failed; nothing written", file=sys.stderr)
-        return X.STAGE_ERRORS
-    except (OSError, RuntimeError) as exc:
-        print(f"usdfire simulate: failed: {exc}; nothing written", file=sys.stderr)
-        return X.FAILED
+    except (ValueError, OSError, RuntimeError, ArithmeticError) as exc:
+        reason = str(exc).strip() or repr(exc)
+        print(f"error: {type(exc).__name__}: {reason}", file=sys.stderr)
+        print(f"usdfire simulate: {args.stage} failed ({reason.splitlines()[0]}); nothing written",
+              file=sys.stderr)
+        from usdfire.finite import NonFiniteOutput
+
+        failed = isinstance(exc, (OSError, RuntimeError, NonFiniteOutput))   # while working, not the input
+        return X.FAILED if failed else X.STAGE_ERRORS
     for line in report.lines():
         print(line)
     print(f"wrote {path}")
@@ -273,6 +275,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print what would be simulated")
     p.add_argument("stage")
     p.add_argument("--sim")
+    p.add_argument("--force", action="store_true",
+                   help="read the stage even when the memory estimate exceeds what is available")
     _add_asset_options(p)
     p.set_defaults(func=cmd_info)
 
@@ -283,6 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     p.add_argument("--half", action="store_true", help="store float VDB grids as 16-bit halves")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the memory estimate exceeds what the machine has available")
     _add_asset_options(p)
     p.set_defaults(func=cmd_simulate)
 

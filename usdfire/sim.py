@@ -13,6 +13,7 @@ Order of the solvers (one-way coupling, each reads what the previous wrote):
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,7 +81,9 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
     def solve(label: str, fn):
         """Run ``fn(sink)`` behind a progress bar and time it as ``label``."""
-        bar = _FrameProgress(sink, label, n_frames, progress)
+        from usdfire.finite import FiniteSink
+
+        bar = _FrameProgress(FiniteSink(sink, label), label, n_frames, progress)
         t0 = time.perf_counter()
         try:
             return fn(bar)
@@ -120,7 +123,8 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
 
 def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str | None = None,
                       progress: bool = True, command: str = "", strict: bool = False,
-                      deinstance: bool = False, half: bool = False) -> tuple[Path, RunReport]:
+                      deinstance: bool = False, half: bool = False,
+                      force: bool = False) -> tuple[Path, RunReport]:
     """Read ``stage_path``, simulate, and atomically write the output layer ``output``.
 
     Raises :class:`usdfire.stage.validate.StageError` before anything is written
@@ -131,6 +135,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     ``half``: float VDB grids stored as 16-bit halves. The layer and its cache
     folder are committed as one unit (:mod:`usdfire.stage.layers`); a run onto
     an output another run is writing raises :class:`usdfire.stage.layers.OutputBusy`.
+    ``force``: run even when the preflight estimate exceeds the available memory.
     """
     from usdfire.stage import instancing
     from usdfire.stage.guard import input_files, output_problems
@@ -145,7 +150,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     refused = output_problems(output, stage, files=files)
     deinstanced = instancing.deinstance(stage) if deinstance else []
     try:
-        inputs = read(stage, sim_path, strict=strict)
+        inputs = read(stage, sim_path, strict=strict, force=force)
     except StageError as exc:             # report the refused output with the stage's errors
         raise StageError(refused + exc.problems) from None
     read_files = [v.file_path for v in inputs.volumes] + [w.field_file for w in inputs.winds]
@@ -166,7 +171,8 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
         report = run(inputs, sink, progress=progress)
         for v in inputs.volumes:          # Burn/<fuel> replaces each volume fuel in the viewport
             sink.hide(v.path)
-        out.provenance.update({k: v for k, v in report.seconds.items()})
+        if not os.environ.get("SOURCE_DATE_EPOCH"):   # reproducible runs: no wall-clock timings
+            out.provenance.update({k: v for k, v in report.seconds.items()})
         report.notes += [f"deinstanced {root}: instanceable = false authored in the output layer "
                          "only (the asset is unchanged)" for root in deinstanced]
         if deinstanced:

@@ -46,5 +46,6 @@ def test_missing_file_format_is_named(tmp_path):
     stage = _stage(tmp_path, n_clutter=0)
     (tmp_path / "cache.abc").write_text("not usd")
     stage.GetRootLayer().subLayerPaths.append("./cache.abc")
-    msgs = [p.message for p in check(stage) if "CompositionError" in p.message]
+    # a sublayer is checked before UsdValidation runs (usdfire.stage.validate._check_layers)
+    msgs = [p.message for p in check(stage) if "cache.abc" in p.message]
     assert msgs and "no file format plug-in for .abc files" in msgs[0]

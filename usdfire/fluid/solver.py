@@ -20,6 +20,12 @@ from usdfire.fluid import sources as src
 from usdfire.fluid.grid import AMBIENT_K, FluidGrid
 
 
+#: smallest normal float32
+_FLT_MIN = 1.1754943508222875e-38
+#: smoke density below which a cell holds no smoke (zeroed after every step)
+SMOKE_FLOOR = 1e-20
+
+
 @dataclass
 class FluidParams:
     """Solver parameters (units: stage units, seconds, Kelvin)."""
@@ -132,6 +138,22 @@ class FluidSolver:
             target.append(dr.select(w > 0, wv / dr.maximum(w, 1e-30), 0.0))
         self.u = frc.relax_velocity(g, self.u, tuple(target), tuple(cover), p.source_relax_time, dt)
 
+    def _flush_subnormals(self) -> None:
+        """Set the vanishing tail of the state to 0: smoke density below
+        :data:`SMOKE_FLOOR`, and subnormal temperature and velocity values.
+
+        The decaying edge of a plume reaches densities of 1e-35 and below, where
+        float32 arithmetic runs through subnormals; there the results were seen
+        to differ in their low digits between Dr.Jit thread counts (1e-5
+        relative at 1e-35, 38 of 90k cells after 16 frames of the smoke
+        example), which then changed the written VDBs. Such densities are no
+        smoke at all; zeroing them makes a step the same on any number of
+        threads. Fused into the step's kernels (no extra pass).
+        """
+        self.density = dr.select(dr.abs(self.density) < SMOKE_FLOOR, 0.0, self.density)
+        self.temperature = dr.select(dr.abs(self.temperature) < _FLT_MIN, 0.0, self.temperature)
+        self.u = tuple(dr.select(dr.abs(c) < _FLT_MIN, 0.0, c) for c in self.u)
+
     # -- one step -------------------------------------------------------------
     def step(self, dt: float, sources: src.Emitters | None = None) -> StepStats:
         """Advance by ``dt`` seconds (any dt >= 0): Stam's four steps plus the scalars."""
@@ -162,5 +184,6 @@ class FluidSolver:
         self.temperature = frc.cool(self.temperature, p.cooling, dt, p.ambient)
         self.density = frc.decay(self.density, p.smoke_dissipation, dt)
         self.u = u4
+        self._flush_subnormals()
         self.time += dt
         return stats

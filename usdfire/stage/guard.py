@@ -51,7 +51,10 @@ def input_files(stage: Usd.Stage) -> dict[str, str]:
     for layer in stage.GetUsedLayers():
         add(layer.realPath, "a layer the input references or payloads")
     if root.realPath:
-        layers, assets, _unresolved = UsdUtils.ComputeAllDependencies(root.realPath)
+        try:
+            layers, assets, _unresolved = UsdUtils.ComputeAllDependencies(root.realPath)
+        except Exception:     # a dependency USD cannot read (Tf.ErrorException): the validation pass names it
+            layers, assets = [], []
         for layer in layers:
             add(layer.realPath, "a layer the input references or payloads")
         for asset in assets:
