@@ -92,12 +92,11 @@ def _prepare_process(job: RenderJob) -> None:
 
 
 def _open_stage(path: str):
-    from pxr import Usd
+    """The stage at ``path``, opened by :mod:`usdfire.stage.render_read` (the renderer
+    itself never imports ``pxr``)."""
+    from usdfire.stage.render_read import open_stage
 
-    stage = Usd.Stage.Open(path)
-    if stage is None:
-        raise ValueError(f"{path}: USD could not open the stage")
-    return stage
+    return open_stage(path)
 
 
 def render_frame_task(job: RenderJob, frame: float) -> dict:
@@ -189,15 +188,16 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
         if not Path(stage_path).exists():
             raise ValueError(f"{stage_path}: no such file")
         if frames is None:
-            stage = _open_stage(job.stage_path)
-            frames = (stage.GetStartTimeCode(), stage.GetEndTimeCode())
+            from usdfire.stage.render_read import frame_range
+
+            frames = frame_range(_open_stage(job.stage_path))
         a, b = frames
         if b < a:
             raise ValueError(f"--frames {a:g}:{b:g}: end before start")
         codes = frame_codes(float(a), float(b))
         job = replace(job, decimals=frame_decimals(codes))
         if codes:
-            from render.stage_volumes import missing_vdb_files
+            from usdfire.stage.render_read import missing_vdb_files
 
             missing = missing_vdb_files(_open_stage(job.stage_path), codes[0], codes[-1])
             if missing:

@@ -22,7 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from usdfire.stage.materials import DEFAULT_GREY, SurfaceColor, TextureRef, read_surface_color  # noqa: F401
+from usdfire.render_model import DEFAULT_GREY, SurfaceColor, TextureRef  # noqa: F401
 
 
 class MaterialWarning(UserWarning):
@@ -125,11 +125,10 @@ def load_texture(ref: TextureRef) -> tuple[TextureColor | None, str]:
     return TextureColor(image, channels, ref.scale, ref.bias, linearize, ref.wrap_s, ref.wrap_t), ""
 
 
-def surface_color(prim, time, nverts: int, face_vertex_indices=()):
-    """Base colour of a ``Usd.Prim``: a (V, 3) array, or (TextureColor, (V, 2) st) to
-    sample after refinement. Warns once per unreadable material."""
-    sc = read_surface_color(prim, time, nverts, face_vertex_indices)
-    scope = prim.GetStage().GetRootLayer().identifier
+def colors_of(sc: SurfaceColor, scope: str = ""):
+    """Base colour of what :func:`usdfire.stage.materials.read_surface_color` read: a
+    (V, 3) array, or (TextureColor, (V, 2) st) to sample after refinement. Warns once
+    per unreadable material and ``scope`` (the root layer it was read from)."""
     if sc.texture is not None:
         tex, why = load_texture(sc.texture)
         if tex is not None:
@@ -139,3 +138,11 @@ def surface_color(prim, time, nverts: int, face_vertex_indices=()):
         _warn_once(scope, sc.material, sc.problem)
         return sc.fallback
     return sc.colors if sc.colors is not None else sc.fallback
+
+
+def surface_color(prim, time, nverts: int, face_vertex_indices=()):
+    """:func:`colors_of` a ``Usd.Prim``'s material (read by :mod:`usdfire.stage.materials`)."""
+    from usdfire.stage.materials import read_surface_color
+
+    sc = read_surface_color(prim, time, nverts, face_vertex_indices)
+    return colors_of(sc, prim.GetStage().GetRootLayer().identifier)

@@ -96,24 +96,18 @@ def blend_flames(a: FlameSkeletons, b: FlameSkeletons, w: float) -> FlameSkeleto
                           ids=np.array(ids, np.int64))
 
 
-def flames_between(stage, time_code):
-    """``read_flames`` for any time code: between two time samples of the
-    flames' points, the flames of both samples blended by :func:`blend_flames`."""
-    from pxr import Usd, UsdGeom
+def flames_between(stage, time: float):
+    """The flames at any time code: between two time samples of the flames'
+    points (:func:`usdfire.stage.render_read.flame_bracket`), the flames of both
+    samples blended by :func:`blend_flames`."""
     from render.scene import read_flames
-    from usdfire import tokens as T
+    from usdfire.stage.render_read import flame_bracket
 
-    t = float(time_code.GetValue()) if hasattr(time_code, "GetValue") else float(time_code)
-    flames, sim = read_flames(stage, Usd.TimeCode(t))
-    prim = sim.GetChild(T.OUT_FLAMES) if sim else None
-    if not prim or not prim.IsA(UsdGeom.BasisCurves):
-        return flames, sim
-    bracket = UsdGeom.BasisCurves(prim).GetPointsAttr().GetBracketingTimeSamples(t)
-    if len(bracket) != 2:                      # () when the points have no time samples
-        return flames, sim
+    t = float(time.GetValue()) if hasattr(time, "GetValue") else float(time)
+    bracket = flame_bracket(stage, t)
+    if bracket is None:
+        return read_flames(stage, t)[0]
     lo, hi = bracket
-    if hi <= lo or t in (lo, hi):
-        return flames, sim
-    a, _ = read_flames(stage, Usd.TimeCode(lo))
-    b, _ = read_flames(stage, Usd.TimeCode(hi))
-    return blend_flames(a, b, (t - lo) / (hi - lo)), sim
+    a, _ = read_flames(stage, lo)
+    b, _ = read_flames(stage, hi)
+    return blend_flames(a, b, (t - lo) / (hi - lo))

@@ -5,7 +5,7 @@ no new dependency). Every ``import`` counts, also those inside functions.
 2. The solver packages (surface, flames, fluid, voxel) never import one another;
    what two of them share lives in ``usdfire/fields/``, which imports no solver.
 3. ``pxr`` only in ``usdfire/stage/`` and the schema registration in
-   ``usdfire/__init__.py`` (plus the render modules listed in :data:`PXR_ALLOWED`).
+   ``usdfire/__init__.py`` (:data:`PXR_ALLOWED` is empty and stays so).
 4. ``mitsuba`` only in ``render/``.
 5. ``usdfire/model.py`` is plain data: it imports no other module of the project.
 
@@ -24,18 +24,11 @@ PACKAGES = ("usdfire", "render")
 SOLVERS = ("usdfire.surface", "usdfire.flames", "usdfire.fluid", "usdfire.voxel")
 FLOOR = "usdfire.fields"
 
-#: Render modules that still open the stage with pxr themselves: exactly the ones
-#: that do today. They are being edited by other changes now; the plan is a
-#: reader in usdfire/stage/ returning plain dataclasses (camera, meshes with
-#: materials and char, lights, flames, volumes) so that render/ never opens a
-#: stage. Remove a file from this list when it stops importing pxr (the test
-#: below fails while a listed file no longer needs its entry); never add one.
-PXR_ALLOWED = {
-    "render/cli.py",            # opens the simulated stage for the frame range and camera
-    "render/scene.py",          # stage -> Mitsuba scene dict (meshes, materials, lights, camera)
-    "render/stage_volumes.py",  # UsdVol volumes of the stage -> dense grids for the renderer
-    "render/motion.py",         # the flames' bracketing time samples for motion blur
-}
+#: Render modules allowed to import pxr: none. ``usdfire/stage/render_read.py``
+#: reads what the renderer needs into the plain records of
+#: ``usdfire/render_model.py``; render/ only turns them into Mitsuba objects.
+#: Never add an entry: put the reading in usdfire/stage/ instead.
+PXR_ALLOWED: set[str] = set()
 
 
 def module_files(root: Path) -> dict[str, Path]:

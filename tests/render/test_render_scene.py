@@ -7,6 +7,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 import demo_stages as ds
 from render.frame import render_frame
 from render import scene as sc
+from usdfire.fields.triangulate import triangulate
 from usdfire.stage.read import read_look
 
 
@@ -58,7 +59,7 @@ def test_unit_cube_lands_on_projected_pixels(offset, eye, focal):
 
 
 def test_triangulate_and_char_fraction():
-    tris = sc.triangulate(np.array([4, 3]), np.array([0, 1, 2, 3, 4, 5, 6]))
+    tris = triangulate(np.array([4, 3]), np.array([0, 1, 2, 3, 4, 5, 6]))
     np.testing.assert_array_equal(tris, [[0, 1, 2], [0, 2, 3], [4, 5, 6]])
     b = sc.char_fraction(np.array([0.0, 10.0, np.inf, 22.0]), 12.0, 0.5, 24.0)  # 12 codes
     np.testing.assert_allclose(b, [1.0, 2 / 12, 0.0, 0.0])
@@ -94,7 +95,7 @@ def test_look_validation_names_prim_and_attribute():
 
 def test_flames_read_from_stage():
     st = ds.burning_sphere_stage(n_flames=7)
-    fl, sim = sc.read_flames(st, Usd.TimeCode(1.0))
-    assert len(fl) == 7 and str(sim.GetPath()) == "/World/Fire"
+    fl, sim = sc.read_flames(st, 1.0)
+    assert len(fl) == 7 and sim == "/World/Fire"
     assert fl.widths.shape == (7,) and np.all(fl.widths > 0)
     assert np.all(fl.lengths > 0.1)

@@ -21,39 +21,10 @@ uniform averaged, vertex), else 0.18 grey. Image files are not opened here
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-DEFAULT_GREY = np.array([0.18, 0.18, 0.18])
-
-
-@dataclass
-class TextureRef:
-    """A ``UsdUVTexture`` feeding ``diffuseColor``."""
-
-    file: str                      #: resolved path ("" when it does not resolve)
-    asset: str                     #: the asset path as authored
-    shader: str                    #: path of the UsdUVTexture prim
-    output: str = "rgb"            #: connected output: rgb, r, g, b or a
-    scale: np.ndarray = field(default_factory=lambda: np.ones(4))
-    bias: np.ndarray = field(default_factory=lambda: np.zeros(4))
-    color_space: str = "auto"      #: sourceColorSpace: auto, sRGB or raw
-    wrap_s: str = "repeat"
-    wrap_t: str = "repeat"
-
-
-@dataclass
-class SurfaceColor:
-    """A prim's base colour as its material describes it."""
-
-    fallback: np.ndarray                  #: (V, 3) displayColor or grey
-    colors: np.ndarray | None = None      #: (V, 3) from a constant diffuseColor
-    texture: TextureRef | None = None     #: with :attr:`st`
-    st: np.ndarray | None = None          #: (V, 2) texture coordinates
-    material: str = ""                    #: bound material path ("" when none)
-    problem: str = ""                     #: why the material could not be read
+from usdfire.render_model import DEFAULT_GREY, SurfaceColor, TextureRef  # noqa: F401  (plain data, re-exported)
 
 
 def display_color(prim: Usd.Prim, time, nverts: int) -> np.ndarray:

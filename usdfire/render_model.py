@@ -1,0 +1,188 @@
+"""Plain data of what the renderer draws, read from a composed stage by
+:mod:`usdfire.stage.render_read` and turned into Mitsuba objects by ``render/``.
+
+Nothing here imports ``pxr`` or ``mitsuba``: a renderer test can build these
+records by hand. Lengths are stage units, times are time codes unless named
+otherwise, matrices are numpy 4×4 **column-vector** transforms (x_world = M · x).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usdfire.model import Grid, Look
+
+
+#: base colour of a prim without material or displayColor (linear RGB)
+DEFAULT_GREY = np.array([0.18, 0.18, 0.18])
+
+
+@dataclass
+class TextureRef:
+    """A ``UsdUVTexture`` feeding ``diffuseColor``."""
+
+    file: str                      #: resolved path ("" when it does not resolve)
+    asset: str                     #: the asset path as authored
+    shader: str                    #: path of the UsdUVTexture prim
+    output: str = "rgb"            #: connected output: rgb, r, g, b or a
+    scale: np.ndarray = field(default_factory=lambda: np.ones(4))
+    bias: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    color_space: str = "auto"      #: sourceColorSpace: auto, sRGB or raw
+    wrap_s: str = "repeat"
+    wrap_t: str = "repeat"
+
+
+@dataclass
+class SurfaceColor:
+    """A prim's base colour as its material describes it."""
+
+    fallback: np.ndarray                  #: (V, 3) displayColor or grey
+    colors: np.ndarray | None = None      #: (V, 3) from a constant diffuseColor
+    texture: TextureRef | None = None     #: with :attr:`st`
+    st: np.ndarray | None = None          #: (V, 2) texture coordinates
+    material: str = ""                    #: bound material path ("" when none)
+    problem: str = ""                     #: why the material could not be read
+
+
+@dataclass
+class CameraData:
+    """A ``UsdGeom.Camera`` at one time code.
+
+    fov_x: horizontal field of view in degrees, 2 atan(H / 2f) (0, 180);
+    near, far: clipping range (near ≥ 1e-5); to_world: the camera's own USD
+    transform (looks down −Z, +Y up), before the flip into Mitsuba's frame."""
+
+    path: str
+    fov_x: float
+    near: float
+    far: float
+    to_world: np.ndarray
+
+
+@dataclass
+class MeshData:
+    """A ``UsdGeom.Mesh``: the control cage, fan-triangulated, orientation applied.
+
+    points: (V, 3) local positions; tris: (T, 3) vertex indices, right-handed;
+    to_world: local → world; color: the :class:`SurfaceColor`
+    its material gives; color_scope: the root layer it came
+    from (one material warning per scope); ignition: (V,) ``fire:ignitionTime``
+    time codes (+inf = never) or None; burn_duration: seconds, > 0;
+    scheme: the subdivision scheme (``catmullClark``, ``loop``, ``bilinear``, ``none``)."""
+
+    path: str
+    points: np.ndarray
+    tris: np.ndarray
+    to_world: np.ndarray
+    color: SurfaceColor
+    color_scope: str = ""
+    ignition: np.ndarray | None = None
+    burn_duration: float = 4.0
+    scheme: str = "catmullClark"
+
+
+@dataclass
+class ShapeData:
+    """A ``Sphere`` or ``Cube`` gprim: kind ``"sphere"`` or ``"cube"``, to_world maps
+    the unit shape ([-1, 1]³ or the unit sphere) to the world; color: its SurfaceColor."""
+
+    path: str
+    kind: str
+    to_world: np.ndarray
+    color: SurfaceColor
+    color_scope: str = ""
+
+
+@dataclass
+class LightData:
+    """A ``UsdLux`` light. kind: ``distant``, ``sphere``, ``rect`` or ``dome``;
+    radiance: (3,) intensity · 2^exposure · color (≥ 0); radius for sphere
+    lights (0 or treat_as_point: a point light); width, height for rect lights."""
+
+    path: str
+    kind: str
+    to_world: np.ndarray
+    radiance: np.ndarray
+    radius: float = 0.0
+    treat_as_point: bool = False
+    width: float = 0.0
+    height: float = 0.0
+
+
+@dataclass
+class FlameCurves:
+    """The ``Flames`` BasisCurves of one time code in world space: points (P, 3),
+    counts (C,), and per curve widths (diameter), age (seconds), detached, ids
+    (``fire:id``, −1 when unknown)."""
+
+    points: np.ndarray
+    counts: np.ndarray
+    widths: np.ndarray | None = None
+    age: np.ndarray | None = None
+    detached: np.ndarray | None = None
+    ids: np.ndarray | None = None
+
+    def fields(self) -> dict:
+        return {"points": self.points, "counts": self.counts, "widths": self.widths,
+                "age": self.age, "detached": self.detached, "ids": self.ids}
+
+
+@dataclass
+class RenderFrame:
+    """Everything the renderer needs of one time code.
+
+    prims: every visible, non-guide ``Imageable`` in traversal order (instance
+    proxies included), each with its record (MeshData, ShapeData, LightData) or
+    None when it draws nothing; camera: None = frame the bounds; up_axis: "Y"
+    or "Z"; fps: time codes per second; sim_path: the FireSimulation prim the
+    flames belong to ("" when none)."""
+
+    time: float
+    fps: float
+    up_axis: str
+    prims: list = field(default_factory=list)
+    flames: FlameCurves | None = None
+    look: Look = field(default_factory=Look)
+    camera: CameraData | None = None
+    sim_path: str = ""
+
+
+@dataclass
+class SmokeData:
+    """``<sim>/Smoke``: density and temperature grids, fire:look:exposure (stops)."""
+
+    path: str
+    density: Grid
+    temperature: Grid
+    exposure: float = 0.0
+
+
+@dataclass
+class BurnData:
+    """``<sim>/Burn/<fuel>``: remaining material density; combustible of its fuel."""
+
+    path: str
+    density: Grid
+    combustible: bool = True
+
+
+@dataclass
+class ParticleData:
+    """``<sim>/Particles``: positions (N, 3), widths (N,), fire:temperature (N,),
+    and the sim's fire:look:intensity (≥ 0)."""
+
+    path: str
+    points: np.ndarray
+    widths: np.ndarray
+    temperature: np.ndarray
+    intensity: float = 1.0
+
+
+@dataclass
+class VolumeFrame:
+    """The simulated volumes of one time code, in stage traversal order per kind."""
+
+    up_axis: str
+    smoke: list = field(default_factory=list)
+    voxel: list = field(default_factory=list)      #: BurnData and ParticleData, per sim in order
