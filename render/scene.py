@@ -294,10 +294,18 @@ def build_scene(stage, time: float, resolution: tuple[int, int] = (640, 360),
     """Read the composed ``stage`` at time code ``time`` through
     :func:`usdfire.stage.render_read.read_frame` and translate it
     (:func:`scene_from_frame`). ``flame_reader(stage, time)`` → FlameSkeletons
-    replaces the flames read at ``time`` (motion blur reads flames between time samples)."""
+    replaces the flames read at ``time`` (motion blur reads flames between time samples).
+
+    ``stage`` may also be a ready :class:`RenderFrame` (no USD involved; ``time``
+    must be its time, and it has no other time samples to blur between)."""
+    ensure_variant()
+    if isinstance(stage, RenderFrame):
+        if float(time) != stage.time or flame_reader is not None:
+            raise ValueError(f"a RenderFrame holds time {stage.time:g} only, not {float(time):g} "
+                             "(motion blur needs the stage)")
+        return scene_from_frame(stage, resolution, flame_light_scale, max_flame_lights)
     from usdfire.stage.render_read import read_frame
 
-    ensure_variant()
     frame = read_frame(stage, float(time), camera, with_flames=flame_reader is None)
     flames = flame_reader(stage, float(time)) if flame_reader is not None else None
     return scene_from_frame(frame, resolution, flame_light_scale, max_flame_lights, flames)
