@@ -55,6 +55,7 @@ from dataclasses import dataclass, field as dc_field
 import numpy as np
 
 from usdfire.backend import ad, dr
+from usdfire.render_model import FlameSkeletons  # noqa: F401  (plain data, with the other render records)
 
 Float = ad.Float
 UInt = ad.UInt32
@@ -99,55 +100,6 @@ def inverse_falloff(f: float, v: float) -> float:
 
 
 # --------------------------------------------------------------------------- data
-@dataclass
-class FlameSkeletons:
-    """One frame of flame skeletons (the ``<sim>/Flames`` BasisCurves).
-
-    points: (P, 3) world positions, stage units, each curve root first;
-    counts: (C,) vertices per curve (≥ 2; shorter curves are dropped);
-    widths: (C,) flame diameter per curve (stage units) or None;
-    age: (C,) seconds or None; detached: (C,) bool or None;
-    ids: (C,) int, the ``fire:id`` of each flame (stable over frames), or None.
-    """
-
-    points: np.ndarray
-    counts: np.ndarray
-    widths: np.ndarray | None = None
-    age: np.ndarray | None = None
-    detached: np.ndarray | None = None
-    ids: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
-        self.counts = np.asarray(self.counts, dtype=np.int64).reshape(-1)
-        if self.counts.sum() != len(self.points):
-            raise ValueError(f"Flames: curveVertexCounts sum {self.counts.sum()} != "
-                             f"{len(self.points)} points")
-        if np.any(self.counts < 0):
-            raise ValueError("Flames: negative curveVertexCounts")
-        if self.widths is not None:
-            self.widths = np.asarray(self.widths, dtype=np.float64).reshape(-1)
-
-    @property
-    def offsets(self) -> np.ndarray:
-        return np.concatenate([[0], np.cumsum(self.counts)[:-1]]).astype(np.int64)
-
-    @property
-    def lengths(self) -> np.ndarray:
-        """(C,) arc length d of each skeleton."""
-        seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
-        # zero the "segments" that jump from one curve's tip to the next root
-        ends = np.cumsum(self.counts)[:-1] - 1
-        seg[ends[ends < len(seg)]] = 0.0
-        cs = np.concatenate([[0.0], np.cumsum(seg)])
-        off = self.offsets
-        last = off + np.maximum(self.counts - 1, 0)
-        return cs[last] - cs[off]
-
-    def __len__(self) -> int:
-        return int(self.counts.size)
-
-
 @dataclass
 class FieldParams:
     """Field parameters: ``isovalue`` v > 0; ``cutoff`` absolute F below which a

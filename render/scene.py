@@ -52,7 +52,7 @@ from render.field import FlameSkeletons
 from render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
 from render.subdivision import refine_cage
 from usdfire.model import Look
-from usdfire.render_model import CameraData, FlameCurves, LightData, MeshData, RenderFrame, ShapeData
+from usdfire.render_model import CameraData, LightData, MeshData, RenderFrame, ShapeData
 
 CHAR_COLOR = np.array([0.025, 0.02, 0.018])
 
@@ -90,13 +90,9 @@ def char_fraction(ignition_codes: np.ndarray, time_code: float, burn_duration_s:
     return np.clip(b, 0.0, 1.0)
 
 
-def skeletons(curves: FlameCurves | FlameSkeletons | None) -> FlameSkeletons:
-    """The renderer's :class:`FlameSkeletons` of the flames a reader returned."""
-    if curves is None:
-        return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64))
-    if isinstance(curves, FlameSkeletons):
-        return curves
-    return FlameSkeletons(**curves.fields())
+def skeletons(flames: FlameSkeletons | None) -> FlameSkeletons:
+    """``flames``, or no flames for None."""
+    return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64)) if flames is None else flames
 
 
 # --------------------------------------------------------------------------- the scene

@@ -111,10 +111,15 @@ class LightData:
 
 
 @dataclass
-class FlameCurves:
-    """The ``Flames`` BasisCurves of one time code in world space: points (P, 3),
-    counts (C,), and per curve widths (diameter), age (seconds), detached, ids
-    (``fire:id``, −1 when unknown)."""
+class FlameSkeletons:
+    """One frame of flame skeletons (the ``<sim>/Flames`` BasisCurves), world space.
+
+    points: (P, 3) world positions, stage units, each curve root first;
+    counts: (C,) vertices per curve (≥ 2; shorter curves are dropped);
+    widths: (C,) flame diameter per curve (stage units) or None;
+    age: (C,) seconds or None; detached: (C,) bool or None;
+    ids: (C,) int, the ``fire:id`` of each flame (stable over frames), or None.
+    """
 
     points: np.ndarray
     counts: np.ndarray
@@ -123,9 +128,35 @@ class FlameCurves:
     detached: np.ndarray | None = None
     ids: np.ndarray | None = None
 
-    def fields(self) -> dict:
-        return {"points": self.points, "counts": self.counts, "widths": self.widths,
-                "age": self.age, "detached": self.detached, "ids": self.ids}
+    def __post_init__(self) -> None:
+        self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
+        self.counts = np.asarray(self.counts, dtype=np.int64).reshape(-1)
+        if self.counts.sum() != len(self.points):
+            raise ValueError(f"Flames: curveVertexCounts sum {self.counts.sum()} != "
+                             f"{len(self.points)} points")
+        if np.any(self.counts < 0):
+            raise ValueError("Flames: negative curveVertexCounts")
+        if self.widths is not None:
+            self.widths = np.asarray(self.widths, dtype=np.float64).reshape(-1)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return np.concatenate([[0], np.cumsum(self.counts)[:-1]]).astype(np.int64)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """(C,) arc length d of each skeleton."""
+        seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        # zero the "segments" that jump from one curve's tip to the next root
+        ends = np.cumsum(self.counts)[:-1] - 1
+        seg[ends[ends < len(seg)]] = 0.0
+        cs = np.concatenate([[0.0], np.cumsum(seg)])
+        off = self.offsets
+        last = off + np.maximum(self.counts - 1, 0)
+        return cs[last] - cs[off]
+
+    def __len__(self) -> int:
+        return int(self.counts.size)
 
 
 @dataclass
@@ -142,7 +173,7 @@ class RenderFrame:
     fps: float
     up_axis: str
     prims: list = field(default_factory=list)
-    flames: FlameCurves | None = None
+    flames: FlameSkeletons | None = None
     look: Look = field(default_factory=Look)
     camera: CameraData | None = None
     sim_path: str = ""

@@ -19,7 +19,7 @@ SCRIPT = textwrap.dedent(r"""
     from render.scene import build_scene
     from render.stage_volumes import volumes_from
     from usdfire.model import Look
-    from usdfire.render_model import (CameraData, FlameCurves, LightData, MeshData, ParticleData,
+    from usdfire.render_model import (CameraData, FlameSkeletons, LightData, MeshData, ParticleData,
                                       RenderFrame, SurfaceColor, VolumeFrame)
 
     # a 2 x 2 grey floor at y = 0 (Y up), a dome light, a camera at z = 3 looking down -Z
@@ -34,7 +34,7 @@ SCRIPT = textwrap.dedent(r"""
     frame = RenderFrame(time=48.0, fps=24.0, up_axis="Y",
                         prims=[("/World", None), ("/Floor", floor),
                                ("/Dome", LightData("/Dome", "dome", np.eye(4), np.full(3, 0.05)))],
-                        flames=FlameCurves(pts, np.full(5, 6), widths=np.full(5, 0.12),
+                        flames=FlameSkeletons(pts, np.full(5, 6), widths=np.full(5, 0.12),
                                            ids=np.arange(5)),
                         look=Look(), camera=CameraData("/Cam", 40.0, 0.01, 100.0, cam))
     fs = build_scene(frame, 48.0, (48, 36))

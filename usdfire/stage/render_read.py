@@ -30,7 +30,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdVol
 import usdfire  # noqa: F401  (registers the usdFire schema plug-in when available)
 from usdfire import tokens as T
 from usdfire.fields.triangulate import triangulate
-from usdfire.render_model import (BurnData, CameraData, FlameCurves, LightData, MeshData, ParticleData,
+from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightData, MeshData, ParticleData,
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
@@ -223,7 +223,7 @@ def sim_path(stage) -> str:
     return str(sim.GetPath()) if sim else ""
 
 
-def read_flames(stage, time: float) -> tuple[FlameCurves, str]:
+def read_flames(stage, time: float) -> tuple[FlameSkeletons, str]:
     """All flame skeletons (world space) at ``time`` and the path of the sim prim
     they belong to ("" when none)."""
     tc = Usd.TimeCode(float(time))
@@ -271,8 +271,8 @@ def read_flames(stage, time: float) -> tuple[FlameCurves, str]:
     sim = curves[0][1] if curves else (sims[0] if sims else None)
     path = str(sim.GetPath()) if sim else ""
     if not pts_all:
-        return FlameCurves(np.zeros((0, 3)), np.zeros(0, np.int64)), path
-    return FlameCurves(np.concatenate(pts_all), np.concatenate(cnt_all), widths=np.concatenate(wid_all),
+        return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64)), path
+    return FlameSkeletons(np.concatenate(pts_all), np.concatenate(cnt_all), widths=np.concatenate(wid_all),
                        age=np.concatenate(age_all), detached=np.concatenate(det_all),
                        ids=np.concatenate(id_all)), path
 
