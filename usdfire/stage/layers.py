@@ -160,6 +160,21 @@ def _layer_format_args(path: Path) -> dict:
     return {"format": "usdc"} if path.suffix == ".usd" else {}
 
 
+def _new_run_id(output: Path) -> str:
+    """The name part of a run's cache folder ``<stem>_vdb.<run id>``: a time stamp, the
+    pid and a random tag; with ``SOURCE_DATE_EPOCH`` (the reproducible-builds
+    convention) that date and the first counter whose folder does not exist yet, so
+    the same run into a fresh folder writes byte-identical layers."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch and epoch.isdigit():
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime(int(epoch)))
+        n = 1
+        while (output.parent / f"{output.stem}_vdb.{stamp}-{n}").exists():
+            n += 1
+        return f"{stamp}-{n}"
+    return f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}-{secrets.token_hex(2)}"
+
+
 class OutputLayer:
     """An in-memory stage whose root layer becomes ``output``; commit() writes it.
 
@@ -180,7 +195,7 @@ class OutputLayer:
         self.keep = {Path(p).resolve() for p in keep if p}
         self.output.parent.mkdir(parents=True, exist_ok=True)
         self._lock = _RunLock(self.output)
-        self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}-{secrets.token_hex(2)}"
+        self.run_id = _new_run_id(self.output)      # under the lock: no other run picks the same
         self.vdb_dir_name = f"{self.output.stem}_vdb.{self.run_id}"
         self.run_dir = self.output.parent / self.vdb_dir_name
         self._run_dir_made = False

@@ -634,7 +634,7 @@ def _check_look(sim: Usd.Prim, r: _Reader) -> list[Problem]:
                                f"value {thr.tolist()} must be > 0 and strictly decreasing (innermost first)"))
     if not out and not r.bad & {T.LOOK_LAYER_COLORS, T.LOOK_LAYER_THRESHOLDS, T.LOOK_ISOVALUE,
                                 T.LOOK_INTENSITY, T.LOOK_EXPOSURE}:
-        from usdfire.stage.read import read_look
+        from usdfire.stage.look import read_look
         try:
             read_look(sim, validate=True)
         except ValueError as exc:
