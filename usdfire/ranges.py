@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from usdfire import limits
 from usdfire import tokens as T
 
 INF = math.inf
@@ -70,7 +71,7 @@ RANGES: dict[str, Range] = {
     T.FUEL_ISOVALUE: POSITIVE,
     T.WIND_RADIUS: NON_NEGATIVE,
     T.WIND_FREQUENCY: POSITIVE,
-    T.SPREAD_SPEED: NON_NEGATIVE,
+    T.SPREAD_SPEED: Range(0.0, limits.MAX_SPREAD_SPEED, hi_open=False),   # m/s; above: absurd work
     T.SPREAD_WIND_FACTOR: NON_NEGATIVE,
     T.SPREAD_SLOPE_FACTOR: NON_NEGATIVE,
     T.FLAMES_DENSITY: NON_NEGATIVE,

@@ -175,17 +175,19 @@ class _Reader:
         return out
 
     def scalar(self, name: str, lo: float | None = None, hi: float | None = None, *,
-               lo_open: bool = False, hi_open: bool = False, why: str = "") -> None:
-        """Every authored value of ``name`` finite and within [lo, hi] (open ends when asked)."""
+               lo_open: bool = False, hi_open: bool = False, why: str = "",
+               rule: str | None = None) -> None:
+        """Every authored value of ``name`` finite and within [lo, hi] (open ends when asked);
+        ``rule``: the range as the message states it (e.g. :attr:`usdfire.ranges.Range.rule`)."""
         for t, v in self.values(name):
             at = "" if t is None else f" at time {t:g}"
             ok = math.isfinite(v) and (lo is None or (v > lo if lo_open else v >= lo)) \
                 and (hi is None or (v < hi if hi_open else v <= hi))
             if not ok:
-                rng = []
-                if lo is not None:
+                rng = [rule] if rule else []
+                if lo is not None and not rule:
                     rng.append(f"{'>' if lo_open else '>='} {lo:g}")
-                if hi is not None:
+                if hi is not None and not rule:
                     rng.append(f"{'<' if hi_open else '<='} {hi:g}")
                 self.out.append(Problem(self.path, name, f"value {v!r}{at} must be finite"
                                         + (f" and {' and '.join(rng)}" if rng else "") + why))
@@ -574,11 +576,8 @@ def _check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
     r.scalar(T.SIM_END)
     for name in ranges.simulation_scalars():      # the allowed ranges live in usdfire.ranges
         rng = ranges.RANGES[name]
-        if name == T.SPREAD_SPEED:                 # and an upper bound against absurd work
-            r.scalar(name, rng.lo, limits.MAX_SPREAD_SPEED, lo_open=rng.lo_open, why=" m/s")
-        else:
-            hi = None if math.isinf(rng.hi) else rng.hi
-            r.scalar(name, rng.lo, hi, lo_open=rng.lo_open, hi_open=rng.hi_open)
+        r.scalar(name, rng.lo, None if math.isinf(rng.hi) else rng.hi, lo_open=rng.lo_open,
+                 hi_open=rng.hi_open, why=" (m/s)" if name == T.SPREAD_SPEED else "", rule=rng.rule)
     r.scalar(T.LOOK_EXPOSURE)
     seg, seg_range = r.get(T.FLAMES_SEGMENTS), ranges.RANGES[T.FLAMES_SEGMENTS]
     if seg is not None and not seg_range.contains(seg):
