@@ -34,7 +34,7 @@ from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightDat
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
-from usdfire.stage.read import read_look
+from usdfire.stage.look import read_look
 from usdfire.stage.vdb import read_vdb
 
 
