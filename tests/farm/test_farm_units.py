@@ -72,7 +72,7 @@ def test_wedge_bad_request_fails_before_anything_is_written(shot, tmp_path, caps
     out = tmp_path / "w"
     for vary, needle in [("fire:spread:sped=1,2", "fire:spread:sped"),
                          ("fire:spread:speed=0.1,abc", "'abc'"),
-                         ("fire:spread:speed=0.1,-2", "must be finite and >= 0")]:
+                         ("fire:spread:speed=0.1,-2", "must be finite and in [0, 1000]")]:
         assert cli.main(["wedge", str(shot[0]), "--vary", vary, "-o", str(out), "-q"]) == 2
         err = capsys.readouterr().err
         assert needle in err and "/World/Fire" in err, err
