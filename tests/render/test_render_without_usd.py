@@ -1,6 +1,6 @@
 """The renderer works from plain records alone: with ``pxr`` made unimportable,
-a frame built by hand (:mod:`usdfire.render_model`) renders, and its fire,
-lit floor and particle volume land where they should. The same records read
+a frame built by hand (:mod:`usdfire.render_model`) renders with its fire, lit
+floor and char where they should be, and a particle record becomes an emissive volume. The same records read
 from a stage (:mod:`usdfire.stage.render_read`) give the same scene."""
 import subprocess
 import sys
