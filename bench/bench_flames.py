@@ -29,6 +29,7 @@ import numpy as np
 from usdfire.backend import BACKEND
 from usdfire.flames.kernels import skeletons_dr
 from usdfire.flames.pipeline import simulate
+from usdfire.solver_params import flames_params
 from usdfire.flames.skeleton import build_skeletons
 from usdfire.fields.wind import default_buoyancy, flame_wind, up_direction
 from usdfire.model import (FuelMesh, MemorySink, Settings, SimInputs, StageInfo, WindBasis)
@@ -112,8 +113,9 @@ def run(quick: bool = False) -> list[dict]:
     pinp = _inputs([fuel], end=float(frames - 1), flames_density=10_000.0, flames_lifetime=1.0,
                    spread_speed=0.1, seed=1)
     sink = MemorySink()
+    prm = flames_params(pinp.settings)
     t0 = time.perf_counter()
-    res = simulate(pinp, {fuel.path: _Arrival(fuel)}, sink)
+    res = simulate(pinp, prm, sink, {fuel.path: _Arrival(fuel)})
     total = time.perf_counter() - t0
     live = np.mean([len(f.ids) for f in res.frames])
     # the run also pre-rolls 1.2 lifetimes (29 sub-steps) before the first frame

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from pxr import Sdf, Usd
 
 from usdfire import tokens as T
-from usdfire.fields.speed import SpeedModel
 from usdfire.plugin.generate import SCHEMA_SOURCE
 from usdfire.ranges import NON_NEGATIVE, POSITIVE, RANGES, Range, simulation_scalars
+from usdfire.solver_params import spread_params
 from usdfire.stage.validate import check, errors
 
 
@@ -63,14 +62,8 @@ def test_inside_values_pass_validation(fire_stage):
 
 
 def test_speed_guard_uses_the_table():
-    class S:   # the few settings SpeedModel.from_inputs reads
+    class S:   # the few settings spread_params reads
         path, spread_speed, spread_wind_factor, spread_slope_factor = "/World/Fire", 0.1, -0.5, 1.0
 
-    class Inputs:
-        settings, gravity, winds = S(), np.array([0.0, -9.81, 0.0]), []
-
-        class stage:
-            meters_per_unit = 1.0
-
     with pytest.raises(ValueError, match=r"/World/Fire: fire:spread:windFactor = -0.5 must be finite and >= 0"):
-        SpeedModel.from_inputs(Inputs())
+        spread_params(S())

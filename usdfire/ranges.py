@@ -6,11 +6,11 @@ the two agree). Unit conversion (metres to stage units) scales a value by a
 positive factor, so a range with bounds 0 or infinity holds before and after it.
 
 Everything that checks a value against its range asks this module:
-:mod:`usdfire.stage.validate` (the one validation pass over a stage) and the
-solvers' own guards for inputs built without a stage
-(:mod:`usdfire.flames.pipeline`, :mod:`usdfire.fields.speed`,
-:mod:`usdfire.voxel.domain`). The fuel and wind checks of the validation pass
-still spell their bounds and are to ask this table too.
+:mod:`usdfire.stage.validate` (the one validation pass over a stage),
+:mod:`usdfire.solver_params` (which builds and checks every solver's params,
+also for inputs built without a stage) and :mod:`usdfire.voxel.domain`. The
+fuel and wind checks of the validation pass still spell their bounds and are
+to ask this table too.
 Plain data: imports nothing from the project but the attribute names.
 """
 from __future__ import annotations

@@ -91,25 +91,30 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
             bar.close()
             report.seconds[label] = time.perf_counter() - t0
 
+    from usdfire import solver_params as P   # each solver's params, checked once there
+
     surface_results = {}
     if inputs.fuels:
         from usdfire.surface.pipeline import simulate as simulate_surface
 
-        surface_results = solve("surface fronts", lambda out: simulate_surface(inputs, out))
+        spread = P.spread_params(s)
+        surface_results = solve("surface fronts", lambda out: simulate_surface(inputs, spread, out))
         report.counts["surface fuels"] = len(surface_results)
 
     flames = None
     if s.flames_enabled and inputs.fuels:      # flames grow on surface fuels (voxel fuels emit particles)
         from usdfire.flames.pipeline import simulate as simulate_flames
 
-        flames = solve("flames", lambda out: simulate_flames(
-            inputs, surface_results or None, out, buoyancy=s.flames_buoyancy or None))
+        flames_p = P.flames_params(s)
+        flames = solve("flames", lambda out: simulate_flames(inputs, flames_p, out,
+                                                             surface_results or None))
 
     voxel = None
     if inputs.volumes:
         from usdfire.voxel.pipeline import simulate as simulate_voxel
 
-        voxel = solve("voxel fire", lambda out: simulate_voxel(inputs, out))
+        voxel_p = P.voxel_params(s)
+        voxel = solve("voxel fire", lambda out: simulate_voxel(inputs, voxel_p, out))
         report.counts["voxel fuels"] = len(inputs.volumes)
 
     if s.fluid_enabled:
@@ -117,7 +122,8 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         from usdfire.sources import fire_emitters
 
         emitters = fire_emitters(inputs, surface_results, flames, voxel)
-        solve("stable fluids", lambda out: simulate_fluid(inputs, out, emitters))
+        fluid_p = P.fluid_params(inputs)
+        solve("stable fluids", lambda out: simulate_fluid(inputs, fluid_p, out, emitters))
     return report
 
 

@@ -21,7 +21,8 @@ from scipy.ndimage import rotate
 
 from usdfire.model import (FuelVolume, Ignition, MemorySink, Settings, SimInputs, StageInfo,
                            WindBasis)
-from usdfire.voxel.pipeline import VoxelParams, simulate
+from usdfire.solver_params import voxel_params
+from usdfire.voxel.pipeline import simulate
 
 H = 0.02                      # voxel size, m
 SIZE = (0.8, 0.5, 0.56)       # table extent x, y, z (m)
@@ -128,7 +129,7 @@ def main() -> int:
     a = ap.parse_args()
     inp = table_inputs(a.frames)
     sink = MemorySink()
-    res = simulate(inp, sink, VoxelParams(padding=4))
+    res = simulate(inp, voxel_params(inp.settings, padding=4), sink)
     print("front points per frame", res.front_counts)
     print("particles per frame", res.particle_counts)
     if not a.headless:

@@ -10,6 +10,12 @@ from usdfire.flames.lifecycle import VARIATION
 from usdfire.flames.pipeline import simulate
 from usdfire.flames.planting import barycentric_of, interpolate, is_burning
 from usdfire.model import MemorySink
+from usdfire.solver_params import flames_params
+
+
+def run_flames(inp, surface_results, sink):
+    """The flames solver on ``inp`` with the params its settings give."""
+    return simulate(inp, flames_params(inp.settings), sink, surface_results)
 
 
 def _sphere_run(seed=0, detach=0.5, winds=None, end=36.0):
@@ -23,7 +29,7 @@ def _sphere_run(seed=0, detach=0.5, winds=None, end=36.0):
                  up="Z", end=end, seed=seed, spread_speed=speed, flames_density=300.0,
                  flames_lifetime=0.5, flames_detach_rate=detach)
     sink = MemorySink()
-    res = simulate(inp, {fuel.path: SurfaceResultStub(fuel, arrival)}, sink)
+    res = run_flames(inp, {fuel.path: SurfaceResultStub(fuel, arrival)}, sink)
     return fuel, arrival, inp, sink, res
 
 
@@ -87,7 +93,7 @@ def test_steady_burning_plane_carries_density_times_area_flames():
     arrival = np.full(fuel.vertex_count, -50.0)
     inp = inputs([fuel], up="Z", end=3.0, flames_density=400.0, flames_lifetime=0.4,
                  spread_speed=0.1)
-    res = simulate(inp, {fuel.path: SurfaceResultStub(fuel, arrival)}, MemorySink())
+    res = run_flames(inp, {fuel.path: SurfaceResultStub(fuel, arrival)}, MemorySink())
     for fr in res.frames:
         assert abs(len(fr.ids) - 400.0) <= 4.5 * np.sqrt(400.0)
 
@@ -95,8 +101,8 @@ def test_steady_burning_plane_carries_density_times_area_flames():
 def test_still_air_flames_rise_against_gravity():
     fuel = fuel_from(plane_mesh(1.0, 8, up="Y"), burn=100.0)
     inp = inputs([fuel], up="Y", end=4.0, flames_density=100.0, spread_speed=0.1)
-    res = simulate(inp, {fuel.path: SurfaceResultStub(fuel, np.full(fuel.vertex_count, -5.0))},
-                   MemorySink())
+    res = run_flames(inp, {fuel.path: SurfaceResultStub(fuel, np.full(fuel.vertex_count, -5.0))},
+                     MemorySink())
     fr = res.frames[-1]
     assert len(fr.ids) > 50
     d = fr.points[:, -1] - fr.points[:, 0]
@@ -132,7 +138,7 @@ def test_candle_is_one_steady_flame_on_the_ignition_point():
     inp = inputs([fuel], winds=[wind("turbulence", speed=0.2, frequency=20.0, seed=1)], ignitions=[ig],
                  up="Z", end=48.0, spread_speed=0.0, flames_lifetime=0.5, flames_peak_length=0.05)
     sink = MemorySink()
-    res = simulate(inp, None, sink)
+    res = run_flames(inp, None, sink)
     for fr in res.frames:
         if fr.seconds < 0.25:
             assert len(fr.ids) == 0
@@ -149,11 +155,11 @@ def test_candle_is_one_steady_flame_on_the_ignition_point():
 def test_disabled_and_bad_settings():
     fuel = fuel_from(plane_mesh(1.0, 2))
     sink = MemorySink()
-    res = simulate(inputs([fuel], flames_enabled=False), None, sink)
+    res = run_flames(inputs([fuel], flames_enabled=False), None, sink)
     assert res.frames == [] and sink.records == {}
     with pytest.raises(ValueError, match="/World/Fire: fire:flames:segments = 0"):
-        simulate(inputs([fuel], flames_segments=0), None, sink)
+        run_flames(inputs([fuel], flames_segments=0), None, sink)
     bad = ignition(fuel, [0.5, 0.5, 0.0])
     bad.target = "/World/Nope"
     with pytest.raises(ValueError, match="/World/Ignite: fire:target = '/World/Nope'"):
-        simulate(inputs([fuel], ignitions=[bad]), None, sink)
+        run_flames(inputs([fuel], ignitions=[bad]), None, sink)

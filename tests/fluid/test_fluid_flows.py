@@ -93,6 +93,7 @@ def test_closed_box_keeps_smoke_up_to_the_schemes_error():
 def _plume(buoyancy, up_speed, frames=12):
     from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
     from usdfire.fluid.pipeline import simulate
+    from usdfire.solver_params import fluid_params
     stage = StageInfo("", "World", "Z", 0.01, 24.0, 1, frames)   # centimetres, Z up
     s = Settings(path="/World/Fire", start_time_code=1, end_time_code=frames, time_codes_per_second=24,
                  fluid_enabled=True, fluid_resolution=(12, 12, 20), fluid_buoyancy=buoyancy, fluid_cooling=0.5,
@@ -103,7 +104,8 @@ def _plume(buoyancy, up_speed, frames=12):
         return src, [1e6], [1e3], [[0.0, 0.0, up_speed]]
 
     sink = MemorySink()
-    res = simulate(SimInputs(stage=stage, settings=s), sink, emitters)
+    inp = SimInputs(stage=stage, settings=s)
+    res = simulate(inp, fluid_params(inp), sink, emitters)
     return res, sink.get("volume", "Smoke")
 
 
@@ -133,16 +135,18 @@ def test_hot_plume_rises_and_pipeline_writes_placed_volumes():
 def test_disabled_fluid_writes_nothing_and_bad_settings_name_the_prim():
     from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
     from usdfire.fluid.pipeline import simulate
+    from usdfire.solver_params import fluid_params
     stage = StageInfo("", "World", "Y", 1.0, 24.0, 1, 3)
     s = Settings(path="/World/Fire", start_time_code=1, end_time_code=3, time_codes_per_second=24)
     sink = MemorySink()
-    assert simulate(SimInputs(stage=stage, settings=s), sink, lambda t: None) is None
+    inp = SimInputs(stage=stage, settings=s)
+    assert simulate(inp, fluid_params(inp), sink, lambda t: None) is None
     assert sink.records == {}
     s.fluid_enabled = True
     s.fluid_boundary = "open"
     with pytest.raises(ValueError, match=r"/World/Fire.*fire:fluid:boundary.*open"):
-        simulate(SimInputs(stage=stage, settings=s), sink, lambda t: None)
+        simulate(inp, fluid_params(inp), sink, lambda t: None)
     s.fluid_boundary = "fixed"
     s.fluid_viscosity = -1.0
     with pytest.raises(ValueError, match=r"/World/Fire.*fire:fluid:viscosity"):
-        simulate(SimInputs(stage=stage, settings=s), sink, lambda t: None)
+        simulate(inp, fluid_params(inp), sink, lambda t: None)

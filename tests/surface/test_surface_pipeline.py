@@ -6,6 +6,7 @@ import pytest
 
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on
 from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
+from usdfire.solver_params import spread_params
 from usdfire.surface.pipeline import simulate, simulate_fuel
 from usdfire.fields.speed import SpeedModel
 from usdfire.surface.topology import build_topology
@@ -22,7 +23,8 @@ def test_memorysink_names_closed_curves_and_time_codes():
     fuel = fuel_of(P, F, path="/World/Ground")
     ig = ignition_on(P, F, [0.1, 0.0, 0.0], target="/World/Ground", time=1.0)
     sink = MemorySink()
-    out = simulate(_inputs([fuel], [ig]), sink)
+    inp = _inputs([fuel], [ig])
+    out = simulate(inp, spread_params(inp.settings), sink)
     curves = sink.get("curves", "Fronts/World__Ground")
     assert sorted(curves) == list(np.arange(0.0, 11.0))         # one sample per frame
     for code, rec in curves.items():

@@ -4,11 +4,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from usdfire.fluid.pipeline import params_from_inputs
 from usdfire.model import MemorySink
 from usdfire.sim import run
 from usdfire.sources import fire_emitters
-from usdfire.voxel.pipeline import VoxelParams, simulate
+from usdfire.solver_params import fluid_params, voxel_params
+from usdfire.voxel.pipeline import simulate
 
 from voxel_helpers import box_density, inputs, volume
 
@@ -27,7 +27,7 @@ def _wood_inputs(frames=10):
 def burnt():
     inp = _wood_inputs()
     sink = MemorySink()
-    res = simulate(inp, sink, VoxelParams(padding=3, voxel_size=H_SIM))
+    res = simulate(inp, voxel_params(inp.settings, padding=3, voxel_size=H_SIM), sink)
     return inp, sink, res
 
 
@@ -95,7 +95,7 @@ def test_voxel_fire_heats_the_fluid_over_the_volume():
     inp.settings.fluid_enabled = True
     inp.settings.fluid_resolution = (12, 12, 12)
     inp.settings.fluid_ambient_temperature = 300.0
-    assert params_from_inputs(inp).ambient == 300.0
+    assert fluid_params(inp).ambient == 300.0
     sink = MemorySink()
     run(inp, sink, progress=False)                  # voxel fire, then the fluid it drives
     smoke = sink.get("volume", "Smoke")

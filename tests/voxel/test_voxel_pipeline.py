@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from usdfire.model import MemorySink, WindBasis
-from usdfire.voxel.pipeline import VoxelParams, simulate
+from usdfire.solver_params import voxel_params
+from usdfire.voxel.pipeline import simulate
 
 from voxel_helpers import box_density, inputs, volume
 
@@ -22,7 +23,7 @@ def test_material_only_decreases_and_metal_never_changes():
     wood, metal = _wood_and_metal()
     inp = inputs([wood, metal], seeds=[[0.19, 0.19, 0.3]], target=wood.path, frames=20, speed=0.4)
     sink = MemorySink()
-    res = simulate(inp, sink, VoxelParams(padding=3))
+    res = simulate(inp, voxel_params(inp.settings, padding=3), sink)
     w = sink.get("volume", "Burn/World__Wood")
     m = sink.get("volume", "Burn/World__Metal")
     codes = sorted(w)
@@ -59,7 +60,7 @@ def _plate_spread(wind, extra_winds=()):
     vol = volume("Plate", plate, H, burn=5.0)
     inp = inputs([vol], seeds=[[0.12, 0.13, 0.43]], frames=18, speed=0.3, wind=wind, slope=0.0)
     inp.winds.extend(extra_winds)
-    res = simulate(inp, MemorySink(), VoxelParams(padding=3, buoyancy=0.0))
+    res = simulate(inp, voxel_params(inp.settings, padding=3, buoyancy=0.0), MemorySink())
     ign = np.argwhere(np.isfinite(res.ignition_time))
     z = res.domain.to_world(ign)[:, 2]
     return z.max() - 0.43, 0.43 - z.min()

@@ -32,11 +32,22 @@ from typing import Callable
 
 import numpy as np
 
-from usdfire import tokens as T
 from usdfire.fields.wind import user_wind
-from usdfire.ranges import RANGES
 
 EXPONENT_CLAMP = 8.0
+
+
+@dataclass(frozen=True)
+class SpreadParams:
+    """The ``fire:spread:*`` settings of the speed formula, units converted.
+
+    Built and range-checked once by :func:`usdfire.solver_params.spread_params`;
+    both the surface fronts and the voxel fronts take it.
+    """
+
+    speed: float = 0.05          #: s0, stage units / s, >= 0
+    wind_factor: float = 1.0     #: k_w, dimensionless, >= 0
+    slope_factor: float = 1.0    #: k_s, dimensionless, >= 0
 
 
 @dataclass
@@ -51,20 +62,15 @@ class SpeedModel:
     wind: Callable[[np.ndarray, float], np.ndarray] | None = None  #: V(x, t), arrays in/out
 
     @classmethod
-    def from_inputs(cls, inputs) -> "SpeedModel":
-        """Build from :class:`usdfire.model.SimInputs` (settings, gravity, wind)."""
-        s = inputs.settings
-        for name, val in ((T.SPREAD_SPEED, s.spread_speed),
-                          (T.SPREAD_WIND_FACTOR, s.spread_wind_factor),
-                          (T.SPREAD_SLOPE_FACTOR, s.spread_slope_factor)):
-            if not RANGES[name].contains(val):
-                raise ValueError(f"{s.path}: {name} = {val!r} must be finite and {RANGES[name].rule}")
+    def from_params(cls, spread: SpreadParams, inputs) -> "SpeedModel":
+        """Build from checked ``spread`` params and :class:`usdfire.model.SimInputs`
+        (gravity, metres per unit, wind bases)."""
         g = np.asarray(inputs.gravity, dtype=np.float64)
         gn = float(np.linalg.norm(g))
         up = -g / gn if gn > 0 else None
         mpu = float(inputs.stage.meters_per_unit)
-        return cls(base=float(s.spread_speed), wind_factor=float(s.spread_wind_factor),
-                   slope_factor=float(s.spread_slope_factor), up=up, wind_ref=1.0 / mpu,
+        return cls(base=float(spread.speed), wind_factor=float(spread.wind_factor),
+                   slope_factor=float(spread.slope_factor), up=up, wind_ref=1.0 / mpu,
                    wind=_wind_of(inputs.winds) if inputs.winds else None)
 
     def factor(self, x: np.ndarray, n: np.ndarray, t: float) -> np.ndarray:

@@ -53,9 +53,8 @@ import numpy as np
 from usdfire.flames import collide as collidemod
 from usdfire.fields import wind as windmod
 from usdfire.flames import kernels, lifecycle, planting, skeleton
-from usdfire import tokens as T
+from usdfire.flames.params import FlamesParams
 from usdfire.model import FuelMesh, OutputSink, SimInputs
-from usdfire.ranges import RANGES
 
 #: output prim (relative to the simulation prim)
 FLAMES_PATH = "Flames"
@@ -133,31 +132,17 @@ class Population:
         return self.birth + self.life + self.plateau
 
 
-def _check_settings(inputs: SimInputs) -> None:
-    s = inputs.settings
-
-    def bad(attr, value, why):
-        raise ValueError(f"{s.path}: {attr} = {value!r} {why}")
-
-    for attr, value in ((T.FLAMES_DENSITY, s.flames_density), (T.FLAMES_SEGMENTS, s.flames_segments),
-                        (T.FLAMES_LIFETIME, s.flames_lifetime), (T.FLAMES_PEAK_LENGTH, s.flames_peak_length),
-                        (T.FLAMES_DETACH_RATE, s.flames_detach_rate)):
-        r = RANGES[attr]
-        if not r.contains(int(value) if attr == T.FLAMES_SEGMENTS else value):
-            bad(attr, value, f"must be {r.rule}")
-
-
-def _split(inputs: SimInputs, surface_results) -> tuple[list[tuple[int, FuelMesh, np.ndarray]],
+def _split(inputs: SimInputs, params: FlamesParams, surface_results) -> tuple[list[tuple[int, FuelMesh, np.ndarray]],
                                                          list[tuple[int, FuelMesh]]]:
     """Fuels with a spreading fire (index, fuel, arrival) and candle fuels (index, fuel)."""
     spread, candle = [], []
     for i, fuel in enumerate(inputs.fuels):
         res = None if surface_results is None else surface_results.get(fuel.path)
-        if res is not None and inputs.settings.spread_speed > 0:
+        if res is not None and params.spread_speed > 0:
             fuel = getattr(res, "fuel", fuel) or fuel
             arrival = planting.extend_arrival(fuel, np.asarray(res.arrival_time, dtype=np.float64),
                                               float(inputs.clock.seconds[-1]),
-                                              inputs.settings.spread_speed)
+                                              params.spread_speed)
             spread.append((i, fuel, arrival))
         else:
             candle.append((i, fuel))
@@ -168,30 +153,28 @@ def _split(inputs: SimInputs, surface_results) -> tuple[list[tuple[int, FuelMesh
     return spread, candle
 
 
-def _plant_candles(pop: Population, inputs: SimInputs, candle) -> None:
-    s = inputs.settings
+def _plant_candles(pop: Population, inputs: SimInputs, s: FlamesParams, candle) -> None:
     for i, fuel in candle:
         roots, _ = planting.candle_roots(fuel, inputs.ignitions_of(fuel.path))
-        life = min(s.flames_lifetime, fuel.burn_duration)
-        plateau = max(fuel.burn_duration - s.flames_lifetime, 0.0)
-        pop.add(i, roots, life, s.flames_peak_length, plateau, np.inf,
+        life = min(s.lifetime, fuel.burn_duration)
+        plateau = max(fuel.burn_duration - s.lifetime, 0.0)
+        pop.add(i, roots, life, s.peak_length, plateau, np.inf,
                 planting.surface_points(fuel, roots.face, roots.bary))
 
 
-def _births(pop: Population, inputs: SimInputs, spread, t0: float, t1: float,
+def _births(pop: Population, s: FlamesParams, spread, t0: float, t1: float,
             rng: np.random.Generator) -> None:
-    s = inputs.settings
-    rate = s.flames_density / s.flames_lifetime
+    rate = s.density / s.lifetime
     for i, fuel, arrival in spread:
         roots = planting.plant_births(fuel, arrival, t0, t1, rate, rng)
         n = len(roots)
         if n == 0:
             continue
-        life, peak = lifecycle.vary(rng, n, s.flames_lifetime, s.flames_peak_length)
+        life, peak = lifecycle.vary(rng, n, s.lifetime, s.peak_length)
         remaining = (planting.interpolate(arrival, fuel, roots.face, roots.bary)
                      + fuel.burn_duration - roots.birth)
         life = np.minimum(life, remaining)           # die (length 0) when the root burns out
-        detach = lifecycle.detach_ages(rng, n, s.flames_detach_rate)
+        detach = lifecycle.detach_ages(rng, n, s.detach_rate)
         pop.add(i, roots, life, peak, 0.0, detach,
                 planting.surface_points(fuel, roots.face, roots.bary))
 
@@ -250,49 +233,51 @@ def write_frame(sink: OutputSink, frame: FlameFrame, segments: int) -> None:
                                   "fire:id": frame.ids.astype(np.int64)})
 
 
-def simulate(inputs: SimInputs, surface_results: dict[str, object] | None, sink: OutputSink,
-             buoyancy: float | None = None, collide: bool = True) -> FlamesResult:
+def simulate(inputs: SimInputs, params: FlamesParams, sink: OutputSink,
+             surface_results: dict[str, object] | None = None, collide: bool = True) -> FlamesResult:
     """Run the flames over ``inputs.clock`` and write ``<sim>/Flames`` each frame.
 
+    ``params``: the checked ``fire:flames:*`` settings
+    (:func:`usdfire.solver_params.flames_params`); ``params.buoyancy`` > 0
+    overrides the rise speed (stage units/s).
     ``surface_results`` maps a fuel path to an object with ``arrival_time``
     ((V,) seconds, inf = never) and optionally ``fuel``; None = no spread
-    (candles only). ``buoyancy`` overrides the rise speed (stage units/s).
+    (candles only).
     ``collide``: keep skeleton particles and drifting bases out of the
     watertight fuel meshes (:mod:`usdfire.flames.collide`).
     """
-    s = inputs.settings
-    n = int(s.flames_segments)
-    if not s.flames_enabled:
+    s = params
+    n = int(s.segments)
+    if not s.enabled:
         return FlamesResult(n, 0.0)
-    _check_settings(inputs)
     up = windmod.up_direction(inputs.gravity)
-    b = windmod.default_buoyancy(inputs.gravity, s.flames_peak_length) if buoyancy is None \
-        else float(buoyancy)
+    b = windmod.default_buoyancy(inputs.gravity, s.peak_length) if not s.buoyancy \
+        else float(s.buoyancy)
     result = FlamesResult(n, b)
 
     def wind(x, t):
         return windmod.flame_wind(inputs, x, t, b)
 
-    spread, candle = _split(inputs, surface_results)
+    spread, candle = _split(inputs, s, surface_results)
     fuels = list(inputs.fuels)
     for i, fuel, _ in spread:
         fuels[i] = fuel
     collider = collidemod.build_collider(fuels) if collide else None
     rng = np.random.default_rng([int(s.seed) & 0xFFFFFFFF, 0x666C616D])   # "flam"
     pop = Population()
-    _plant_candles(pop, inputs, candle)
+    _plant_candles(pop, inputs, s, candle)
 
     clock = inputs.clock
     secs = clock.seconds
-    dt_max = min(1.0 / clock.fps, SUBSTEP_OF_LIFETIME * s.flames_lifetime)
-    t = float(secs[0]) - ((1.0 + lifecycle.VARIATION) * s.flames_lifetime if spread else 0.0)
+    dt_max = min(1.0 / clock.fps, SUBSTEP_OF_LIFETIME * s.lifetime)
+    t = float(secs[0]) - ((1.0 + lifecycle.VARIATION) * s.lifetime if spread else 0.0)
     for code, t_f in zip(clock.codes, secs):
         span = float(t_f) - t
         steps = int(np.ceil(span / dt_max - 1e-9)) if span > 0 else 0
         for k in range(steps):
             t1 = t + span * (k + 1) / steps if k < steps - 1 else float(t_f)
             t0 = t + span * k / steps
-            _births(pop, inputs, spread, t0, t1, rng)
+            _births(pop, s, spread, t0, t1, rng)
             _advance(pop, inputs, fuels, wind, t0, t1, collider)
         t = float(t_f)
         frame = _frame(pop, inputs, fuels, b, t, code, n, up, collider)

@@ -1,6 +1,6 @@
 """Run the smoke/heat solver over a simulation's frame range and write one Volume per frame.
 
-``simulate(inputs, sink, emitters)`` is what :mod:`usdfire.sim` calls when
+``simulate(inputs, params, sink, emitters)`` is what :mod:`usdfire.sim` calls when
 ``fire:fluid:enabled`` is true. ``emitters(t_seconds)`` returns what the fire
 injects at that instant — ``(positions (N,3) world, heat (N,) K·unit³/s,
 smoke (N,) density·unit³/s, velocity (N,3) unit/s)`` — and is called at the
@@ -15,7 +15,7 @@ cross at most ``cfl`` cells per sub-step, so each frame is split into
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -57,22 +57,6 @@ def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:
     return allp.min(axis=0), allp.max(axis=0)
 
 
-def params_from_inputs(inputs: SimInputs, **overrides) -> FluidParams:
-    """FluidParams from ``FireSimulation`` settings; errors name the prim and attribute."""
-    s = inputs.settings
-    for attr, name in (("fluid_viscosity", "fire:fluid:viscosity"), ("fluid_buoyancy", "fire:fluid:buoyancy"),
-                       ("fluid_cooling", "fire:fluid:cooling")):
-        v = getattr(s, attr)
-        if not (np.isfinite(v) and v >= 0):
-            raise ValueError(f"{s.path}: {name} = {v!r} must be finite and >= 0")
-    p = FluidParams(viscosity=float(s.fluid_viscosity), buoyancy=float(s.fluid_buoyancy),
-                    cooling=float(s.fluid_cooling), ambient=float(s.fluid_ambient_temperature),
-                    gravity=tuple(np.asarray(inputs.gravity, dtype=float)))
-    p = replace(p, **overrides)
-    p.validate(s.path)
-    return p
-
-
 def frame_grids(solver: FluidSolver) -> dict:
     """The three output grids of the current state (numpy copies)."""
     g, amb = solver.grid, solver.params.ambient
@@ -83,16 +67,21 @@ def frame_grids(solver: FluidSolver) -> dict:
     }
 
 
-def simulate(inputs: SimInputs, sink: OutputSink, emitters: EmitterFn, *,
-             params: FluidParams | None = None, grid: FluidGrid | None = None,
+def simulate(inputs: SimInputs, params: FluidParams, sink: OutputSink, emitters: EmitterFn, *,
+             grid: FluidGrid | None = None,
              cfl: float = 2.0, max_substeps: int = 8, path: str = SMOKE_PATH) -> FluidResult | None:
-    """Simulate smoke and heat over ``inputs.clock``; None when ``fire:fluid:enabled`` is false."""
+    """Simulate smoke and heat over ``inputs.clock``; None when ``fire:fluid:enabled`` is false.
+
+    ``params``: :func:`usdfire.solver_params.fluid_params` (the checked
+    ``fire:fluid:*`` settings). The grid comes from ``fire:fluid:resolution``,
+    ``boundary`` and the domain (:func:`usdfire.fluid.grid.grid_from_settings`)
+    unless ``grid`` is given.
+    """
     s = inputs.settings
     if not s.fluid_enabled:
         return None
     if not (cfl > 0 and max_substeps >= 1):
         raise ValueError(f"{s.path}: fluid cfl {cfl} must be > 0 and max_substeps {max_substeps} >= 1")
-    params = params or params_from_inputs(inputs)
     grid = grid or grid_from_settings(s, fuel_bounds(inputs), up=params.up)
     solver = FluidSolver(grid, params)
     clock = inputs.clock

@@ -26,9 +26,13 @@ _FLT_MIN = 1.1754943508222875e-38
 SMOKE_FLOOR = 1e-20
 
 
-@dataclass
+@dataclass(frozen=True)
 class FluidParams:
-    """Solver parameters (units: stage units, seconds, Kelvin)."""
+    """Solver parameters (units: stage units, seconds, Kelvin).
+
+    :func:`usdfire.solver_params.fluid_params` fills viscosity, buoyancy,
+    cooling, ambient and gravity from the ``FireSimulation`` settings.
+    """
 
     viscosity: float = 0.0          #: ν, stage units² / s, >= 0
     buoyancy: float = 1.0           #: β, stage units / s² per K above ambient, >= 0

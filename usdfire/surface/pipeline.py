@@ -22,7 +22,7 @@ import numpy as np
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.output_names import fronts_path
 from usdfire.surface.front import FrontSolver
-from usdfire.fields.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel, SpreadParams
 from usdfire.surface.topology import MeshTopology, build_topology
 
 
@@ -134,9 +134,13 @@ def front_width(fuel) -> float:
     return FRONT_WIDTH_OF_DIAGONAL * diag if diag > 0 else 1e-3
 
 
-def simulate(inputs: SimInputs, sink: OutputSink) -> dict[str, SurfaceResult]:
-    """Run every surface fuel; write fronts per frame and ignition times. Keyed by fuel path."""
-    speed = SpeedModel.from_inputs(inputs)
+def simulate(inputs: SimInputs, params: SpreadParams, sink: OutputSink) -> dict[str, SurfaceResult]:
+    """Run every surface fuel; write fronts per frame and ignition times. Keyed by fuel path.
+
+    ``params``: the checked ``fire:spread:*`` settings
+    (:func:`usdfire.solver_params.spread_params`).
+    """
+    speed = SpeedModel.from_params(params, inputs)
     clock = inputs.clock
     out = {}
     for fuel in inputs.fuels:

@@ -1,4 +1,4 @@
-"""Voxel on Fire driver: ``simulate(inputs, sink) -> VoxelResult``.
+"""Voxel on Fire driver: ``simulate(inputs, params, sink) -> VoxelResult``.
 
 Per sub-step (the front moves at most half a voxel per sub-step), in order:
 
@@ -34,7 +34,7 @@ from scipy.ndimage import map_coordinates
 
 from usdfire.fields.wind import user_wind
 from usdfire.model import OutputSink, SimInputs
-from usdfire.fields.speed import SpeedModel
+from usdfire.fields.speed import SpeedModel, SpreadParams
 from usdfire.output_names import burn_path, front_points_path
 from usdfire.voxel import consume as cons
 from usdfire.voxel import front as fr
@@ -44,9 +44,20 @@ from usdfire.voxel.domain import ISO, VoxelDomain, build_domain
 from usdfire.voxel.wind import LBMWind
 
 
-@dataclass
+@dataclass(frozen=True)
 class VoxelParams:
-    """Voxel-fire tunables not (yet) in the schema (SI where stated; stage units otherwise)."""
+    """The voxel-fire solver's parameters (SI where stated; stage units otherwise).
+
+    :func:`usdfire.solver_params.voxel_params` fills the first three from the
+    ``FireSimulation`` settings (checked there against :mod:`usdfire.ranges`);
+    the rest are tunables not (yet) in the schema.
+    """
+
+    spread: SpreadParams = field(default_factory=SpreadParams)  #: ``fire:spread:*``
+    seed: int = 0                     #: ``fire:seed``
+    #: s, > 0: life of a flame particle. No schema attribute of its own yet: the
+    #: builder takes ``fire:flames:lifetime`` (what the voxel fire always used).
+    particle_lifetime: float = 1.0
 
     padding: int = 6                  #: air voxels around the objects
     voxel_size: float | None = None   #: None: smallest input voxel size
@@ -122,10 +133,12 @@ def _neighbours6(mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = None) -> VoxelResult:
-    """Burn every ``inputs.volumes`` entry over ``inputs.clock``, writing to ``sink``."""
-    prm = params or VoxelParams()
-    s = inputs.settings
+def simulate(inputs: SimInputs, params: VoxelParams, sink: OutputSink) -> VoxelResult:
+    """Burn every ``inputs.volumes`` entry over ``inputs.clock``, writing to ``sink``.
+
+    ``params``: :func:`usdfire.solver_params.voxel_params` (the checked settings).
+    """
+    prm = params
     clock = inputs.clock
     mpu = float(inputs.stage.meters_per_unit)
     dom = build_domain(inputs.volumes, padding=prm.padding, voxel_size=prm.voxel_size)
@@ -135,12 +148,12 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
     t_ign = np.full(shape, np.inf)
     stamp_owner = np.full(shape, -1, np.int64)
     fuel_mask = (dom.owner >= 0) & (dom.material > 0) & (dom.fuel > 0)
-    rng = np.random.default_rng(int(s.seed))
+    rng = np.random.default_rng(int(prm.seed))
 
     dfield = compute_distance(dom.material, ISO, h, band=prm.band_voxels * h)
     d_ref = dom.material.copy()
 
-    speed_model = SpeedModel.from_inputs(inputs)
+    speed_model = SpeedModel.from_params(prm.spread, inputs)
     g = np.asarray(inputs.gravity, float)
     times = clock.seconds
     u_inf = _uniform_wind(inputs, float(times[0]))
@@ -233,7 +246,7 @@ def simulate(inputs: SimInputs, sink: OutputSink, params: VoxelParams | None = N
                 fuel_e = dom.fuel[ev[:, 0], ev[:, 1], ev[:, 2]].astype(float)
                 x = dom.to_world(emitters + 0.5 * nrm)
                 pt.emit(parts, rng, x, nrm, fuel_e, wind_at(emitters), dt, prm.particle_rate,
-                        s.flames_lifetime, prm.particle_rise / mpu, prm.t_flame, 0.5 * h,
+                        prm.particle_lifetime, prm.particle_rise / mpu, prm.t_flame, 0.5 * h,
                         prm.max_particles)
             solid_now = dom.solid()
 
