@@ -9,5 +9,6 @@ Modules, one job each:
 * :mod:`~usdfire.flames.lifecycle` clamped-quadratic length, ±20% variation, detachment;
 * :mod:`~usdfire.flames.skeleton`  numpy reference skeletons, widths, detached drift;
 * :mod:`~usdfire.flames.kernels`   the fused Dr.Jit skeleton + wind kernel;
-* :mod:`~usdfire.flames.pipeline`  ``simulate(inputs, surface_results, sink) -> FlamesResult``.
+* :mod:`~usdfire.flames.params`    ``FlamesParams``, the solver's frozen parameters;
+* :mod:`~usdfire.flames.pipeline`  ``simulate(inputs, params, sink, surface_results) -> FlamesResult``.
 """

@@ -1,0 +1,105 @@
+"""Every solver has one entry-point shape, ``simulate(inputs, params, sink, ...)``,
+with a frozen params dataclass that :mod:`usdfire.solver_params` builds from the
+``FireSimulation`` settings and range-checks once (against usdfire.ranges)."""
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from usdfire import solver_params as P
+from usdfire import tokens as T
+from usdfire.fields.speed import SpreadParams
+from usdfire.flames import pipeline as flames
+from usdfire.flames.params import FlamesParams
+from usdfire.fluid import pipeline as fluid
+from usdfire.fluid.solver import FluidParams
+from usdfire.model import Settings, SimInputs, StageInfo
+from usdfire.surface import pipeline as surface
+from usdfire.voxel import pipeline as voxel
+from usdfire.voxel.pipeline import VoxelParams
+
+ROOT = Path(__file__).resolve().parent.parent
+SOLVERS = {surface: SpreadParams, flames: FlamesParams, voxel: VoxelParams, fluid: FluidParams}
+
+
+def _settings(**kw) -> Settings:
+    return Settings("/World/Fire", 1.0, 24.0, 24.0, **kw)
+
+
+def _inputs(**kw) -> SimInputs:
+    return SimInputs(stage=StageInfo("", "World", "Z", 0.01, 24.0, 1.0, 24.0), settings=_settings(**kw))
+
+
+@pytest.mark.parametrize("module", list(SOLVERS), ids=lambda m: m.__name__)
+def test_every_solver_takes_inputs_params_sink(module):
+    params = list(inspect.signature(module.simulate).parameters.values())
+    assert [p.name for p in params[:3]] == ["inputs", "params", "sink"]
+    assert all(p.default is inspect.Parameter.empty for p in params[:3])   # no hidden default params
+    assert module.simulate.__annotations__["params"] in (SOLVERS[module].__name__, SOLVERS[module])
+
+
+@pytest.mark.parametrize("cls", list(SOLVERS.values()), ids=lambda c: c.__name__)
+def test_params_are_frozen(cls):
+    p = cls()
+    field = dataclasses.fields(cls)[0].name
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(p, field, getattr(p, field))
+
+
+@pytest.mark.parametrize("module", [surface, flames, voxel], ids=lambda m: m.__name__)
+def test_solver_reads_no_settings(module):
+    """The surface, flames and voxel solvers read their settings only through their params."""
+    tree = ast.parse(Path(module.__file__).read_text())
+    reads = [n.lineno for n in ast.walk(tree) if isinstance(n, ast.Attribute) and n.attr == "settings"]
+    assert reads == [], f"{module.__name__} reads .settings at lines {reads}"
+
+
+def test_builders_carry_the_settings_through_unchanged():
+    s = _settings(seed=7, spread_speed=3.0, spread_wind_factor=0.5, spread_slope_factor=2.0,
+                  flames_density=50.0, flames_segments=12, flames_lifetime=0.75,
+                  flames_peak_length=20.0, flames_detach_rate=0.3, flames_buoyancy=40.0)
+    assert P.spread_params(s) == SpreadParams(3.0, 0.5, 2.0)
+    assert P.flames_params(s) == FlamesParams(True, 50.0, 12, 0.75, 20.0, 0.3, 40.0, 7, 3.0)
+    v = P.voxel_params(s, padding=3)
+    assert (v.spread, v.seed, v.particle_lifetime, v.padding) == (SpreadParams(3.0, 0.5, 2.0), 7, 0.75, 3)
+    inp = _inputs(fluid_viscosity=0.1, fluid_buoyancy=0.2, fluid_cooling=0.3,
+                  fluid_ambient_temperature=280.0)
+    f = P.fluid_params(inp, scheme="semi-lagrangian")
+    assert (f.viscosity, f.buoyancy, f.cooling, f.ambient, f.scheme) == (0.1, 0.2, 0.3, 280.0,
+                                                                         "semi-lagrangian")
+    np.testing.assert_allclose(f.up, [0.0, 0.0, 1.0])
+
+
+def test_voxel_particle_lifetime_defaults_to_what_the_settings_default_gives():
+    assert VoxelParams().particle_lifetime == Settings("/F", 0, 1, 24).flames_lifetime
+    assert P.voxel_params(_settings()).particle_lifetime == _settings().flames_lifetime
+
+
+@pytest.mark.parametrize("build, attr, field, value", [
+    (P.spread_params, T.SPREAD_SPEED, "spread_speed", -1.0),
+    (P.spread_params, T.SPREAD_WIND_FACTOR, "spread_wind_factor", float("nan")),
+    (P.spread_params, T.SPREAD_SLOPE_FACTOR, "spread_slope_factor", -0.1),
+    (P.flames_params, T.FLAMES_SEGMENTS, "flames_segments", 65),
+    (P.flames_params, T.FLAMES_LIFETIME, "flames_lifetime", 0.0),
+    (P.flames_params, T.FLAMES_PEAK_LENGTH, "flames_peak_length", float("inf")),
+    (P.flames_params, T.FLAMES_DENSITY, "flames_density", -5.0),
+    (P.flames_params, T.FLAMES_DETACH_RATE, "flames_detach_rate", -0.5),
+    (P.voxel_params, T.FLAMES_LIFETIME, "flames_lifetime", -1.0),
+    (P.voxel_params, T.SPREAD_SPEED, "spread_speed", -1.0),
+    (lambda s: P.fluid_params(SimInputs(StageInfo("", "W", "Y", 1.0, 24.0, 1, 2), s)),
+     T.FLUID_VISCOSITY, "fluid_viscosity", -1.0),
+    (lambda s: P.fluid_params(SimInputs(StageInfo("", "W", "Y", 1.0, 24.0, 1, 2), s)),
+     T.FLUID_AMBIENT, "fluid_ambient_temperature", 0.0),
+])
+def test_builders_name_prim_attribute_and_value(build, attr, field, value):
+    with pytest.raises(ValueError, match=rf"^/World/Fire: {attr} = {value!r} must be finite and "):
+        build(_settings(**{field: value}))
+
+
+def test_disabled_flames_are_not_checked():
+    assert P.flames_params(_settings(flames_enabled=False, flames_segments=0)).enabled is False
