@@ -427,8 +427,8 @@ def test_non_finite_solver_output_stops_with_solver_and_frame(tmp_path, capsys, 
 
     real = surface.simulate
 
-    def diverging(inputs, sink):
-        res = real(inputs, sink)
+    def diverging(inputs, params, sink):
+        res = real(inputs, params, sink)
         sink.curves("Fronts/Broken", 3.0, np.array([[0.0, np.nan, 0.0]] * 3), np.array([3]))
         return res
 
