@@ -4,14 +4,15 @@ Each solver has one entry point of the same shape, ``simulate(inputs, params,
 sink, ...)``, where ``params`` is a frozen dataclass of its own package (or of
 the shared floor, :mod:`usdfire.fields`):
 
-==================  ===============================================  ==================
-solver              entry point                                      params (builder)
-==================  ===============================================  ==================
-surface fronts      :func:`usdfire.surface.pipeline.simulate`        :class:`~usdfire.fields.speed.SpreadParams` (:func:`spread_params`)
-flames              :func:`usdfire.flames.pipeline.simulate`         :class:`~usdfire.flames.params.FlamesParams` (:func:`flames_params`)
-voxel fire          :func:`usdfire.voxel.pipeline.simulate`          :class:`~usdfire.voxel.pipeline.VoxelParams` (:func:`voxel_params`)
-stable fluids       :func:`usdfire.fluid.pipeline.simulate`          :class:`~usdfire.fluid.solver.FluidParams` (:func:`fluid_params`)
-==================  ===============================================  ==================
+* surface fronts: :func:`usdfire.surface.pipeline.simulate` takes
+  :class:`~usdfire.fields.speed.SpreadParams` (:func:`spread_params`);
+* flames: :func:`usdfire.flames.pipeline.simulate` takes
+  :class:`~usdfire.flames.params.FlamesParams` (:func:`flames_params`);
+* voxel fire: :func:`usdfire.voxel.pipeline.simulate` takes
+  :class:`~usdfire.voxel.pipeline.VoxelParams` (:func:`voxel_params`);
+* stable fluids: :func:`usdfire.fluid.pipeline.simulate` takes
+  :class:`~usdfire.fluid.solver.FluidParams` (:func:`fluid_params`); its grid
+  still comes from the settings (:func:`usdfire.fluid.grid.grid_from_settings`).
 
 This module is the one place that turns :class:`usdfire.model.Settings` into
 those dataclasses, and the one place the solvers' settings are range-checked

@@ -132,8 +132,9 @@ class Population:
         return self.birth + self.life + self.plateau
 
 
-def _split(inputs: SimInputs, params: FlamesParams, surface_results) -> tuple[list[tuple[int, FuelMesh, np.ndarray]],
-                                                         list[tuple[int, FuelMesh]]]:
+def _split(inputs: SimInputs, params: FlamesParams,
+           surface_results) -> tuple[list[tuple[int, FuelMesh, np.ndarray]],
+                                         list[tuple[int, FuelMesh]]]:
     """Fuels with a spreading fire (index, fuel, arrival) and candle fuels (index, fuel)."""
     spread, candle = [], []
     for i, fuel in enumerate(inputs.fuels):
