@@ -17,14 +17,15 @@ from usdfire.fields.speed import SpreadParams
 from usdfire.flames import pipeline as flames
 from usdfire.flames.params import FlamesParams
 from usdfire.fluid import pipeline as fluid
-from usdfire.fluid.solver import FluidParams
+from usdfire.fluid.grid import GridSpec
+from usdfire.fluid.pipeline import FluidRunParams
 from usdfire.model import Settings, SimInputs, StageInfo
 from usdfire.surface import pipeline as surface
 from usdfire.voxel import pipeline as voxel
 from usdfire.voxel.pipeline import VoxelParams
 
 ROOT = Path(__file__).resolve().parent.parent
-SOLVERS = {surface: SpreadParams, flames: FlamesParams, voxel: VoxelParams, fluid: FluidParams}
+SOLVERS = {surface: SpreadParams, flames: FlamesParams, voxel: VoxelParams, fluid: FluidRunParams}
 
 
 def _settings(**kw) -> Settings:
@@ -51,9 +52,9 @@ def test_params_are_frozen(cls):
         setattr(p, field, getattr(p, field))
 
 
-@pytest.mark.parametrize("module", [surface, flames, voxel], ids=lambda m: m.__name__)
+@pytest.mark.parametrize("module", list(SOLVERS), ids=lambda m: m.__name__)
 def test_solver_reads_no_settings(module):
-    """The surface, flames and voxel solvers read their settings only through their params."""
+    """The solvers read their settings only through their params."""
     tree = ast.parse(Path(module.__file__).read_text())
     reads = [n.lineno for n in ast.walk(tree) if isinstance(n, ast.Attribute) and n.attr == "settings"]
     assert reads == [], f"{module.__name__} reads .settings at lines {reads}"
@@ -68,11 +69,14 @@ def test_builders_carry_the_settings_through_unchanged():
     v = P.voxel_params(s, padding=3)
     assert (v.spread, v.seed, v.particle_lifetime, v.padding) == (SpreadParams(3.0, 0.5, 2.0), 7, 0.75, 3)
     inp = _inputs(fluid_viscosity=0.1, fluid_buoyancy=0.2, fluid_cooling=0.3,
-                  fluid_ambient_temperature=280.0)
-    f = P.fluid_params(inp, scheme="semi-lagrangian")
+                  fluid_ambient_temperature=280.0, fluid_enabled=True, fluid_resolution=(8, 9, 10),
+                  fluid_boundary="periodic")
+    run = P.fluid_params(inp, scheme="semi-lagrangian")
+    f = run.physics
     assert (f.viscosity, f.buoyancy, f.cooling, f.ambient, f.scheme) == (0.1, 0.2, 0.3, 280.0,
                                                                          "semi-lagrangian")
     np.testing.assert_allclose(f.up, [0.0, 0.0, 1.0])
+    assert run.enabled and run.grid == GridSpec("/World/Fire", (8, 9, 10), "periodic", None, None)
 
 
 def test_voxel_particle_lifetime_defaults_to_what_the_settings_default_gives():

@@ -11,8 +11,9 @@ the shared floor, :mod:`usdfire.fields`):
 * voxel fire: :func:`usdfire.voxel.pipeline.simulate` takes
   :class:`~usdfire.voxel.pipeline.VoxelParams` (:func:`voxel_params`);
 * stable fluids: :func:`usdfire.fluid.pipeline.simulate` takes
-  :class:`~usdfire.fluid.solver.FluidParams` (:func:`fluid_params`); its grid
-  still comes from the settings (:func:`usdfire.fluid.grid.grid_from_settings`).
+  :class:`~usdfire.fluid.pipeline.FluidRunParams` (:func:`fluid_params`): the
+  solver's :class:`~usdfire.fluid.solver.FluidParams` and the grid's
+  :class:`~usdfire.fluid.grid.GridSpec`.
 
 This module is the one place that turns :class:`usdfire.model.Settings` into
 those dataclasses, and the one place the solvers' settings are range-checked
@@ -32,6 +33,8 @@ import numpy as np
 from usdfire import tokens as T
 from usdfire.fields.speed import SpreadParams
 from usdfire.flames.params import FlamesParams
+from usdfire.fluid.grid import GridSpec
+from usdfire.fluid.pipeline import FluidRunParams
 from usdfire.fluid.solver import FluidParams
 from usdfire.model import SimInputs, Settings
 from usdfire.ranges import RANGES
@@ -80,9 +83,10 @@ def voxel_params(settings: Settings, **tunables) -> VoxelParams:
                        particle_lifetime=float(s.flames_lifetime), **tunables)
 
 
-def fluid_params(inputs: SimInputs, **overrides) -> FluidParams:
-    """``fire:fluid:*`` physics plus the stage's gravity; ``overrides``: other
-    :class:`FluidParams` fields (e.g. ``scheme="semi-lagrangian"``)."""
+def fluid_params(inputs: SimInputs, **overrides) -> FluidRunParams:
+    """``fire:fluid:*``: the physics (with the stage's gravity) and the grid spec;
+    ``overrides``: other :class:`FluidParams` fields (e.g. ``scheme="semi-lagrangian"``).
+    The grid spec is checked where it becomes a grid (:func:`usdfire.fluid.grid.grid_from_spec`)."""
     s = inputs.settings
     check_ranges(s, {T.FLUID_VISCOSITY: s.fluid_viscosity, T.FLUID_BUOYANCY: s.fluid_buoyancy,
                      T.FLUID_COOLING: s.fluid_cooling, T.FLUID_AMBIENT: s.fluid_ambient_temperature})
@@ -91,4 +95,6 @@ def fluid_params(inputs: SimInputs, **overrides) -> FluidParams:
                     gravity=tuple(np.asarray(inputs.gravity, dtype=float)))
     p = replace(p, **overrides)
     p.validate(s.path)
-    return p
+    grid = GridSpec(where=s.path, resolution=s.fluid_resolution, boundary=s.fluid_boundary,
+                    domain_min=s.fluid_domain_min, domain_max=s.fluid_domain_max)
+    return FluidRunParams(physics=p, grid=grid, enabled=bool(s.fluid_enabled))

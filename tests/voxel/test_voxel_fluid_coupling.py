@@ -95,7 +95,7 @@ def test_voxel_fire_heats_the_fluid_over_the_volume():
     inp.settings.fluid_enabled = True
     inp.settings.fluid_resolution = (12, 12, 12)
     inp.settings.fluid_ambient_temperature = 300.0
-    assert fluid_params(inp).ambient == 300.0
+    assert fluid_params(inp).physics.ambient == 300.0
     sink = MemorySink()
     run(inp, sink, progress=False)                  # voxel fire, then the fluid it drives
     smoke = sink.get("volume", "Smoke")

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdfire.model import Grid, Settings
+from usdfire.model import Grid
 
 BOUNDARIES = ("fixed", "periodic")
 
@@ -93,46 +93,60 @@ class FluidGrid:
                     origin=self.cell_centre_origin, grid_class="fog", metadata=dict(metadata))
 
 
-def _check_resolution(settings: Settings) -> tuple[int, int, int]:
-    res = tuple(int(r) for r in np.asarray(settings.fluid_resolution).ravel())
+@dataclass(frozen=True)
+class GridSpec:
+    """The fluid grid a ``FireSimulation`` asks for (``fire:fluid:resolution``,
+    ``fire:fluid:boundary``, ``fire:fluid:domainMin/Max``), copied from the
+    settings by :func:`usdfire.solver_params.fluid_params`;
+    :func:`grid_from_spec` checks it and turns it into a :class:`FluidGrid`."""
+
+    where: str = "fluid"                  #: the simulation prim's path, named in errors
+    resolution: object = (64, 64, 64)     #: three cell counts, each in [8, 1024]
+    boundary: str = "fixed"               #: one of :data:`BOUNDARIES`
+    domain_min: object = None             #: (3,) world corner, stage units; None = auto-fit
+    domain_max: object = None             #: (3,) world corner, stage units; None = auto-fit
+
+
+def _check_resolution(spec: GridSpec) -> tuple[int, int, int]:
+    res = tuple(int(r) for r in np.asarray(spec.resolution).ravel())
     if len(res) != 3 or min(res) < 1:
-        raise ValueError(f"{settings.path}: fire:fluid:resolution = {settings.fluid_resolution!r} "
+        raise ValueError(f"{spec.where}: fire:fluid:resolution = {spec.resolution!r} "
                          f"must be three integers >= 1")
     return res  # type: ignore[return-value]
 
 
-def grid_from_settings(settings: Settings, source_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                       up: np.ndarray | None = None, headroom: float = 3.0,
-                       margin: float = 0.5) -> FluidGrid:
+def grid_from_spec(spec: GridSpec, source_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                   up: np.ndarray | None = None, headroom: float = 3.0,
+                   margin: float = 0.5) -> FluidGrid:
     """The fluid grid for a ``FireSimulation``.
 
-    * Domain given (``settings.fluid_domain_min/max``): the voxel size is the
+    * Domain given (``spec.domain_min/max``): the voxel size is the
       largest ``extent / resolution`` over the axes (voxels are cubes), the box
-      starts at ``fluid_domain_min`` and covers at least the given box.
+      starts at ``domain_min`` and covers at least the given box.
     * Otherwise auto-fit to ``source_bounds`` (world (min, max) of the fuels):
       the box is padded by ``margin`` × the source's largest extent on every
       side, and by ``headroom`` × that extent above it along ``up`` (smoke
       rises), then sized the same way.
 
-    Raises ValueError naming ``settings.path`` and the attribute on bad input.
+    Raises ValueError naming ``spec.where`` and the attribute on bad input.
     """
-    res = _check_resolution(settings)
-    if settings.fluid_boundary not in BOUNDARIES:
-        raise ValueError(f"{settings.path}: fire:fluid:boundary = {settings.fluid_boundary!r} "
+    res = _check_resolution(spec)
+    if spec.boundary not in BOUNDARIES:
+        raise ValueError(f"{spec.where}: fire:fluid:boundary = {spec.boundary!r} "
                          f"must be one of {BOUNDARIES}")
-    if settings.fluid_domain_min is not None and settings.fluid_domain_max is not None:
-        lo = np.asarray(settings.fluid_domain_min, dtype=np.float64).reshape(3)
-        hi = np.asarray(settings.fluid_domain_max, dtype=np.float64).reshape(3)
+    if spec.domain_min is not None and spec.domain_max is not None:
+        lo = np.asarray(spec.domain_min, dtype=np.float64).reshape(3)
+        hi = np.asarray(spec.domain_max, dtype=np.float64).reshape(3)
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
-            raise ValueError(f"{settings.path}: fluid domain min {lo.tolist()} / max {hi.tolist()} "
+            raise ValueError(f"{spec.where}: fluid domain min {lo.tolist()} / max {hi.tolist()} "
                              f"must be finite with max > min on every axis")
     else:
         if source_bounds is None:
-            raise ValueError(f"{settings.path}: no fluid domain given and no fuel bounds to fit it to")
+            raise ValueError(f"{spec.where}: no fluid domain given and no fuel bounds to fit it to")
         smin = np.asarray(source_bounds[0], dtype=np.float64).reshape(3)
         smax = np.asarray(source_bounds[1], dtype=np.float64).reshape(3)
         if not (np.all(np.isfinite(smin)) and np.all(np.isfinite(smax)) and np.all(smax >= smin)):
-            raise ValueError(f"{settings.path}: fuel bounds {smin.tolist()}..{smax.tolist()} are invalid")
+            raise ValueError(f"{spec.where}: fuel bounds {smin.tolist()}..{smax.tolist()} are invalid")
         size = float(np.max(smax - smin))
         if size <= 0:
             size = 1.0
@@ -144,4 +158,4 @@ def grid_from_settings(settings: Settings, source_bounds: tuple[np.ndarray, np.n
             hi = hi + np.clip(u, 0, None) * headroom * size
             lo = lo + np.clip(u, None, 0) * headroom * size
     h = float(np.max((hi - lo) / np.asarray(res)))
-    return FluidGrid(shape=res, h=h, lo=tuple(float(x) for x in lo), boundary=settings.fluid_boundary)
+    return FluidGrid(shape=res, h=h, lo=tuple(float(x) for x in lo), boundary=spec.boundary)

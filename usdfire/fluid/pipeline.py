@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from usdfire.fluid.grid import FluidGrid, grid_from_settings
+from usdfire.fluid.grid import FluidGrid, GridSpec, grid_from_spec
 from usdfire.fluid.solver import FluidParams, FluidSolver
 from usdfire.fluid.sources import Emitters
 from usdfire.model import OutputSink, SimInputs
@@ -41,6 +41,16 @@ class FluidResult:
     density: np.ndarray | None = None        #: final (nx, ny, nz) smoke density
     temperature: np.ndarray | None = None    #: final (nx, ny, nz) K
     velocity: np.ndarray | None = None       #: final (nx, ny, nz, 3) stage units / s
+
+
+@dataclass(frozen=True)
+class FluidRunParams:
+    """What :func:`simulate` reads besides the stage inputs, built and checked by
+    :func:`usdfire.solver_params.fluid_params` from the ``fire:fluid:*`` settings."""
+
+    physics: FluidParams = field(default_factory=FluidParams)  #: the solver's coefficients
+    grid: GridSpec = field(default_factory=GridSpec)           #: resolution, boundary, domain
+    enabled: bool = True                                       #: ``fire:fluid:enabled``
 
 
 def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:
@@ -67,23 +77,22 @@ def frame_grids(solver: FluidSolver) -> dict:
     }
 
 
-def simulate(inputs: SimInputs, params: FluidParams, sink: OutputSink, emitters: EmitterFn, *,
+def simulate(inputs: SimInputs, params: FluidRunParams, sink: OutputSink, emitters: EmitterFn, *,
              grid: FluidGrid | None = None,
              cfl: float = 2.0, max_substeps: int = 8, path: str = SMOKE_PATH) -> FluidResult | None:
     """Simulate smoke and heat over ``inputs.clock``; None when ``fire:fluid:enabled`` is false.
 
     ``params``: :func:`usdfire.solver_params.fluid_params` (the checked
-    ``fire:fluid:*`` settings). The grid comes from ``fire:fluid:resolution``,
-    ``boundary`` and the domain (:func:`usdfire.fluid.grid.grid_from_settings`)
-    unless ``grid`` is given.
+    ``fire:fluid:*`` settings). The grid comes from ``params.grid``
+    (:func:`usdfire.fluid.grid.grid_from_spec`) unless ``grid`` is given.
     """
-    s = inputs.settings
-    if not s.fluid_enabled:
+    if not params.enabled:
         return None
     if not (cfl > 0 and max_substeps >= 1):
-        raise ValueError(f"{s.path}: fluid cfl {cfl} must be > 0 and max_substeps {max_substeps} >= 1")
-    grid = grid or grid_from_settings(s, fuel_bounds(inputs), up=params.up)
-    solver = FluidSolver(grid, params)
+        raise ValueError(f"{params.grid.where}: fluid cfl {cfl} must be > 0 and max_substeps "
+                         f"{max_substeps} >= 1")
+    grid = grid or grid_from_spec(params.grid, fuel_bounds(inputs), up=params.physics.up)
+    solver = FluidSolver(grid, params.physics)
     clock = inputs.clock
     secs = clock.seconds
     result = FluidResult(grid=grid)
