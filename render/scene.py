@@ -40,7 +40,6 @@ What is translated (world transforms applied, at ``time``):
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

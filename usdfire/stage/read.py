@@ -17,7 +17,7 @@ from pxr import Usd, UsdGeom, UsdVol
 import usdfire  # noqa: F401  (schema registered before any stage is opened)
 from usdfire import tokens as T
 from usdfire.fields.triangulate import triangulate_with_source
-from usdfire.model import (FuelMesh, FuelVolume, Ignition, Look, Settings, SimInputs, StageInfo,
+from usdfire.model import (FuelMesh, FuelVolume, Ignition, Settings, SimInputs, StageInfo,
                            WindBasis)
 from usdfire.stage.look import read_look
 from usdfire.stage.validate import Problem, StageError, check, errors, participants, simulation_prims
