@@ -13,7 +13,6 @@ Order of the solvers (one-way coupling, each reads what the previous wrote):
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -148,7 +147,8 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     from usdfire.stage.layers import OutputLayer
     from usdfire.stage.naming import output_sources
     from usdfire.stage.read import open_stage, read
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.reproducible import source_date_epoch
+    from usdfire.stage.validate import DEFAULT_SIM_PATH, StageError
     from usdfire.stage.write import UsdSink
 
     stage = open_stage(stage_path)
@@ -171,13 +171,13 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
         out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
                            max(inputs.stage.end_time_code, s.end_time_code))
         instancing.author_deinstanced(out.stage, deinstanced)
-        sink = UsdSink(out, s.path or "/World/Fire", look=s.look, frame_codes=inputs.clock.codes,
+        sink = UsdSink(out, s.path or DEFAULT_SIM_PATH, look=s.look, frame_codes=inputs.clock.codes,
                        half=half,
                        sources=output_sources([f.path for f in inputs.fuels + inputs.volumes if f.path]))
         report = run(inputs, sink, progress=progress)
         for v in inputs.volumes:          # Burn/<fuel> replaces each volume fuel in the viewport
             sink.hide(v.path)
-        if not os.environ.get("SOURCE_DATE_EPOCH"):   # reproducible runs: no wall-clock timings
+        if source_date_epoch() is None:   # reproducible runs: no wall-clock timings
             out.provenance.update({k: v for k, v in report.seconds.items()})
         report.notes += [f"deinstanced {root}: instanceable = false authored in the output layer "
                          "only (the asset is unchanged)" for root in deinstanced]

@@ -70,6 +70,7 @@ from pxr import Sdf, Usd, UsdGeom
 
 import usdfire
 from usdfire.model import StageInfo
+from usdfire.stage.reproducible import source_date_epoch
 
 #: file inside every per-run cache folder: marks it as ours (safe to remove)
 RUN_MARKER = ".usdfire-run"
@@ -165,9 +166,9 @@ def _new_run_id(output: Path) -> str:
     pid and a random tag; with ``SOURCE_DATE_EPOCH`` (the reproducible-builds
     convention) that date and the first counter whose folder does not exist yet, so
     the same run into a fresh folder writes byte-identical layers."""
-    epoch = os.environ.get("SOURCE_DATE_EPOCH")
-    if epoch and epoch.isdigit():
-        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime(int(epoch)))
+    epoch = source_date_epoch()
+    if epoch is not None:
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime(epoch))
         n = 1
         while (output.parent / f"{output.stem}_vdb.{stamp}-{n}").exists():
             n += 1
@@ -227,8 +228,8 @@ class OutputLayer:
 
     def _comment(self) -> str:
         # SOURCE_DATE_EPOCH (reproducible-builds convention): a fixed date, so reruns are byte-identical
-        epoch = os.environ.get("SOURCE_DATE_EPOCH")
-        when = time.gmtime(int(epoch)) if epoch and epoch.isdigit() else time.localtime()
+        epoch = source_date_epoch()
+        when = time.gmtime(epoch) if epoch is not None else time.localtime()
         lines = [f"Written by usdfire {usdfire.__version__} on "
                  f"{time.strftime('%Y-%m-%dT%H:%M:%S%z', when)}.",
                  f"Command: {shlex.join(sys.argv)}",

@@ -6,6 +6,10 @@ replaces it, in place, with a UUID derived from the rest of the file's bytes
 (SHA-256, formatted as a version-5-style UUID): identical grids and metadata give
 identical files. OpenVDB only uses the UUID to tell files apart when caching, which
 content-derived UUIDs still do.
+
+:func:`source_date_epoch` is the one reading of ``SOURCE_DATE_EPOCH`` (the
+reproducible-builds convention): it fixes the provenance date and the run's cache
+folder name, and leaves wall-clock timings out of the layer.
 """
 from __future__ import annotations
 
@@ -18,6 +22,12 @@ import uuid
 _UUID_OFFSET = 21
 _UUID_LEN = 36
 _MAGIC = b" BDV\x00\x00\x00\x00"
+
+
+def source_date_epoch() -> int | None:
+    """``SOURCE_DATE_EPOCH`` as seconds since 1970 when set to an integer, else None."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    return int(epoch) if epoch.isdigit() else None
 
 
 def stable_vdb_uuid(path: str | os.PathLike) -> str:
