@@ -3,7 +3,8 @@
 Thin ``main() -> int`` over library code. Bad input exits 1 with one line per
 problem naming the prim and attribute; nothing is written on failure. Exit
 codes: :mod:`usdfire.exitcodes` (0 ok, 1 the input has errors, 2 usage, 3 the
-run failed, 4 the output is busy, 130 interrupted).
+run failed, 4 the output is busy, 5 the scheduler cannot be used, 130
+interrupted).
 """
 from __future__ import annotations
 
@@ -237,8 +238,32 @@ def cmd_wedge(args) -> int:
 
 def _add_farm_options(p) -> None:
     p.add_argument("--scheduler", metavar="SPEC",
-                   help="run the tasks on Dask: local:N (N worker processes here) or tcp://host:port "
-                        "(a running scheduler); default: in this process")
+                   help="run the tasks on Dask: local:N (N worker processes here, TLS with certificates "
+                        "made for the run) or tls://host:port (a running scheduler; certificates from the "
+                        "Dask configuration, distributed.comm.tls.*); default: in this process")
+    g = p.add_argument_group("TLS to a running scheduler (default: the Dask configuration)")
+    g.add_argument("--tls-ca-file", metavar="PEM", help="the farm's CA (distributed.comm.tls.ca-file)")
+    g.add_argument("--tls-cert", metavar="PEM", help="this client's certificate (distributed.comm.tls.client.cert)")
+    g.add_argument("--tls-key", metavar="PEM", help="its private key (distributed.comm.tls.client.key)")
+    p.add_argument("--dashboard", metavar="HOST:PORT", nargs="?", const="127.0.0.1:8787",
+                   help="local:N only: serve the Dask dashboard there (default with the flag: 127.0.0.1:8787)")
+
+
+def _farm_config(args):
+    """The farm flags as Dask configuration for the command (a no-op context without them)."""
+    from contextlib import ExitStack
+
+    stack = ExitStack()
+    if hasattr(args, "tls_ca_file"):
+        from usdfire.farm.cluster import DASHBOARD_KEY
+        from usdfire.farm.secure import flag_config
+
+        stack.enter_context(flag_config(args.tls_ca_file, args.tls_cert, args.tls_key))
+        if args.dashboard:
+            import dask
+
+            stack.enter_context(dask.config.set({DASHBOARD_KEY: args.dashboard}))
+    return stack
 
 
 def cmd_plugin_path(args) -> int:
@@ -262,7 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ap = argparse.ArgumentParser(prog="usdfire", description="Fire simulation for USD stages.",
                                  epilog="exit codes: 0 ok, 1 the input has errors, 2 usage, 3 the run "
-                                        "failed, 4 the output is busy (another run), 130 interrupted")
+                                        "failed, 4 the output is busy (another run), 5 the scheduler cannot "
+                                        "be used, 130 interrupted")
     ap.add_argument("--version", action="version", version=f"usdfire {usdfire.__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -341,9 +367,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from usdfire import exitcodes as X
 
+    from usdfire.farm.secure import SchedulerRefused
+
     args = build_parser().parse_args(argv)        # usage errors: exit 2 (SystemExit)
     try:
-        return int(args.func(args))
+        with _farm_config(args):
+            return int(args.func(args))
+    except SchedulerRefused as exc:
+        print(f"usdfire {args.command}: --scheduler {exc}; nothing run, nothing written", file=sys.stderr)
+        return X.SCHEDULER
     except KeyboardInterrupt:
         print("usdfire: interrupted; nothing written", file=sys.stderr)
         return X.INTERRUPTED

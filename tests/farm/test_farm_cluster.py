@@ -16,50 +16,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TINY
+from conftest import FRAMES, TINY, assert_same_images, frame_files
 from pxr import Sdf, Usd
 
-from render.cli import frame_tasks, make_job, render_main
+from render.cli import frame_tasks, make_job
 from render.frame import load_png
 from usdfire import cli
 from usdfire.farm.tasks import run_tasks
-
-FRAMES = (17, 24)
-
-
-def _files(folder: Path) -> dict[int, Path]:
-    return {int(p.name.split(".")[1]): p for p in sorted(folder.glob("f.*.png"))}
-
-
-@pytest.fixture(scope="module")
-def serial_frames(shot, tmp_path_factory):
-    """Frames 17..24 rendered in this process, the reference for the clusters."""
-    out = tmp_path_factory.mktemp("serial")
-    assert render_main(str(shot[1]), str(out / "f.####.png"), FRAMES, 1, (48, 27), None,
-                       progress=False) == 0
-    files = _files(out)
-    assert sorted(files) == list(range(FRAMES[0], FRAMES[1] + 1))
-    return files
-
-
-def _assert_same_images(got: dict[int, Path], ref: dict[int, Path]) -> None:
-    """Bitwise-equal PNGs. The sampler is seeded by the frame number only, and
-    each frame is one Mitsuba kernel whose result does not depend on the
-    process or the thread count, so no tolerance is needed."""
-    for f, p in got.items():
-        a, b = load_png(str(p)), load_png(str(ref[f]))
-        assert a.shape == b.shape
-        assert np.array_equal(a, b), f"frame {f}: {np.abs(a.astype(int) - b).max()} max difference"
-
 
 def test_local_cluster_frames_equal_serial_frames(shot, serial_frames, tmp_path):
     out = tmp_path / "f.####.png"
     rc = cli.main(["render", str(shot[1]), "-o", str(out), "--frames", "21:24", *TINY,
                    "--scheduler", "local:2"])
     assert rc == 0
-    got = _files(tmp_path)
+    got = frame_files(tmp_path)
     assert sorted(got) == [21, 22, 23, 24]
-    _assert_same_images(got, serial_frames)
+    assert_same_images(got, serial_frames)
     assert not list(tmp_path.glob(".*")), "temporary files left behind"
 
 
@@ -74,7 +46,7 @@ def test_hand_started_cluster_opens_stage_once_per_worker(shot, serial_frames, d
     workers = {o.worker for o in outcomes}
     assert len(outcomes) > len(workers)           # some worker rendered several frames ...
     assert {o.value["stage_opens"] for o in outcomes} == {1}   # ... from one opening of the stage
-    _assert_same_images(_files(tmp_path), serial_frames)
+    assert_same_images(frame_files(tmp_path), serial_frames)
 
 
 def _worker_pids(client) -> dict[str, int]:
@@ -97,27 +69,27 @@ def test_worker_killed_mid_job_still_gives_every_frame(shot, serial_frames, dask
         while not killed and time.monotonic() < deadline and proc.poll() is None:
             busy = {w: ks for w, ks in client.processing().items()
                     if any("frame" in str(k) for k in ks)}
-            if busy and len(_files(tmp_path)) < FRAMES[1] - FRAMES[0]:
+            if busy and len(frame_files(tmp_path)) < FRAMES[1] - FRAMES[0]:
                 addr = sorted(busy)[0]
                 pid = _worker_pids(client)[addr]
                 os.kill(pid, signal.SIGKILL)
                 killed = {"addr": addr, "pid": pid, "keys": list(busy[addr]),
-                          "done_before": len(_files(tmp_path))}
+                          "done_before": len(frame_files(tmp_path))}
             time.sleep(0.02)
         stdout, stderr = proc.communicate(timeout=180)
         client.wait_for_workers(n_before, timeout=60)    # the nanny restarts it for later tests
     assert killed, f"no frame was ever seen in flight; stderr: {stderr[-2000:]}"
     assert proc.returncode == 0, stderr[-3000:]
-    got = _files(tmp_path)
+    got = frame_files(tmp_path)
     assert sorted(got) == list(range(FRAMES[0], FRAMES[1] + 1)), (killed, stderr[-2000:])
-    _assert_same_images(got, serial_frames)
+    assert_same_images(got, serial_frames)
 
 
 def test_rerun_renders_only_the_deleted_frames(shot, dask_cluster, tmp_path, capsys):
     out = str(tmp_path / "f.####.png")
     args = ["render", str(shot[1]), "-o", out, "--frames", "21:24", *TINY, "--scheduler", dask_cluster]
     assert cli.main(args) == 0
-    files = _files(tmp_path)
+    files = frame_files(tmp_path)
     assert len(files) == 4
     for f in (22, 23):
         files[f].unlink()
@@ -129,14 +101,14 @@ def test_rerun_renders_only_the_deleted_frames(shot, dask_cluster, tmp_path, cap
     capsys.readouterr()
     assert cli.main(args) == 0
     assert "2 of 4 frame(s) already written, skipped" in capsys.readouterr().err
-    after = _files(tmp_path)
+    after = frame_files(tmp_path)
     assert sorted(after) == [21, 22, 23, 24] and not stale.exists()
     assert {f: after[f].stat().st_mtime_ns for f in before} == before
     assert all(after[f].stat().st_mtime_ns > max(before.values()) for f in (22, 23))
     assert load_png(str(after[22])).shape == (27, 48, 3)
     # --overwrite renders all of them again
     assert cli.main(args + ["--overwrite"]) == 0
-    assert all(p.stat().st_mtime_ns > before.get(f, 0) for f, p in _files(tmp_path).items())
+    assert all(p.stat().st_mtime_ns > before.get(f, 0) for f, p in frame_files(tmp_path).items())
 
 
 def _burnt_fraction(layer: Path) -> float:

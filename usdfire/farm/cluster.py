@@ -5,21 +5,34 @@
 * ``local:N``: an embedded ``LocalCluster`` of N worker processes with one
   thread each (N >= 1), started for the job and shut down after it; each
   worker's renderer gets ``max(1, cores // N)`` threads so N workers do not
-  oversubscribe the machine;
-* ``tcp://host:port`` (or ``tls://``, ``ws://``, ...): a running scheduler, for
+  oversubscribe the machine. It is closed to everyone but the job: TLS with
+  certificates made for the run (:func:`usdfire.farm.secure.run_security`),
+  listening on 127.0.0.1 only, no dashboard unless asked for;
+* ``tls://host:port`` (or ``tcp://``, ``ws://``, ...): a running scheduler, for
   example one started by hand with ``dask scheduler`` and ``dask worker``
-  processes on the farm nodes, or by ``dask-jobqueue`` on Slurm/PBS/SGE.
+  processes on the farm nodes, or by ``dask-jobqueue`` on Slurm/PBS/SGE. The
+  client's certificates come from the Dask configuration
+  (:mod:`usdfire.farm.secure`); a scheduler that cannot be used is refused in
+  one line before anything runs (:mod:`usdfire.farm.probe`).
 """
 from __future__ import annotations
 
 import logging
 import os
 import re
+import sys
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+from usdfire.farm.secure import SchedulerRefused  # noqa: F401 - re-exported: what client_for raises
+
 #: environment variable a worker's renderer reads for its thread count
 THREADS_ENV = "USDFIRE_RENDER_THREADS"
+#: Dask configuration key (ours) of a ``local:N`` cluster's dashboard address
+DASHBOARD_KEY = "usdfire.local-dashboard"
+#: the only interface a ``local:N`` cluster listens on
+LOOPBACK = "127.0.0.1"
 
 _ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx|inproc)://[^\s/:]+(:\d{1,5})?/?$")
 
@@ -76,26 +89,77 @@ def apply_thread_limit() -> int | None:
 _THREADS_APPLIED = False
 
 
+def timeout_from_config() -> float:
+    """Seconds a client waits for a scheduler: Dask's ``distributed.comm.timeouts.connect``."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), default="seconds"))
+
+
+def local_dashboard() -> str | None:
+    """Where a ``local:N`` cluster serves its dashboard: the Dask configuration key
+    ``usdfire.local-dashboard`` (``--dashboard``), e.g. ``127.0.0.1:8787``; None: no dashboard."""
+    import dask
+
+    return dask.config.get(DASHBOARD_KEY, None) or None
+
+
+def start_local(n_workers: int):
+    """The embedded cluster of ``local:N``: N one-thread worker processes, all
+    comms TLS with certificates made for this run, every listener on 127.0.0.1,
+    no dashboard unless :func:`local_dashboard` names one."""
+    from distributed import LocalCluster
+
+    from usdfire.farm.secure import run_security
+
+    env = {THREADS_ENV: str(local_worker_threads(n_workers))}
+    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host=LOOPBACK,
+                        protocol="tls://", security=run_security(), dashboard_address=local_dashboard(),
+                        silence_logs=logging.ERROR, env=env)
+
+
+def connect(address: str, timeout: float | None = None):
+    """A ``distributed.Client`` of the running scheduler at ``address``, with the
+    client's TLS settings from the Dask configuration. Checked first
+    (:func:`usdfire.farm.secure.client_context`, :func:`usdfire.farm.probe.probe`),
+    so every failure is one :class:`SchedulerRefused` line within ``timeout``
+    (default :func:`timeout_from_config`)."""
+    from distributed import Client
+
+    from usdfire.farm.probe import probe
+    from usdfire.farm.secure import client_context, client_security
+
+    timeout = timeout_from_config() if timeout is None else timeout
+    security = client_security()
+    t0 = time.monotonic()
+    probe(address, client_context(security, address), timeout)
+    try:
+        return Client(address, security=security, timeout=max(1.0, timeout - (time.monotonic() - t0)))
+    except (OSError, TimeoutError, RuntimeError, TypeError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise SchedulerRefused(f"{address}: the Dask client could not connect ({first})") from None
+
+
 @contextmanager
-def client_for(spec: SchedulerSpec, connect_timeout: float = 30.0):
+def client_for(spec: SchedulerSpec, connect_timeout: float | None = None, announce: bool = False):
     """Yield a ``distributed.Client`` for ``spec``; a ``local:N`` cluster lives only
-    inside the block. A scheduler that cannot be reached is a ``ValueError``."""
-    from distributed import Client, LocalCluster
+    inside the block (``announce``: one stderr line with its address). A
+    scheduler that cannot be used is a :class:`SchedulerRefused`."""
+    from distributed import Client
 
     if spec.is_local:
-        env = {THREADS_ENV: str(local_worker_threads(spec.n_workers))}
-        cluster = LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR, env=env)
+        cluster = start_local(spec.n_workers)
         try:
-            with Client(cluster) as client:
+            if announce:
+                print(f"{spec.text}: scheduler {cluster.scheduler_address} (this machine only, "
+                      f"certificates made for this run)", file=sys.stderr)
+            with Client(cluster, security=cluster.security) as client:
                 yield client
         finally:
             cluster.close()
         return
-    try:
-        client = Client(spec.address, timeout=connect_timeout)
-    except OSError as exc:
-        raise ValueError(f"--scheduler {spec.text}: cannot reach the scheduler ({exc})") from exc
+    client = connect(spec.address, connect_timeout)
     try:
         yield client
     finally:

@@ -153,7 +153,7 @@ def run_tasks(tasks: list[Task], scheduler: SchedulerSpec | None = None, client=
     given, else on that cluster. Returns one :class:`Outcome` per task, in order."""
     _check(tasks)
     if client is None and scheduler is not None:
-        with client_for(scheduler) as c:        # connect first: no bar for a job that cannot start
+        with client_for(scheduler, announce=progress) as c:   # connect first: no bar for a job that cannot start
             return run_tasks(tasks, client=c, desc=desc, unit=unit, progress=progress, retries=retries)
     bar = _Progress(len(tasks), desc, unit, progress)
     try:

@@ -22,11 +22,12 @@ import csv
 import io
 import os
 import sys
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from usdfire.farm.cluster import SchedulerSpec
+from usdfire.farm.cluster import SchedulerSpec, client_for
 from usdfire.farm.tasks import Outcome, Task, failure_lines, run_tasks
 from usdfire.farm.vary import parse_varies, product, wedge_name
 
@@ -181,16 +182,20 @@ def _write_atomic(path: Path, text: str) -> None:
 def run_wedges(stage_path: str | Path, vary_texts: list[str], out_dir: str | Path,
                sim_path: str | None = None, scheduler: SchedulerSpec | None = None,
                render: RenderPlan | None = None, progress: bool = True) -> list[WedgeResult]:
-    """Plan, write the wedge layers, run every task, write ``wedges.csv`` (and
-    ``wedges.png`` with ``render``). Bad requests raise before anything is written."""
+    """Plan, connect to ``scheduler``, write the wedge layers, run every task,
+    write ``wedges.csv`` (and ``wedges.png`` with ``render``). Bad requests and
+    a scheduler that cannot be used (``SchedulerRefused``) raise before
+    anything is written."""
     from usdfire.stage.wedge_layer import write_wedge_layer
 
     out_dir = Path(out_dir).resolve()
     sim, wedges = plan_wedges(stage_path, vary_texts, out_dir, sim_path)
-    for w in wedges:
-        write_wedge_layer(stage_path, w.layer, sim, w.values)
-    outcomes = run_tasks(wedge_tasks(wedges, sim, render), scheduler, desc="wedge", unit="task",
-                         progress=progress)
+    # connect before the first layer is written: a refused scheduler leaves no folder behind
+    with client_for(scheduler, announce=progress) if scheduler else nullcontext() as client:
+        for w in wedges:
+            write_wedge_layer(stage_path, w.layer, sim, w.values)
+        outcomes = run_tasks(wedge_tasks(wedges, sim, render), client=client, desc="wedge", unit="task",
+                             progress=progress)
     results = collect(wedges, outcomes, render)
     _write_atomic(out_dir / "wedges.csv", csv_text(results, out_dir))
     if render is not None:
