@@ -233,13 +233,28 @@ def test_local_job_refuses_outside_clients_and_its_frames_are_unaffected(shot, s
     assert_same_images({f: p for f, p in got.items() if f >= FRAMES[0]}, serial_frames)
 
 
-def test_local_cluster_is_tls_on_loopback_without_dashboard():
-    from usdfire.farm.cluster import client_for, parse_scheduler
+def _http_status(port: int, path: str) -> int:
+    import urllib.error
+    import urllib.request
 
-    with client_for(parse_scheduler("local:1")) as client:
+    try:
+        return urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=5).status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+@pytest.mark.parametrize("dashboard", [None, "127.0.0.1:0"])
+def test_local_cluster_is_tls_on_loopback_with_a_dashboard_only_when_asked(dashboard):
+    from usdfire.farm.cluster import DASHBOARD_KEY, client_for, parse_scheduler
+
+    with dask.config.set({DASHBOARD_KEY: dashboard}), client_for(parse_scheduler("local:1")) as client:
         info = client.scheduler_info()
         addresses = [client.scheduler.address, *info["workers"]]
         assert all(a.startswith("tls://127.0.0.1:") for a in addresses), addresses
-        assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.http_server is None
-                                       or "dashboard" not in str(dask_scheduler.services))
-        assert "dashboard" not in info.get("services", {})
+        http = info["services"]["dashboard"]      # Dask's HTTP server, with or without pages
+        assert _listen_addresses(http) == {"0100007F"}
+        pages = {p: _http_status(http, p) for p in ("/status", "/info/main/workers.html", "/metrics")}
+        worker_http = next(iter(info["workers"].values()))["services"]["dashboard"]
+        pages["worker /metrics"] = _http_status(worker_http, "/metrics")
+    expected = 404 if dashboard is None else 200   # nothing served unless asked for
+    assert set(pages.values()) == {expected}, pages

@@ -113,10 +113,18 @@ def start_local(n_workers: int):
 
     from usdfire.farm.secure import run_security
 
+    import dask
+
     env = {THREADS_ENV: str(local_worker_threads(n_workers))}
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host=LOOPBACK,
-                        protocol="tls://", security=run_security(), dashboard_address=local_dashboard(),
-                        silence_logs=logging.ERROR, env=env)
+    dashboard = local_dashboard()
+    # a Dask scheduler and worker serve HTTP pages (task lists, logs, metrics) even
+    # without the dashboard: without one asked for they serve none (the nannies hand
+    # this configuration to the worker processes they start)
+    quiet = {} if dashboard else {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+    with dask.config.set(quiet):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host=LOOPBACK,
+                            protocol="tls://", security=run_security(), dashboard_address=dashboard,
+                            silence_logs=logging.ERROR, env=env)
 
 
 def connect(address: str, timeout: float | None = None):
