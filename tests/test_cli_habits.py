@@ -58,7 +58,7 @@ def test_frame_ranges_parsed(text, expected):
 
 def test_exit_codes_are_distinct_and_documented(tmp_path, fire_stage, capsys):
     codes = [exitcodes.OK, exitcodes.STAGE_ERRORS, exitcodes.USAGE, exitcodes.FAILED,
-             exitcodes.OUTPUT_BUSY, exitcodes.INTERRUPTED]
+             exitcodes.OUTPUT_BUSY, exitcodes.SCHEDULER, exitcodes.INTERRUPTED]
     assert len(set(codes)) == len(codes) and codes[:3] == [0, 1, 2]
     for c in codes:
         assert f"{c} " in exitcodes.__doc__

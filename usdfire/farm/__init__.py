@@ -1,7 +1,11 @@
 """Frames and wedges as tasks on a Dask cluster (``dask.distributed``).
 
-* :mod:`usdfire.farm.cluster`  ``--scheduler SPEC`` (``local:N`` or ``tcp://host:port``)
+* :mod:`usdfire.farm.cluster`  ``--scheduler SPEC`` (``local:N`` or ``tls://host:port``)
   -> a connected ``distributed.Client``;
+* :mod:`usdfire.farm.secure`   the client's TLS settings from the Dask configuration,
+  checked before connecting; per-run certificates of ``local:N``;
+* :mod:`usdfire.farm.probe`    one look at a running scheduler, so a farm that cannot be
+  used is refused in one line (down, another protocol, another CA);
 * :mod:`usdfire.farm.tasks`    a list of small tasks (a function importable on the
   workers and small picklable arguments: paths, numbers) run serially in-process
   or on the cluster, with retries, one progress bar and a list of failures;
