@@ -75,3 +75,11 @@ class CA:
 def other_key(folder: Path) -> Path:
     """A private key that belongs to no certificate (for a mismatched cert/key pair)."""
     return _write_key(_key(), Path(folder) / "stray.key")
+
+
+def passphrase_key(folder: Path) -> Path:
+    """A private key encrypted with a passphrase (a client cannot use it unattended)."""
+    path = Path(folder) / "locked.key"
+    path.write_bytes(_key().private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                          serialization.BestAvailableEncryption(b"secret")))
+    return path

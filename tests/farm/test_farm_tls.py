@@ -20,7 +20,7 @@ from pathlib import Path
 
 import dask
 import pytest
-from certs import CA, other_key
+from certs import CA, other_key, passphrase_key
 from conftest import FRAMES, TINY, assert_same_images, frame_files
 
 from usdfire import cli, exitcodes
@@ -88,6 +88,8 @@ def _case(name, tls_farm, dask_cluster, strangers):
         return far.address, far.config(cert=cert, key=key), ["expired on"]
     if name == "mismatched key":
         return far.address, far.config(key=other_key(strangers["folder"])), ["does not match the certificate"]
+    if name == "passphrase key":
+        return far.address, far.config(key=passphrase_key(strangers["folder"])), ["protected by a passphrase"]
     if name == "down":
         return f"tls://127.0.0.1:{_free_port()}", far.config(), ["nothing listens there"]
     if name == "tls to a plain scheduler":
@@ -100,7 +102,8 @@ def _case(name, tls_farm, dask_cluster, strangers):
     raise AssertionError(name)
 
 
-CASES = ["no certificate", "another CA", "client cert of another CA", "expired", "mismatched key", "down",
+CASES = ["no certificate", "another CA", "client cert of another CA", "expired", "mismatched key",
+         "passphrase key", "down",
          "tls to a plain scheduler", "tcp to a TLS scheduler", "tcp with require-encryption"]
 
 

@@ -109,11 +109,10 @@ def start_local(n_workers: int):
     """The embedded cluster of ``local:N``: N one-thread worker processes, all
     comms TLS with certificates made for this run, every listener on 127.0.0.1,
     no dashboard unless :func:`local_dashboard` names one."""
+    import dask
     from distributed import LocalCluster
 
     from usdfire.farm.secure import run_security
-
-    import dask
 
     env = {THREADS_ENV: str(local_worker_threads(n_workers))}
     dashboard = local_dashboard()

@@ -119,8 +119,10 @@ def client_context(security, address: str) -> ssl.SSLContext | None:
         raise SchedulerRefused(f"{address}: no client certificate for TLS ({what} not set); {_what_to_set()}")
     _pem_or_file(tls["ca_file"], "ca_file", address)
     cert_pem = _pem_or_file(tls["cert"], "cert", address)
-    if tls.get("key"):
-        _pem_or_file(tls["key"], "key", address)
+    key_pem = _pem_or_file(tls["key"], "key", address) if tls.get("key") else cert_pem
+    if b"ENCRYPTED" in key_pem:          # OpenSSL would stop and ask for the passphrase on the terminal
+        raise SchedulerRefused(f"{address}: the client key is protected by a passphrase, which Dask cannot "
+                               f"give; set {TLS_KEYS['key']} to an unencrypted key readable only by you")
     label = "(inline)" if "\n" in tls["cert"] else tls["cert"]
     _check_cert_dates(cert_pem, label, address)
     try:
