@@ -38,7 +38,7 @@ DEMO = {"resolution": (480, 270), "spp": 16, "frames": [24, 47, 70, 93]}
 
 
 def _render(job_factory, frames, out: Path, client=None) -> float:
-    from render.cli import frame_tasks
+    from usdfire.render_job import frame_tasks
     from usdfire.farm.tasks import run_tasks
 
     job = job_factory(str(out / "frame.####.png"))
@@ -71,7 +71,7 @@ def _overhead(client, n: int = 400, singles: int = 30) -> tuple[float, float]:
 def run(quick: bool = False) -> list[dict]:
     from distributed import Client, LocalCluster
 
-    from render.cli import make_job, render_frame_task
+    from usdfire.render_job import make_job, render_frame_task
     from usdfire.farm.cluster import THREADS_ENV, local_worker_threads
     from usdfire.sim import simulate_to_layer
 

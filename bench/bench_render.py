@@ -22,9 +22,9 @@ def _setup(n_flames, res, spp):
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "render"))
     import demo_stages as ds      # the render tests' synthetic stages
-    from render.field import bake
-    from render.frame import field_params, reference_length
-    from render.scene import build_scene
+    from usdfire.render.field import bake
+    from usdfire.render.frame import field_params, reference_length
+    from usdfire.render_stage import build_scene
 
     st = ds.burning_sphere_stage(n_flames=n_flames, flame_length=0.3)
     t = time.perf_counter()
@@ -51,7 +51,7 @@ def _timed_render(scene, integ, spp):
 
 
 def run(quick: bool = False) -> list[dict]:
-    from render.scene import ensure_variant
+    from usdfire.render.scene import ensure_variant
     import drjit as dr
 
     ensure_variant()

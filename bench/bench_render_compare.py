@@ -87,7 +87,7 @@ def _steps(scene, integ, spp):
 
 def run(base: str | None = None, reps: int = 3, quick: bool = False,
         only: list[str] | None = None) -> list[dict]:
-    from render.scene import ensure_variant
+    from usdfire.render.scene import ensure_variant
     from bench.bench_render import _timed_render
 
     ensure_variant()

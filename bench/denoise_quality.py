@@ -19,7 +19,8 @@ def run(res=(96, 72), spps=(1, 4, 16, 64), ref_spp=1024):
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "render"))
     import demo_stages as ds      # the render tests' synthetic stages
-    from render.frame import FrameOptions, render_layers
+    from usdfire.render.frame import FrameOptions
+    from usdfire.render_stage import render_layers
 
     st = ds.burning_sphere_stage(n_flames=40)
     ref = render_layers(st, 1.0, res, spp=ref_spp, seed=1000,

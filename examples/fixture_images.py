@@ -14,7 +14,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "render"))
 
 import demo_stages as ds  # noqa: E402  (test fixture, found through the path above)
-from render.frame import FrameOptions, render_frame, save_image  # noqa: E402
+from usdfire.render.frame import FrameOptions, save_image  # noqa: E402
+from usdfire.render_stage import render_frame  # noqa: E402
 
 
 def main(spp: int = 64, out: str = "examples/images", denoise: bool = True) -> list[str]:

@@ -51,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from pxr import Usd
 
-    from render.cli import contact_sheet, render_main
+    from usdfire.contact_sheet import contact_sheet
+    from usdfire.render_job import render_main
 
     stage = Usd.Stage.Open(str(layer))
     start, end = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())

@@ -76,7 +76,7 @@ class FrameLayers:
 
 def layers_from_film(img: np.ndarray) -> FrameLayers:
     """Split the film of a render with ``aovs`` on: (H, W, 3 + 12) channels
-    R, G, B then :data:`render.integrator.AOV_CHANNELS` → :class:`FrameLayers`.
+    R, G, B then :data:`usdfire.render.integrator.AOV_CHANNELS` → :class:`FrameLayers`.
 
     Depth is the filtered (distance × hit) over the filtered hit mask, i.e.
     the mean distance of the pixel's surface samples (0 where none hit)."""

@@ -3,7 +3,7 @@
 OIDN's ``RT`` filter takes the HDR beauty plus two auxiliary images, the
 first hit's albedo and world-space normal, and expects every pixel to hold
 independent noise: render with a box reconstruction filter (one sample
-feeds one pixel) when denoising, as :func:`render.frame.render_layers` does.
+feeds one pixel) when denoising, as :func:`usdfire.render.frame.render_layers` does.
 A wide filter (the Gaussian used otherwise) spreads each sample over several
 pixels and the noise reaches the denoiser as blobs it cannot tell from
 detail.
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.aov import FrameLayers
+from usdfire.render.aov import FrameLayers
 
 
 def oidn_denoise(color: np.ndarray, albedo: np.ndarray | None = None,

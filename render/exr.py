@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.aov import FrameLayers
+from usdfire.render.aov import FrameLayers
 
 
 def _atomic_write(bmp, path: str) -> None:
@@ -36,7 +36,7 @@ def _atomic_write(bmp, path: str) -> None:
 
 
 def write_exr(layers: FrameLayers, path: str, half: bool = False) -> list[str]:
-    """Every layer of ``layers`` as channels of one EXR (see :mod:`render.aov`
+    """Every layer of ``layers`` as channels of one EXR (see :mod:`usdfire.render.aov`
     for the names); float32, or float16 with ``half`` (depth too: half keeps
     ~3 significant digits, enough for compositing depth, not for exact
     distances). Returns the channel names written."""

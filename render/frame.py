@@ -1,8 +1,11 @@
-"""Render one frame of a composed stage: scene translation + field bake + march,
-and write it (PNG, or multi-layer EXR with alpha and AOVs).
+"""Render one frame's records: scene translation + field bake + march, and write
+it (PNG, or multi-layer EXR with alpha and AOVs).
 
+The frame comes as plain records (:class:`~usdfire.render_model.RenderFrame`), or
+as a function ``time -> RenderFrame`` when motion blur needs the scene at several
+times; reading a stage into records is :mod:`usdfire.render_stage`'s job.
 :func:`render_frame` is the plain beauty (an array); :func:`render_layers`
-gives every layer of :mod:`render.aov` with the options of
+gives every layer of :mod:`usdfire.render.aov` with the options of
 :class:`FrameOptions` (AOVs, box filter + denoiser, motion blur), and
 :func:`save_image` writes either.
 """
@@ -12,11 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.scene import FrameScene, build_scene, ensure_variant
-from render.field import FieldParams, bake
-from usdfire.flames.skeleton import WIDTH_RATIO
-from render.aov import FrameLayers, layers_from_film
-import render.integrator as _integ  # noqa: F401  (registers "layered_flames")
+from typing import Callable, Union
+
+from usdfire.render.scene import FrameScene, ensure_variant, scene_from_frame
+from usdfire.render.field import FieldParams, bake
+from usdfire.render_model import WIDTH_RATIO, RenderFrame
+from usdfire.render.aov import FrameLayers, layers_from_film
+import usdfire.render.integrator as _integ  # noqa: F401  (registers "layered_flames")
 
 import mitsuba as mi
 
@@ -55,7 +60,7 @@ class FrameOptions:
             raise ValueError("--aov raw keeps the beauty before denoising: it needs --denoise")
         if "raw" in aov and not exr:
             raise ValueError(f"--aov raw needs an EXR output (a PNG has no layers), got {path}")
-        from render.motion import shutter_times
+        from usdfire.render.motion import shutter_times
 
         shutter_times(0.0, float(motion_blur), 1)     # the shutter's range check, before any frame
         return cls(aovs=exr or alpha or denoise, alpha=alpha, half=half, denoise=denoise,
@@ -77,11 +82,25 @@ def reference_length(fs: FrameScene, baked) -> float | None:
     return None
 
 
-def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props, seed,
-                 max_voxels, flame_light_scale, aovs, rfilter, flame_reader=None) -> np.ndarray:
+#: one frame's records, or a function giving them at any time code (motion blur)
+FrameSource = Union[RenderFrame, Callable[[float], RenderFrame]]
+
+
+def frame_at(source: FrameSource, time: float) -> RenderFrame:
+    """The records of ``source`` at time code ``time``; a ready :class:`RenderFrame`
+    holds its own time only."""
+    if isinstance(source, RenderFrame):
+        if float(time) != source.time:
+            raise ValueError(f"a RenderFrame holds time {source.time:g} only, not {float(time):g} "
+                             "(motion blur needs a function of time)")
+        return source
+    return source(float(time))
+
+
+def _render_film(source, time, resolution, spp, volumes, integrator_props, seed,
+                 max_voxels, flame_light_scale, aovs, rfilter) -> np.ndarray:
     """One ``mi.render`` at ``time``: (H, W, 3) beauty, or (H, W, 15) with AOVs."""
-    fs = build_scene(stage, time, resolution, camera, flame_light_scale=flame_light_scale,
-                     flame_reader=flame_reader)
+    fs = scene_from_frame(frame_at(source, time), resolution, flame_light_scale=flame_light_scale)
     fs.scene_dict["sensor"]["sampler"]["sample_count"] = int(spp)
     if rfilter:
         fs.scene_dict["sensor"]["film"]["rfilter"] = {"type": rfilter}
@@ -98,17 +117,17 @@ def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props
     return img if aovs else img[..., :3]
 
 
-def render_layers(stage, time: float, resolution=(64, 48), spp: int = 16, camera: str | None = None,
+def render_layers(source: FrameSource, time: float, resolution=(64, 48), spp: int = 16,
                   volumes=(), integrator_props: dict | None = None, seed: int = 0,
                   max_voxels: int = 6_000_000, flame_light_scale: float = 1.0,
                   options: FrameOptions | None = None) -> FrameLayers:
-    """Render ``stage`` at time code ``time`` with ``options`` → :class:`FrameLayers`.
+    """Render the frame of ``source`` at time code ``time`` with ``options`` → :class:`FrameLayers`.
 
     ``volumes``: a list of EmissiveVolume, or a callable ``time -> list`` (read
     again at each motion-blur slice). With motion blur the frame is the
-    spp-weighted mean of the films of :func:`render.motion.shutter_times`.
+    spp-weighted mean of the films of :func:`usdfire.render.motion.shutter_times`.
     """
-    from render.motion import flames_between, shutter_times
+    from usdfire.render.motion import shutter_times
 
     ensure_variant()
     opt = options or FrameOptions()
@@ -121,28 +140,28 @@ def render_layers(stage, time: float, resolution=(64, 48), spp: int = 16, camera
     for j, (t, n) in enumerate(slices):
         if n < 1:
             continue
-        f = _render_film(stage, t, resolution, n, camera, volumes, integrator_props,
-                         seed * len(slices) + j, max_voxels, flame_light_scale, aovs, rfilter,
-                         flame_reader=flames_between if len(slices) > 1 else None)
+        f = _render_film(source, t, resolution, n, volumes, integrator_props,
+                         seed * len(slices) + j, max_voxels, flame_light_scale, aovs, rfilter)
         film = f * (n / spp) if film is None else film + f * (n / spp)
     layers = layers_from_film(film) if aovs else FrameLayers(rgb=film)
     if opt.denoise:
-        from render.denoise import denoise_layers
+        from usdfire.render.denoise import denoise_layers
         layers = denoise_layers(layers, keep_raw=opt.keep_raw)
     return layers
 
 
-def render_frame(stage, time: float, resolution=(64, 48), spp: int = 16, camera: str | None = None,
+def render_frame(source: FrameSource, time: float, resolution=(64, 48), spp: int = 16,
                  volumes=(), integrator_props: dict | None = None, seed: int = 0,
                  max_voxels: int = 6_000_000, flame_light_scale: float = 1.0,
                  options: FrameOptions | None = None) -> np.ndarray:
-    """Render ``stage`` at time code ``time``; returns an (H, W, 3) float32 linear RGB image.
+    """Render the frame of ``source`` at time code ``time``; returns an (H, W, 3)
+    float32 linear RGB image.
 
     ``volumes``: EmissiveVolume objects composited with the flames;
     ``integrator_props``: parameters of ``layered_flames`` (see its docstring);
     ``options``: see :class:`FrameOptions` (the beauty of :func:`render_layers`).
     """
-    return render_layers(stage, time, resolution, spp, camera, volumes, integrator_props, seed,
+    return render_layers(source, time, resolution, spp, volumes, integrator_props, seed,
                          max_voxels, flame_light_scale, options).rgb
 
 
@@ -150,7 +169,7 @@ def save_image(img, path: str, options: FrameOptions | None = None) -> None:
     """Write an (H, W, 3) array or :class:`FrameLayers` atomically: PNG (sRGB,
     8-bit; RGBA with ``options.alpha``) or EXR (linear, every layer present;
     float16 with ``options.half``) by extension."""
-    from render.exr import write_exr, write_png
+    from usdfire.render.exr import write_exr, write_png
 
     opt = options or FrameOptions()
     layers = img if isinstance(img, FrameLayers) else FrameLayers(rgb=np.asarray(img, np.float32))

@@ -66,7 +66,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
      * - skip_empty
        - |bool|
        - Empty-space skipping (default: yes): march only the box of occupied
-         cells of a coarse occupancy grid (:mod:`render.occupancy`) and jump
+         cells of a coarse occupancy grid (:mod:`usdfire.render.occupancy`) and jump
          over its empty cells. The samples kept are the same as without it,
          and the skipped ones are exactly zero, so the image is the same.
      * - occupancy_block
@@ -75,8 +75,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
     **What it computes.** Each camera ray is intersected with the scene's
     surfaces (distance t_s). The part of the ray inside the flame volume (the
-    box of every skeleton's bounding volume, see :mod:`render.field`) and inside
-    every :class:`render.volumes.EmissiveVolume`, cut at t_s, is marched with
+    box of every skeleton's bounding volume, see :mod:`usdfire.render.field`) and inside
+    every :class:`usdfire.render.volumes.EmissiveVolume`, cut at t_s, is marched with
     jittered steps. At a sample with flame field I and field-weighted
     normalised height u ∈ [0, 1] (0 at the flame roots, 1 at the tips), the
     *layer* is the innermost k with I ≥ θ_k (``fire:look:layerThresholds``
@@ -97,7 +97,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
     is exactly a function of the path lengths inside each layer, as in
     Beaudoin et al. 2001. Finally the surface radiance (emission + one
     emitter sample of direct lighting through the BSDF, which includes the
-    flame light points added by :func:`render.scene.flame_lights`; the
+    flame light points added by :func:`usdfire.render.scene.flame_lights`; the
     environment on a miss) is added times T. Volumes do not scatter
     (single scattering is not implemented).
 
@@ -158,8 +158,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
     # ------------------------------------------------------------------ data
     def set_frame(self, field, look, volumes=(), ref_length: float | None = None) -> None:
-        """Attach one frame: a :class:`render.field.BakedField` (or None), the
-        :class:`render.scene.RenderLook`, a list of EmissiveVolume and the
+        """Attach one frame: a :class:`usdfire.render.field.BakedField` (or None), the
+        :class:`usdfire.render.scene.RenderLook`, a list of EmissiveVolume and the
         reference length ℓ (stage units; default: the median flame width, else
         8 voxels)."""
         self.field = None if (field is None or field.empty) else field
@@ -181,7 +181,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         self.occupancy = self._occ_buffer = None
         bounds = self._bounds()
         if self.skip_empty and bounds is not None and look is not None:
-            from render.occupancy import build_occupancy
+            from usdfire.render.occupancy import build_occupancy
             th_min = float(np.min(look.layer_thresholds)) if len(look.layer_thresholds) else np.inf
             og = build_occupancy(bounds, self.field, th_min, volumes, block=self.occupancy_block)
             if not og.empty:

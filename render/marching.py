@@ -2,7 +2,7 @@
 
 As in Beaudoin et al., the search is restricted to skeleton neighbourhoods:
 the field is baked only inside each skeleton's bounding volume
-(:func:`render.field.bake`), and ``skimage.measure.marching_cubes`` runs on
+(:func:`usdfire.render.field.bake`), and ``skimage.measure.marching_cubes`` runs on
 that grid; voxels outside every bounding volume hold 0 < v and produce no
 triangles. The lead's sink writes the result per frame with
 ``sink.mesh("FlameSurface", time, points, faces)``.
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from skimage.measure import marching_cubes
 
-from render.field import BakedField, FieldParams, FlameSkeletons, bake
+from usdfire.render.field import BakedField, FieldParams, FlameSkeletons, bake
 
 
 def flame_isosurface(flames: FlameSkeletons, params: FieldParams | None = None, *,

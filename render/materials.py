@@ -1,7 +1,7 @@
 """Base colours for the renderer's vertex colours: textures loaded and sampled,
 one warning per unreadable material.
 
-:func:`surface_color` turns what :func:`usdfire.stage.materials.read_surface_color`
+:func:`colors_of` turns what :func:`usdfire.stage.materials.read_surface_color`
 read from the bound material into colours: a constant ``diffuseColor``, or a
 :class:`TextureColor` to sample at texture coordinates (after subdivision,
 so the texture is sampled at every refined vertex). Images are read through
@@ -138,11 +138,3 @@ def colors_of(sc: SurfaceColor, scope: str = ""):
         _warn_once(scope, sc.material, sc.problem)
         return sc.fallback
     return sc.colors if sc.colors is not None else sc.fallback
-
-
-def surface_color(prim, time, nverts: int, face_vertex_indices=()):
-    """:func:`colors_of` a ``Usd.Prim``'s material (read by :mod:`usdfire.stage.materials`)."""
-    from usdfire.stage.materials import read_surface_color
-
-    sc = read_surface_color(prim, time, nverts, face_vertex_indices)
-    return colors_of(sc, prim.GetStage().GetRootLayer().identifier)

@@ -11,16 +11,17 @@ function of the front's arrival time) advances continuously.
 
 Flames are born and die every frame, so their ``BasisCurves`` change
 topology between time samples and USD would hold the earlier sample instead
-of interpolating. :func:`flames_between` matches the flames of the two
+of interpolating. :func:`blend_flames` matches the flames of the two
 bracketing samples by ``primvars:fire:id`` and interpolates each one's
 points and width; a flame present on one side only is kept on the side
-nearer in time (it is born or dies in between).
+nearer in time (it is born or dies in between). Which two samples bracket a
+time is the stage's business (:func:`usdfire.render_stage.flames_between`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from render.field import FlameSkeletons
+from usdfire.render.field import FlameSkeletons
 
 MAX_SHUTTER = 4.0      #: longest shutter, frames
 MAX_SLICES = 8         #: most time slices per frame
@@ -94,20 +95,3 @@ def blend_flames(a: FlameSkeletons, b: FlameSkeletons, w: float) -> FlameSkeleto
         return FlameSkeletons(np.zeros((0, 3)), np.zeros(0, np.int64))
     return FlameSkeletons(np.concatenate(pts), np.array(cnt, np.int64), widths=np.array(wid, float),
                           ids=np.array(ids, np.int64))
-
-
-def flames_between(stage, time: float):
-    """The flames at any time code: between two time samples of the flames'
-    points (:func:`usdfire.stage.render_read.flame_bracket`), the flames of both
-    samples blended by :func:`blend_flames`."""
-    from render.scene import read_flames
-    from usdfire.stage.render_read import flame_bracket
-
-    t = float(time.GetValue()) if hasattr(time, "GetValue") else float(time)
-    bracket = flame_bracket(stage, t)
-    if bracket is None:
-        return read_flames(stage, t)[0]
-    lo, hi = bracket
-    a, _ = read_flames(stage, lo)
-    b, _ = read_flames(stage, hi)
-    return blend_flames(a, b, (t - lo) / (hi - lo))

@@ -76,7 +76,7 @@ def build_occupancy(bounds: tuple[np.ndarray, np.ndarray], field=None, threshold
                     volumes=(), block: int = 4, max_cells: int = 64 ** 3) -> OccupancyGrid:
     """Occupancy over ``bounds`` (the march box: world lo, hi).
 
-    ``field``: a :class:`render.field.BakedField` (or None); its voxels with
+    ``field``: a :class:`usdfire.render.field.BakedField` (or None); its voxels with
     I ≥ ``threshold`` (θ_min, field units) are live. ``volumes``: objects with
     ``bbox_min``/``bbox_max`` (whole boxes are occupied). ``block``: coarse cell
     edge in field voxels (≥ 1); without a field the cell is sized so that the

@@ -3,7 +3,8 @@
 :func:`usdfire.stage.render_read.read_frame` reads the stage into the plain
 records of :mod:`usdfire.render_model`; :func:`scene_from_frame` turns those
 into Mitsuba objects and never touches ``pxr`` (a test can build a
-:class:`~usdfire.render_model.RenderFrame` by hand). :func:`build_scene` does both.
+:class:`~usdfire.render_model.RenderFrame` by hand). Reading a stage is the job of
+:mod:`usdfire.render_stage`; this module never sees one.
 
 What is translated (world transforms applied, at ``time``):
 
@@ -16,13 +17,13 @@ What is translated (world transforms applied, at ``time``):
   stage bounds.
 * **Meshes** (``UsdGeom.Mesh``, fan-triangulated, ``leftHanded`` flipped) as
   ``mi.Mesh`` with a per-vertex colour attribute ``vertex_color`` shaded by a
-  two-sided diffuse BSDF. Base colour (:mod:`render.materials`): the bound
+  two-sided diffuse BSDF. Base colour (:mod:`usdfire.render.materials`): the bound
   ``UsdPreviewSurface``'s ``inputs:diffuseColor``, a value or a connected
   ``UsdUVTexture`` sampled at the ``st`` primvar, else ``primvars:displayColor``
   (constant, uniform averaged, vertex), else 0.18 grey; one warning per
   unreadable material. ``catmullClark`` (USD's fallback) and ``loop`` meshes are
   control cages, refined by Loop subdivision before they reach Mitsuba
-  (:mod:`render.subdivision`; the simulation runs on the cage). ``Sphere`` and
+  (:mod:`usdfire.render.subdivision`; the simulation runs on the cage). ``Sphere`` and
   ``Cube`` gprims become Mitsuba ``sphere``/``cube`` shapes.
 * **Char**: with ``primvars:fire:ignitionTime`` (vertex, time codes; +inf =
   never) and ``fire:fuel:burnDuration`` (seconds, default 4), the burnt
@@ -47,13 +48,27 @@ import numpy as np
 from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 
-from render.field import FlameSkeletons
-from render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
-from render.subdivision import refine_cage
+from usdfire.render.field import FlameSkeletons
+from usdfire.render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
+from usdfire.render.subdivision import refine_cage
 from usdfire.model import Look
 from usdfire.render_model import CameraData, LightData, MeshData, RenderFrame, ShapeData
 
 CHAR_COLOR = np.array([0.025, 0.02, 0.018])
+
+
+def pick_variant(variant: str | None, force_scalar: bool) -> str:
+    """``variant`` or the backend's (llvm_ad_rgb / cuda_ad_rgb); scalar variants
+    are refused unless ``force_scalar`` (they run one ray at a time, and the
+    layered-flames march is written for vectorised variants)."""
+    v = variant or MITSUBA_VARIANT
+    if v not in mi.variants():
+        raise ValueError(f"Mitsuba variant {v!r} is not available; have {mi.variants()}")
+    if v.startswith("scalar_") and not force_scalar:
+        raise ValueError(f"Mitsuba variant {v!r} is scalar (one ray at a time, far too slow for "
+                         f"ray-marched flames); use llvm_ad_rgb or cuda_ad_rgb, or pass "
+                         f"force_scalar=True (--force-scalar) to insist")
+    return v
 
 
 def ensure_variant(variant: str | None = None) -> str:
@@ -97,7 +112,7 @@ def skeletons(flames: FlameSkeletons | None) -> FlameSkeletons:
 # --------------------------------------------------------------------------- the scene
 @dataclass
 class FrameScene:
-    """What :func:`build_scene` returns: the Mitsuba dict plus the fire data."""
+    """What :func:`scene_from_frame` returns: the Mitsuba dict plus the fire data."""
 
     scene_dict: dict
     flames: FlameSkeletons
@@ -183,15 +198,6 @@ def light_dict(light: LightData) -> dict:
     if light.kind == "dome":
         return {"type": "constant", "radiance": _rgb(L)}
     raise ValueError(f"{light.path}: unknown light kind {light.kind!r}")
-
-
-def read_flames(stage, time) -> tuple[FlameSkeletons, str]:
-    """All flame skeletons (world space) at time code ``time`` and the path of the
-    sim prim they belong to (read by :mod:`usdfire.stage.render_read`)."""
-    from usdfire.stage.render_read import read_flames as read
-
-    curves, sim = read(stage, float(time))
-    return skeletons(curves), sim
 
 
 def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
@@ -281,26 +287,3 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
     d["sensor"] = sensor
     return FrameScene(d, fl, look, (lo, hi), cam_path,
                       {p: k for p, k in keys.items() if k in d})
-
-
-def build_scene(stage, time: float, resolution: tuple[int, int] = (640, 360),
-                camera: str | None = None, flame_light_scale: float = 1.0,
-                max_flame_lights: int = 24, flame_reader=None) -> FrameScene:
-    """Read the composed ``stage`` at time code ``time`` through
-    :func:`usdfire.stage.render_read.read_frame` and translate it
-    (:func:`scene_from_frame`). ``flame_reader(stage, time)`` → FlameSkeletons
-    replaces the flames read at ``time`` (motion blur reads flames between time samples).
-
-    ``stage`` may also be a ready :class:`RenderFrame` (no USD involved; ``time``
-    must be its time, and it has no other time samples to blur between)."""
-    ensure_variant()
-    if isinstance(stage, RenderFrame):
-        if float(time) != stage.time or flame_reader is not None:
-            raise ValueError(f"a RenderFrame holds time {stage.time:g} only, not {float(time):g} "
-                             "(motion blur needs the stage)")
-        return scene_from_frame(stage, resolution, flame_light_scale, max_flame_lights)
-    from usdfire.stage.render_read import read_frame
-
-    frame = read_frame(stage, float(time), camera, with_flames=flame_reader is None)
-    flames = flame_reader(stage, float(time)) if flame_reader is not None else None
-    return scene_from_frame(frame, resolution, flame_light_scale, max_flame_lights, flames)

@@ -1,4 +1,4 @@
-"""Smoke and hot gas from the fluid solver → :class:`render.volumes.EmissiveVolume`.
+"""Smoke and hot gas from the fluid solver → :class:`usdfire.render.volumes.EmissiveVolume`.
 
 The fluid writes cell-centred ``density`` (smoke) and ``temperature`` (K) grids
 (:class:`usdfire.model.Grid`). Here they become a participating medium:
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.volumes import EmissiveVolume
+from usdfire.render.volumes import EmissiveVolume
 from usdfire.model import Grid
 
 H_PLANCK = 6.62607015e-34    #: J s

@@ -14,7 +14,7 @@ innermost colour first). Emission is radiance per stage unit (linear RGB);
 
 The remaining material of each voxel fuel becomes a non-emissive volume with
 extinction ``density_scale · density`` per stage unit and a flat albedo.
-Both are :class:`render.volumes.EmissiveVolume` for the integrator. Numpy only
+Both are :class:`usdfire.render.volumes.EmissiveVolume` for the integrator. Numpy only
 (no mitsuba needed), vectorised over particles, looping over the stencil.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ from itertools import product
 
 import numpy as np
 
-from render.volumes import EmissiveVolume
+from usdfire.render.volumes import EmissiveVolume
 
 
 def _bbox(grid_origin, voxel_size, shape):

@@ -11,7 +11,7 @@ import usdfire
 import numpy as np
 import pytest
 
-from render.cli import frame_path
+from usdfire.render_job import frame_path
 from usdfire import exitcodes
 from usdfire.cli import build_parser, main
 from usdfire.frames import format_frame, frame_decimals, parse_frame_range

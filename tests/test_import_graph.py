@@ -6,7 +6,10 @@ no new dependency). Every ``import`` counts, also those inside functions.
    what two of them share lives in ``usdfire/fields/``, which imports no solver.
 3. ``pxr`` only in ``usdfire/stage/`` and the schema registration in
    ``usdfire/__init__.py`` (:data:`PXR_ALLOWED` is empty and stays so).
-4. ``mitsuba`` only in ``render/``.
+4. ``mitsuba`` only in the renderer (the folder ``render/``, installed as
+   ``usdfire.render``), and the renderer imports none of ``usdfire.stage``,
+   ``usdfire.farm``, ``usdfire.cli``, ``usdfire.sim`` and the two bridges
+   ``usdfire.render_job`` / ``usdfire.render_stage``: it takes plain records.
 5. ``usdfire/model.py`` is plain data: it imports no other module of the project.
 
 The checker itself is tested on a small made-up tree, so a rule that silently
@@ -21,6 +24,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("usdfire", "render")
+#: the folder ``render/`` installs as this package (pyproject's package-dir)
+RENDERER = "usdfire.render"
+#: what the renderer never imports: it takes records, it does not read or schedule
+RENDERER_NEVER = ("usdfire.stage", "usdfire.farm", "usdfire.cli", "usdfire.sim",
+                  "usdfire.render_job", "usdfire.render_stage")
 SOLVERS = ("usdfire.surface", "usdfire.flames", "usdfire.fluid", "usdfire.voxel")
 FLOOR = "usdfire.fields"
 
@@ -39,6 +47,8 @@ def module_files(root: Path) -> dict[str, Path]:
             parts = list(path.relative_to(root).with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts.pop()
+            if parts[0] == "render":
+                parts = RENDERER.split(".") + parts[1:]
             out[".".join(parts)] = path
     return out
 
@@ -61,7 +71,7 @@ def imports_of(name: str, path: Path, modules: dict[str, Path]) -> tuple[set[str
             targets.update(f"{mod}.{a.name}" for a in node.names)   # "from pkg import module"
     internal, external = set(), set()
     for t in targets:
-        if t.split(".")[0] in PACKAGES:
+        if t.split(".")[0] == "usdfire":
             parts = t.split(".")
             while parts and ".".join(parts) not in modules:    # longest existing module
                 parts.pop()
@@ -135,16 +145,18 @@ def violations(root: Path, pxr_allowed=frozenset(PXR_ALLOWED)) -> list[str]:
             other = next((s for s in SOLVERS if _in(dep, s)), None)
             if own and other and other != own:
                 out.append(f"solver imports another solver: {name} -> {dep}")
-            if _in(name, FLOOR) and (other or _in(dep, "usdfire.stage") or _in(dep, "render")):
+            if _in(name, FLOOR) and (other or _in(dep, "usdfire.stage") or _in(dep, RENDERER)):
                 out.append(f"the shared floor imports upwards: {name} -> {dep}")
-            if (own or _in(name, FLOOR)) and (_in(dep, "usdfire.stage") or _in(dep, "render")):
+            if (own or _in(name, FLOOR)) and (_in(dep, "usdfire.stage") or _in(dep, RENDERER)):
                 out.append(f"solver imports I/O or the renderer: {name} -> {dep}")
+            if _in(name, RENDERER) and any(_in(dep, n) for n in RENDERER_NEVER):
+                out.append(f"the renderer reaches above its records: {name} -> {dep}")
         if name == "usdfire.model" and deps:
             out.append(f"usdfire/model.py is plain data but imports {sorted(deps)}")
         if "pxr" in external[name] and not (_in(name, "usdfire.stage") or name == "usdfire"
                                             or rel in pxr_allowed):
             out.append(f"pxr imported outside usdfire/stage/: {rel}")
-        if "mitsuba" in external[name] and not _in(name, "render"):
+        if "mitsuba" in external[name] and not _in(name, RENDERER):
             out.append(f"mitsuba imported outside render/: {rel}")
     return out
 
@@ -166,7 +178,7 @@ def test_graph_sees_the_known_edges():
     assert "usdfire.fields.wind" in internal["usdfire.flames.kernels"]    # from pkg import module as x
     assert "usdfire.fields.distance" in internal["usdfire.flames.collide"]  # import inside a function
     assert "usdfire.stage.validate" in internal["usdfire.stage.read"]
-    assert "pxr" in external["usdfire.stage.read"] and "mitsuba" in external["render.frame"]
+    assert "pxr" in external["usdfire.stage.read"] and "mitsuba" in external["usdfire.render.frame"]
 
 
 def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
@@ -196,6 +208,12 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
     ({"usdfire/model.py": "def f():\n    from usdfire.flames import wind\n",
       "usdfire/flames/__init__.py": "", "usdfire/flames/wind.py": ""},
      "usdfire/model.py is plain data"),
+    ({"render/f.py": "from usdfire.stage.render_read import read_frame\n",
+      "usdfire/stage/__init__.py": "", "usdfire/stage/render_read.py": ""},
+     "the renderer reaches above its records: usdfire.render.f -> usdfire.stage.render_read"),
+    ({"render/g.py": "def f():\n    from usdfire.farm import cluster\n",
+      "usdfire/farm/__init__.py": "", "usdfire/farm/cluster.py": ""},
+     "the renderer reaches above its records: usdfire.render.g -> usdfire.farm.cluster"),
 ])
 def test_checker_catches_each_broken_rule(tmp_path, files, expect):
     found = violations(_tree(tmp_path, files))

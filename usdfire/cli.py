@@ -168,7 +168,7 @@ def _positive_int(text: str) -> int:
 
 
 def cmd_render(args) -> int:
-    from render.cli import render_main
+    from usdfire.render_job import render_main
 
     if not str(args.output).lower().endswith((".png", ".exr")):
         print(f"usdfire render: error: argument -o/--output: {args.output!r} must end in .png or .exr",
@@ -194,7 +194,7 @@ def cmd_wedge(args) -> int:
         spec = parse_scheduler(args.scheduler) if args.scheduler else None
         plan = None
         if args.render:
-            from render.cli import frame_tasks, make_job
+            from usdfire.render_job import frame_tasks, make_job
 
             frames = args.frames
             if frames is None:

@@ -14,6 +14,11 @@ import numpy as np
 from usdfire.model import Grid, Look
 
 
+#: a flame's root width as a fraction of its length: the flames solver writes
+#: widths tapering from this to 0 at the tip, and the renderer falls back to it
+#: for flames written without widths
+WIDTH_RATIO: float = 0.25
+
 #: base colour of a prim without material or displayColor (linear RGB)
 DEFAULT_GREY = np.array([0.18, 0.18, 0.18])
 

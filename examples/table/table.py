@@ -78,7 +78,7 @@ def table_inputs(frames: int = 48, fps: float = 24.0) -> SimInputs:
 
 def render(sink: MemorySink, inputs: SimInputs, code: float, tilt: float = 25.0) -> np.ndarray:
     """(H, W, 3) linear RGB: view along +y, tilted ``tilt`` degrees down."""
-    from render.splat import material_volume, splat_particles
+    from usdfire.render.splat import material_volume, splat_particles
     from usdfire.output_names import burn_path
 
     wood = sink.get("volume", burn_path("/World/Table/Wood"))[code]["grids"]["density"]

@@ -19,8 +19,8 @@ import pytest
 from conftest import TINY
 from pxr import Sdf, Usd
 
-from render.cli import frame_tasks, make_job, render_main
-from render.frame import load_png
+from usdfire.render_job import frame_tasks, make_job, render_main
+from usdfire.render.frame import load_png
 from usdfire import cli
 from usdfire.farm.tasks import run_tasks
 

@@ -11,7 +11,7 @@ from PIL import Image
 from usdfire import cli
 from usdfire.farm import worker_cache
 from usdfire.farm.cluster import local_worker_threads, parse_scheduler
-from usdfire.farm.contact_sheet import labelled_sheet
+from usdfire.contact_sheet import contact_sheet
 from usdfire.farm.frames import atomic_file, frames_to_render, stale_temps
 from usdfire.farm.tasks import Task, run_tasks
 from usdfire.farm.vary import parse_vary, parse_varies, product, split_values, wedge_name
@@ -124,7 +124,7 @@ def test_worker_cache_opens_once_and_reopens_a_changed_file(tmp_path):
 
 
 def test_render_task_uses_the_cache_and_failures_are_listed(shot, tmp_path, capsys):
-    from render.cli import frame_tasks, make_job
+    from usdfire.render_job import frame_tasks, make_job
 
     worker_cache.clear()
     job = make_job(str(shot[1]), str(tmp_path / "f.####.png"), 1, (48, 27))
@@ -146,11 +146,11 @@ def test_tasks_after_a_failed_task_are_not_run():
     assert outs[1].error == "not run: a failed" and "ValueError" in outs[0].error
 
 
-def test_labelled_sheet_has_a_tile_per_wedge_and_text(tmp_path):
+def test_contact_sheet_has_a_tile_per_wedge_and_text(tmp_path):
     a = tmp_path / "a.png"
     Image.fromarray(np.full((27, 48, 3), (200, 80, 20), np.uint8)).save(a)
-    out = labelled_sheet([(str(a), ["w00", "fire:spread:speed = 0.2"]),
-                          (None, ["w01", "fire:spread:speed = 0.6"])], tmp_path / "s.png",
+    out = contact_sheet([(str(a), ["w00", "fire:spread:speed = 0.2"]),
+                         (None, ["w01", "fire:spread:speed = 0.6"])], tmp_path / "s.png",
                          thumb_width=96)
     im = np.asarray(Image.open(out).convert("RGB")).astype(int)
     assert im.shape[1] == 2 * (96 + 4) + 4
@@ -162,7 +162,7 @@ def test_labelled_sheet_has_a_tile_per_wedge_and_text(tmp_path):
 def test_workers_get_paths_and_numbers_not_stages(shot, tmp_path):
     import pickle
 
-    from render.cli import RenderJob, frame_tasks, make_job
+    from usdfire.render_job import RenderJob, frame_tasks, make_job
     from usdfire.farm.wedge import plan_wedges, wedge_tasks
 
     job = make_job(str(shot[1]), str(tmp_path / "f.####.png"), 1, (48, 27))
@@ -181,7 +181,7 @@ def test_farm_does_not_import_the_renderer():
 
     code = ("import sys, usdfire.farm.cluster, usdfire.farm.tasks, usdfire.farm.wedge, "
             "usdfire.farm.vary, usdfire.farm.frames, usdfire.farm.worker_cache, "
-            "usdfire.farm.contact_sheet; "
+            "usdfire.contact_sheet; "
             "bad = [m for m in ('mitsuba', 'render') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from render.smoke import (SIGMA_SB, blackbody_radiance, blackbody_rgb, blackbody_rgb_grid,
+from usdfire.render.smoke import (SIGMA_SB, blackbody_radiance, blackbody_rgb, blackbody_rgb_grid,
                           blackbody_xyz, cie_xyz_fit, planck, smoke_volume)
 from usdfire.model import Grid
 
@@ -75,7 +75,7 @@ def test_smoke_volume_placement_absorption_and_exposure():
     assert v0.sigma_t[1, 2, 3] == pytest.approx(2.0) and v0.sigma_t.sum() == pytest.approx(2.0)
     # opaque-limit calibration: emission / σ_a at t_ref has luminance Y = 1 (exposure 0)
     rgb = v0.emission[1, 2, 3] / (2.0 * 0.75)
-    from render.smoke import XYZ_TO_SRGB
+    from usdfire.render.smoke import XYZ_TO_SRGB
     assert (np.linalg.solve(XYZ_TO_SRGB, rgb))[1] == pytest.approx(1.0, rel=2e-2)  # clipping of b<0 only
     assert np.all(v0.emission[0] == 0)        # no smoke, ambient air: nothing
     v1 = smoke_volume(dg, tg, exposure=1.0, extinction=4.0, albedo=0.25)

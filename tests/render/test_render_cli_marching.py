@@ -4,9 +4,10 @@ import pytest
 import trimesh
 
 import demo_stages as ds
-from render import field as f
-from render.cli import contact_sheet, frame_path, render_main
-from render.marching import flame_isosurface
+from usdfire.render import field as f
+from usdfire.contact_sheet import contact_sheet
+from usdfire.render_job import frame_path, render_main
+from usdfire.render.marching import flame_isosurface
 
 
 def test_frame_path_patterns():
@@ -30,8 +31,8 @@ def test_render_main_writes_png_and_exr_and_refuses_scalar(tmp_path, capsys):
                        (8, 8), None) == 1          # an input error, not a usage error (2)
     sheet = contact_sheet([str(tmp_path / "o/f.0001.png")] * 3, str(tmp_path / "sheet.png"),
                           columns=2, thumb_width=24)
-    from render.frame import load_png
-    assert load_png(sheet).shape == (36, 48, 3)
+    from usdfire.render.frame import load_png
+    assert load_png(str(sheet)).shape == (4 + 2 * (18 + 4), 4 + 2 * (24 + 4), 3)   # 2×2 tiles of 24×18 with 4 px gaps, no captions
 
 
 def test_isosurface_of_straight_flame_is_closed_and_has_the_width():

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from render.field import FlameSkeletons
-from render.frame import reference_length
-from render.scene import FrameScene
+from usdfire.render.field import FlameSkeletons
+from usdfire.render.frame import reference_length
+from usdfire.render.scene import FrameScene
 from usdfire import tokens as T
 from usdfire.flames import skeleton
 from usdfire.model import Look

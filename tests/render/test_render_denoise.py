@@ -16,7 +16,7 @@ from usdfire import cli
 
 def _layers(path):
     import mitsuba as mi
-    from render.scene import ensure_variant
+    from usdfire.render.scene import ensure_variant
     ensure_variant()
     bmp = mi.Bitmap(str(path))
     arr = np.array(bmp, dtype=np.float32)

@@ -18,7 +18,7 @@ BASE = {"R", "G", "B", "A", "fire.R", "fire.G", "fire.B", "albedo.R", "albedo.G"
 
 def _read(path):
     import mitsuba as mi
-    from render.scene import ensure_variant
+    from usdfire.render.scene import ensure_variant
     ensure_variant()
     bmp = mi.Bitmap(str(path))
     names = [bmp.struct_()[i].name for i in range(bmp.channel_count())]

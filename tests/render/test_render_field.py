@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import quad
 from skimage.measure import label
 
-from render import field as f
+from usdfire.render import field as f
 from usdfire.backend import dr
 
 # float32 kernel vs float64 reference: E up to ~10 with asinh of ratios up to

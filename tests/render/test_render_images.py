@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import demo_stages as ds
-from render.frame import load_png, render_frame, save_image
+from usdfire.render.frame import load_png, save_image
+from usdfire.render_stage import render_frame
 
 REF = Path(__file__).parent / "reference"
 RES = (64, 48)

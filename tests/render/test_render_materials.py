@@ -10,8 +10,15 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt
 
 import usdfire  # noqa: F401
-from render.materials import MaterialWarning, surface_color
-from render.subdivision import levels_for, refine
+from usdfire.render.materials import MaterialWarning, colors_of
+from usdfire.stage.materials import read_surface_color
+
+
+def surface_color(prim, time, nverts, face_vertex_indices=()):
+    """What the renderer makes of a prim's material, as the stage reader hands it over."""
+    sc = read_surface_color(prim, time, nverts, face_vertex_indices)
+    return colors_of(sc, prim.GetStage().GetRootLayer().identifier)
+from usdfire.render.subdivision import levels_for, refine
 
 
 def _quad(stage, path, scheme="none", st=True):
@@ -118,7 +125,7 @@ def test_catmull_clark_cage_is_refined_and_values_follow():
 
 def test_scene_draws_the_refined_surface(tmp_path):
     pytest.importorskip("mitsuba")
-    from render.scene import build_scene
+    from usdfire.render_stage import build_scene
 
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -132,7 +139,7 @@ def test_scene_draws_the_refined_surface(tmp_path):
 
 
 def test_a_cage_trimesh_cannot_refine_is_drawn_as_authored():
-    from render.subdivision import SubdivisionWarning, refine_cage
+    from usdfire.render.subdivision import SubdivisionWarning, refine_cage
 
     # three triangles on one edge (0, 1): not a 2-manifold, one connected piece
     P = np.array([(0, 0, 0), (1, 0, 0), (0.5, 1, 0), (0.5, -1, 0), (0.5, 0, 1)], float)

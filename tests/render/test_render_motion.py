@@ -9,8 +9,8 @@ import pytest
 from pxr import Gf, Sdf, UsdGeom, Vt
 
 import demo_stages as ds
-from render.field import FlameSkeletons
-from render.motion import blend_flames, shutter_times
+from usdfire.render.field import FlameSkeletons
+from usdfire.render.motion import blend_flames, shutter_times
 from usdfire import cli
 
 
@@ -75,7 +75,7 @@ def _render(usda, out, blur):
             "--resolution", "48x36"] + (["--motion-blur", str(blur)] if blur else [])
     assert cli.main(args) == 0
     import mitsuba as mi
-    from render.scene import ensure_variant
+    from usdfire.render.scene import ensure_variant
     ensure_variant()
     bmp = mi.Bitmap(str(out).replace("####", "0001"))
     arr = np.array(bmp, dtype=np.float32)

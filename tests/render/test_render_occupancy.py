@@ -4,11 +4,11 @@ cell), and renders with and without skipping are the same image."""
 import numpy as np
 
 import demo_stages as ds
-from render.field import bake
-from render.frame import field_params, render_frame
-from render.occupancy import build_occupancy
-from render.scene import build_scene
-from render.volumes import EmissiveVolume
+from usdfire.render.field import bake
+from usdfire.render.frame import field_params
+from usdfire.render.occupancy import build_occupancy
+from usdfire.render_stage import build_scene, render_frame
+from usdfire.render.volumes import EmissiveVolume
 
 
 def test_occupancy_is_conservative():

@@ -5,8 +5,9 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 import demo_stages as ds
-from render.frame import render_frame
-from render import scene as sc
+from usdfire.render_stage import build_scene, render_frame
+from usdfire.stage.render_read import read_flames
+from usdfire.render import scene as sc
 from usdfire.fields.triangulate import triangulate
 from usdfire.stage.read import read_look
 
@@ -67,7 +68,7 @@ def test_triangulate_and_char_fraction():
 
 def test_burnt_region_is_darker_than_unburnt():
     st = ds.burning_sphere_stage(n_flames=1)
-    fs = sc.build_scene(st, 1.0, (32, 24))
+    fs = build_scene(st, 1.0, (32, 24))
     import mitsuba as mi
     m = fs.scene_dict[fs.prim_keys["/World/Ball"]]
     vc = np.array(m.attribute_buffer("vertex_color")).reshape(-1, 3)
@@ -95,7 +96,7 @@ def test_look_validation_names_prim_and_attribute():
 
 def test_flames_read_from_stage():
     st = ds.burning_sphere_stage(n_flames=7)
-    fl, sim = sc.read_flames(st, 1.0)
+    fl, sim = read_flames(st, 1.0)
     assert len(fl) == 7 and sim == "/World/Fire"
     assert fl.widths.shape == (7,) and np.all(fl.widths > 0)
     assert np.all(fl.lengths > 0.1)

@@ -28,7 +28,7 @@ def _stage_with_particles(intensity: float | None):
 
 @pytest.mark.parametrize("intensity, lit", [(None, True), (2.0, True), (0.0, False)])
 def test_particle_glow_follows_the_look_intensity(intensity, lit):
-    from render.stage_volumes import voxel_volumes
+    from usdfire.render_stage import voxel_volumes
     vols = voxel_volumes(_stage_with_particles(intensity), 1.0)
     assert len(vols) == 1
     total = float(vols[0].emission.sum())
@@ -39,7 +39,7 @@ def test_particle_glow_follows_the_look_intensity(intensity, lit):
 
 
 def test_particle_glow_scales_linearly_with_intensity():
-    from render.stage_volumes import voxel_volumes
+    from usdfire.render_stage import voxel_volumes
     e1 = voxel_volumes(_stage_with_particles(1.0), 1.0)[0].emission
     e2 = voxel_volumes(_stage_with_particles(2.0), 1.0)[0].emission
     np.testing.assert_allclose(e2, 2.0 * e1, rtol=1e-5, atol=1e-7)

@@ -5,8 +5,8 @@ import pytest
 from pxr import Usd, UsdGeom
 
 import demo_stages as ds
-from render.frame import render_frame
-from render.volumes import EmissiveVolume
+from usdfire.render_stage import render_frame
+from usdfire.render.volumes import EmissiveVolume
 
 
 def test_homogeneous_emissive_box_matches_closed_form():

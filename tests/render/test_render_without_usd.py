@@ -15,9 +15,9 @@ SCRIPT = textwrap.dedent(r"""
     import sys
     sys.modules["pxr"] = None            # any "import pxr" now raises ImportError
     import numpy as np
-    from render.frame import render_frame
-    from render.scene import build_scene
-    from render.stage_volumes import volumes_from
+    from usdfire.render.frame import render_frame
+    from usdfire.render.scene import scene_from_frame
+    from usdfire.render.volume_records import volumes_from
     from usdfire.model import Look
     from usdfire.render_model import (CameraData, FlameSkeletons, LightData, MeshData, ParticleData,
                                       RenderFrame, SurfaceColor, VolumeFrame)
@@ -37,7 +37,7 @@ SCRIPT = textwrap.dedent(r"""
                         flames=FlameSkeletons(pts, np.full(5, 6), widths=np.full(5, 0.12),
                                            ids=np.arange(5)),
                         look=Look(), camera=CameraData("/Cam", 40.0, 0.01, 100.0, cam))
-    fs = build_scene(frame, 48.0, (48, 36))
+    fs = scene_from_frame(frame, (48, 36))
     assert fs.camera_path == "/Cam" and len(fs.flames) == 5
     assert fs.prim_keys == {"/World": "s0000", "/Floor": "s0000", "/Dome": "s0001"}, fs.prim_keys
     assert any(k.startswith("flame_light_") for k in fs.scene_dict)
@@ -72,7 +72,8 @@ def test_a_hand_built_frame_renders_without_usd(tmp_path):
 
 def test_stage_reader_and_plain_records_give_the_same_scene():
     import demo_stages as ds
-    from render.scene import build_scene, scene_from_frame
+    from usdfire.render.scene import scene_from_frame
+    from usdfire.render_stage import build_scene
     from usdfire.stage.render_read import read_frame
 
     st = ds.burning_sphere_stage(n_flames=7)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from render.splat import material_volume, splat_particles
+from usdfire.render.splat import material_volume, splat_particles
 
 
 def test_layers_by_distance_from_splat_centre():

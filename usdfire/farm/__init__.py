@@ -13,11 +13,11 @@
   product, wedge names;
 * :mod:`usdfire.farm.wedge`    the ``usdfire wedge`` job: per-wedge layers,
   simulations and renders as tasks, ``wedges.csv``, ``wedges.png``;
-* :mod:`usdfire.farm.contact_sheet` the labelled contact sheet (Pillow).
+* the labelled contact sheet of a wedge: :mod:`usdfire.contact_sheet` (Pillow).
 
 Nothing here imports ``pxr`` or ``mitsuba``: USD work is delegated to
-:mod:`usdfire.stage`, rendering to functions of ``render`` handed in by the
-caller (``render`` depends on ``usdfire``, never the reverse). Workers get
+:mod:`usdfire.stage`, rendering to the frame task of :mod:`usdfire.render_job` handed in by the
+caller (the renderer depends on neither). Workers get
 paths and small arguments, never pickled stages or arrays, and read and write
 the shared file system as farm nodes do.
 """

@@ -194,12 +194,12 @@ def run_wedges(stage_path: str | Path, vary_texts: list[str], out_dir: str | Pat
     results = collect(wedges, outcomes, render)
     _write_atomic(out_dir / "wedges.csv", csv_text(results, out_dir))
     if render is not None:
-        from usdfire.farm.contact_sheet import labelled_sheet
+        from usdfire.contact_sheet import contact_sheet
 
         shown = render.sheet_frame if render.sheet_frame is not None else render.frames[-1]
         tiles = [(r.sheet_image, [f"{r.wedge.name}  (frame {shown})"]
                   + [f"{a} = {t}" for a, t in r.wedge.texts.items()]) for r in results]
-        labelled_sheet(tiles, out_dir / "wedges.png")
+        contact_sheet(tiles, out_dir / "wedges.png")
     for line in failure_lines(outcomes):
         print(f"  {line}", file=sys.stderr)
     return results

@@ -15,8 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-#: root width as a fraction of the flame length (``widths`` taper linearly to 0 at the tip)
-WIDTH_RATIO: float = 0.25
+from usdfire.render_model import WIDTH_RATIO   # the written widths' taper, shared with the renderer
 
 WindFn = Callable[[np.ndarray, float], np.ndarray]
 

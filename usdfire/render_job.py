@@ -1,9 +1,12 @@
-"""``usdfire render``: frames of a composed stage to PNG/EXR, plus a contact sheet.
+"""The frame job of ``usdfire render``: frames of a composed stage to PNG/EXR files.
 
-The lead wires ``usdfire render STAGE -o out/frame.####.png --frames A:B --spp N
---resolution WxH [--camera /World/Cam] [--scheduler local:N|tcp://host:port]
-[--overwrite]`` to :func:`render_main`. One frame is one task
-(:func:`render_frame_task`), the same function in-process and on a Dask worker.
+``usdfire render STAGE -o out/frame.####.png --frames A:B --spp N --resolution WxH
+[--camera /World/Cam] [--scheduler local:N|tcp://host:port] [--overwrite]`` is
+:func:`render_main`. One frame is one task (:func:`render_frame_task`: open the
+stage, read the frame's records, render them with :mod:`usdfire.render`, write the
+file atomically), the same function in-process and on a Dask worker. This is the
+place where the stage, the farm and the renderer meet; the renderer itself knows
+none of them.
 """
 from __future__ import annotations
 
@@ -31,29 +34,12 @@ def frame_path(pattern: str, frame: float, decimals: int | None = None) -> str:
     return str(p.with_name(f"{p.stem}.{format_frame(frame, d)}{p.suffix}"))
 
 
-def pick_variant(variant: str | None, force_scalar: bool) -> str:
-    """``variant`` or the backend's (llvm_ad_rgb / cuda_ad_rgb); scalar variants
-    are refused unless ``force_scalar`` (they run one ray at a time, and the
-    layered-flames march is written for vectorised variants)."""
-    from usdfire.backend import MITSUBA_VARIANT
-    import mitsuba as mi
-
-    v = variant or MITSUBA_VARIANT
-    if v not in mi.variants():
-        raise ValueError(f"Mitsuba variant {v!r} is not available; have {mi.variants()}")
-    if v.startswith("scalar_") and not force_scalar:
-        raise ValueError(f"Mitsuba variant {v!r} is scalar (one ray at a time, far too slow for "
-                         f"ray-marched flames); use llvm_ad_rgb or cuda_ad_rgb, or pass "
-                         f"force_scalar=True (--force-scalar) to insist")
-    return v
-
-
 @dataclass(frozen=True)
 class RenderJob:
     """Everything a frame task needs, small and picklable: absolute paths and numbers.
 
     ``output``: image pattern (``####`` = frame; ``.png`` 8-bit sRGB or ``.exr``
-    linear, multi-layer); ``options``: :class:`render.frame.FrameOptions`; ``resolution``: (width, height) pixels; ``spp``: samples per pixel
+    linear, multi-layer); ``options``: :class:`usdfire.render.frame.FrameOptions`; ``resolution``: (width, height) pixels; ``spp``: samples per pixel
     (>= 1); ``camera``: a UsdGeom.Camera path or None for the first camera.
     """
 
@@ -81,13 +67,11 @@ def frame_seed(frame: float) -> int:
 def _prepare_process(job: RenderJob) -> None:
     """The Mitsuba variant, and the renderer's thread count when the cluster
     asked for one (``local:N`` shares the cores out)."""
-    import mitsuba as mi
     import usdfire  # noqa: F401  (schema registered before any stage is opened)
     from usdfire.farm.cluster import apply_thread_limit
+    from usdfire.render.scene import ensure_variant, pick_variant
 
-    v = pick_variant(job.variant, job.force_scalar)
-    if mi.variant() != v:
-        mi.set_variant(v)
+    ensure_variant(pick_variant(job.variant, job.force_scalar))
     apply_thread_limit()
 
 
@@ -104,17 +88,15 @@ def render_frame_task(job: RenderJob, frame: float) -> dict:
     as a Dask task. The stage comes from this process's cache (opened once per
     worker, not per frame). Returns ``{"frame", "path", "stage_opens"}``."""
     _prepare_process(job)
-    from render.frame import FrameOptions, render_layers, save_image
-    from render.stage_volumes import volumes_at
     from usdfire.farm.frames import atomic_file
     from usdfire.farm.worker_cache import cached_open, opens
+    from usdfire.render.frame import FrameOptions, save_image
+    from usdfire.render_stage import render_layers
 
     stage = cached_open(job.stage_path, _open_stage)
-    t = float(frame)
     opt = job.options or FrameOptions.for_output(job.output)
-    vols = (lambda tc: volumes_at(stage, tc)) if opt.motion_blur > 0 else volumes_at(stage, t)
-    img = render_layers(stage, t, tuple(job.resolution), spp=job.spp, camera=job.camera,
-                        seed=frame_seed(frame), volumes=vols, options=opt)
+    img = render_layers(stage, float(frame), tuple(job.resolution), spp=job.spp, camera=job.camera,
+                        seed=frame_seed(frame), options=opt)
     out = job.frame_file(frame)
     with atomic_file(out) as tmp:
         save_image(img, str(tmp), opt)
@@ -140,6 +122,8 @@ def make_job(stage_path: str, output: str, spp: int, resolution: tuple[int, int]
         raise ValueError(f"--resolution must be positive, got {w}x{h}")
     if not str(output).lower().endswith((".png", ".exr")):
         raise ValueError(f"{output}: output must end in .png or .exr")
+    from usdfire.render.scene import pick_variant
+
     pick_variant(variant, force_scalar)
     return RenderJob(str(Path(stage_path).resolve()), str(Path(output).resolve()), int(spp),
                      (int(w), int(h)), camera, variant, force_scalar, options=options)
@@ -154,7 +138,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
     """Render frames ``A..B`` (inclusive time codes; None = the stage's range) of
     ``stage_path`` to ``output`` (PNG or EXR by extension, ``####`` = frame).
     ``alpha``/``half``/``denoise``/``aov``/``motion_blur``: see
-    :meth:`render.frame.FrameOptions.for_output`.
+    :meth:`usdfire.render.frame.FrameOptions.for_output`.
 
     Each frame is a task (:func:`render_frame_task`), run in this process or, with
     ``scheduler`` (``local:N`` or ``tcp://host:port``), on a Dask cluster. Frames
@@ -168,10 +152,10 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
 
     try:
         import usdfire  # noqa: F401
-        import mitsuba as mi
+        from usdfire.render.frame import FrameOptions
+        from usdfire.render.scene import ensure_variant, pick_variant
 
-        mi.set_variant(pick_variant(variant, force_scalar))
-        from render.frame import FrameOptions
+        ensure_variant(pick_variant(variant, force_scalar))
 
         spec = parse_scheduler(scheduler) if scheduler else None
         options = FrameOptions.for_output(output, alpha=alpha, half=half, denoise=denoise, aov=aov,
@@ -226,30 +210,3 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             print(f"  {line}", file=sys.stderr)
         return X.FAILED
     return X.OK
-
-
-def contact_sheet(pngs: list[str], out_png: str, columns: int = 4, thumb_width: int = 240) -> str:
-    """Tile PNG frames (resized to ``thumb_width``) into one PNG; returns its path."""
-    import mitsuba as mi
-    from render.scene import ensure_variant
-    from render.frame import load_png
-
-    ensure_variant()
-    if not pngs:
-        raise ValueError("contact_sheet: no images")
-    thumbs = []
-    for p in pngs:
-        a = load_png(p)
-        h = max(1, round(a.shape[0] * thumb_width / a.shape[1]))
-        bmp = mi.Bitmap(a.astype(np.float32)).resample([thumb_width, h])
-        thumbs.append(np.clip(np.array(bmp), 0, 255).round().astype(np.uint8))
-    th = max(t.shape[0] for t in thumbs)
-    cols = min(columns, len(thumbs))
-    rows = -(-len(thumbs) // cols)
-    sheet = np.zeros((rows * th, cols * thumb_width, 3), np.uint8)
-    for i, t in enumerate(thumbs):
-        r, c = divmod(i, cols)
-        sheet[r * th:r * th + t.shape[0], c * thumb_width:(c + 1) * thumb_width] = t[..., :3]
-    Path(out_png).parent.mkdir(parents=True, exist_ok=True)
-    mi.Bitmap(sheet).write(str(out_png))
-    return str(out_png)

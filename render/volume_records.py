@@ -1,20 +1,20 @@
-"""Simulated volumes of one frame -> EmissiveVolume list, for the integrator.
+"""Simulated volumes of one frame (records) -> EmissiveVolume list, for the integrator.
 
 :func:`usdfire.stage.render_read.read_volumes` reads, on the composed stage
 (input + simulation layer), every ``UsdVol.Volume`` under a ``FireSimulation``
 prim at a time code into the plain records of :mod:`usdfire.render_model`
 (VDB files through :mod:`usdfire.stage.vdb`); :func:`volumes_from` turns them
-into emissive volumes without touching ``pxr``:
+into emissive volumes:
 
 * ``<sim>/Smoke`` (stable fluids): ``density`` + ``temperature`` fields ->
-  :func:`render.smoke.smoke_volume` (absorbing, scattering smoke and blackbody
+  :func:`usdfire.render.smoke.smoke_volume` (absorbing, scattering smoke and blackbody
   emission of hot gas, scaled by ``fire:look:exposure`` stops);
 * ``<sim>/Burn/<fuel>`` (Voxel on Fire, remaining material) ->
-  :func:`render.splat.material_volume`, wood-brown for combustible fuels and
+  :func:`usdfire.render.splat.material_volume`, wood-brown for combustible fuels and
   grey for non-combustible ones, lit by :func:`lit_material` (the integrator
   has no volume scattering yet, so the material's single scattering of the
   key and ambient light is baked as emission, without self-shadowing);
-* ``<sim>/Particles`` (flame particles) -> :func:`render.splat.splat_particles`
+* ``<sim>/Particles`` (flame particles) -> :func:`usdfire.render.splat.splat_particles`
   on a grid fitted around the particles.
 """
 from __future__ import annotations
@@ -22,12 +22,12 @@ from __future__ import annotations
 import numpy as np
 
 from usdfire.render_model import BurnData, ParticleData, SmokeData, VolumeFrame
-from render.volumes import EmissiveVolume
+from usdfire.render.volumes import EmissiveVolume
 
 
 def smoke_from(data: list[SmokeData]) -> list[EmissiveVolume]:
-    """Smoke records -> absorbing, scattering, glowing volumes (:func:`render.smoke.smoke_volume`)."""
-    from render.smoke import smoke_volume
+    """Smoke records -> absorbing, scattering, glowing volumes (:func:`usdfire.render.smoke.smoke_volume`)."""
+    from usdfire.render.smoke import smoke_volume
 
     out = []
     for sd in data:
@@ -35,13 +35,6 @@ def smoke_from(data: list[SmokeData]) -> list[EmissiveVolume]:
         ev.name = sd.path
         out.append(ev)
     return out
-
-
-def smoke_volumes(stage, time: float) -> list[EmissiveVolume]:
-    """The ``<sim>/Smoke`` volumes of ``stage`` at ``time``."""
-    from usdfire.stage.render_read import read_smoke
-
-    return smoke_from(read_smoke(stage, time))
 
 
 #: material look: albedo of combustible (wood) and non-combustible (metal) voxel fuels
@@ -71,7 +64,7 @@ def lit_material(vol: EmissiveVolume, up: np.ndarray) -> EmissiveVolume:
 
 def voxel_from(data: list, up_axis: str = "Y") -> list[EmissiveVolume]:
     """BurnData -> lit material volumes, ParticleData -> splatted particles, in order."""
-    from render.splat import material_volume, splat_particles
+    from usdfire.render.splat import material_volume, splat_particles
 
     out = []
     up = np.array([0.0, 0.0, 1.0]) if up_axis == "Z" else np.array([0.0, 1.0, 0.0])
@@ -95,20 +88,6 @@ def voxel_from(data: list, up_axis: str = "Y") -> list[EmissiveVolume]:
     return out
 
 
-def voxel_volumes(stage, time: float) -> list[EmissiveVolume]:
-    """The ``<sim>/Burn/<fuel>`` and ``<sim>/Particles`` volumes of ``stage`` at ``time``."""
-    from usdfire.stage.render_read import read_voxel, up_axis
-
-    return voxel_from(read_voxel(stage, time), up_axis(stage))
-
-
 def volumes_from(frame: VolumeFrame) -> list[EmissiveVolume]:
     """Every volume of a :class:`VolumeFrame`: smoke first, then the voxel fire's."""
     return smoke_from(frame.smoke) + voxel_from(frame.voxel, frame.up_axis)
-
-
-def volumes_at(stage, time: float) -> list[EmissiveVolume]:
-    """Every simulated volume of the frame at ``time``."""
-    from usdfire.stage.render_read import read_volumes
-
-    return volumes_from(read_volumes(stage, time))

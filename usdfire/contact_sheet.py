@@ -1,9 +1,10 @@
-"""A labelled contact sheet: one image per wedge, its values written under it (Pillow).
+"""The contact sheet: images tiled on a grid, each with optional caption lines (Pillow).
 
 Each tile is the image scaled to ``thumb_width`` pixels wide, with a white-on-
-dark caption strip below holding one line per label line (the wedge name, then
-``attr = value`` for every varied attribute). A missing image (a failed wedge)
-becomes a grey tile saying so, so the sheet always has one tile per wedge.
+dark caption strip below holding one line per caption line (for a wedge: its
+name, then ``attr = value`` for every varied attribute; for frames of a shot:
+none). A missing image (a failed frame or wedge) becomes a grey tile saying so,
+so the sheet always has one tile per entry.
 """
 from __future__ import annotations
 
@@ -20,14 +21,15 @@ def _font(size: int):
     return ImageFont.load_default(size=size)
 
 
-def labelled_sheet(tiles: list[tuple[str | None, list[str]]], out_png: str | os.PathLike,
-                   columns: int = 4, thumb_width: int = 320, font_size: int = 13) -> Path:
+def contact_sheet(tiles: list, out_png: str | os.PathLike, columns: int = 4,
+                  thumb_width: int = 320, font_size: int = 13) -> Path:
     """Write the sheet to ``out_png`` (atomically) and return its path.
 
-    ``tiles``: ``(image path or None, caption lines)`` per wedge, in order.
+    ``tiles``: in order, each an image path, or ``(image path or None, caption lines)``.
     """
     if not tiles:
-        raise ValueError("labelled_sheet: no tiles")
+        raise ValueError("contact_sheet: no images")
+    tiles = [(t, []) if isinstance(t, (str, os.PathLike)) else (t[0], list(t[1])) for t in tiles]
     font = _font(font_size)
     line_h = font_size + 5
     thumbs = []
@@ -39,7 +41,8 @@ def labelled_sheet(tiles: list[tuple[str | None, list[str]]], out_png: str | os.
         else:
             thumbs.append(None)
     img_h = max((t.height for t in thumbs if t is not None), default=round(thumb_width * 9 / 16))
-    cap_h = 6 + line_h * max(len(lines) for _p, lines in tiles)
+    most = max(len(lines) for _p, lines in tiles)
+    cap_h = 6 + line_h * most if most else 0
     cols = min(columns, len(tiles))
     rows = -(-len(tiles) // cols)
     pad = 4
