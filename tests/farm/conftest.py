@@ -46,7 +46,7 @@ def frame_files(folder: Path) -> dict[int, Path]:
 @pytest.fixture(scope="session")
 def serial_frames(shot, tmp_path_factory):
     """Frames 17..24 rendered in this process, the reference for the clusters."""
-    from render.cli import render_main
+    from usdfire.render_job import render_main
 
     out = tmp_path_factory.mktemp("serial")
     assert render_main(str(shot[1]), str(out / "f.####.png"), FRAMES, 1, (48, 27), None,
@@ -62,7 +62,7 @@ def assert_same_images(got: dict[int, Path], ref: dict[int, Path]) -> None:
     process or the thread count, so no tolerance is needed."""
     import numpy as np
 
-    from render.frame import load_png
+    from usdfire.render.frame import load_png
 
     for f, p in got.items():
         a, b = load_png(str(p)), load_png(str(ref[f]))

@@ -19,8 +19,8 @@ import pytest
 from conftest import FRAMES, TINY, assert_same_images, frame_files
 from pxr import Sdf, Usd
 
-from render.cli import frame_tasks, make_job
-from render.frame import load_png
+from usdfire.render_job import frame_tasks, make_job
+from usdfire.render.frame import load_png
 from usdfire import cli
 from usdfire.farm.tasks import run_tasks
 
