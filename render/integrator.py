@@ -279,6 +279,32 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         sig = [self._layer(self.layer_opacity, k) * inv_l for k in range(len(th))]
         return th, emit, sig
 
+    def _flame_sample(self, p):
+        """Flame field I and cooling colour cool(u) at world points p (I = 0
+        outside the field box); the look-independent half of a flame sample."""
+        fld = self.field
+        f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
+        f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
+        uvw = (p - f_lo) * f_inv
+        inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
+        val = fld.texture.eval(mi.Point3f(uvw), inside)
+        I = dr.select(inside, val[0], 0.0)
+        u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
+        return I, dr.lerp(mi.Color3f(1.0), mi.Color3f(*self.tip_color), self.cooling * u * dr.sqrt(u))
+
+    @staticmethod
+    def _volume_sample(p, vol):
+        """(σ_t, emission) at world points p of one entry of :attr:`volumes`
+        (0 outside its box)."""
+        lo, hi, ts, te, _ = vol
+        vlo = mi.ScalarPoint3f(lo.tolist())
+        vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
+        q = (p - vlo) * vinv
+        vin = dr.all((q >= 0.0) & (q <= 1.0))
+        sv = ts.eval(mi.Point3f(q), vin)
+        ev = te.eval(mi.Point3f(q), vin)
+        return dr.select(vin, sv[0], 0.0), dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
+
     def _point(self, p, th, emit, sig):
         """Medium at world points p: (σ_t, ε_fire, ε_other, inside a flame layer).
 
@@ -288,16 +314,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         e_fire = mi.Color3f(0.0)
         e_other = mi.Color3f(0.0)
         in_flame = mi.Bool(False)
-        fld = self.field
-        if fld is not None:
-            f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
-            f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
-            uvw = (p - f_lo) * f_inv
-            inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
-            val = fld.texture.eval(mi.Point3f(uvw), inside)
-            I = dr.select(inside, val[0], 0.0)
-            u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
-            c = dr.lerp(mi.Color3f(1.0), mi.Color3f(*self.tip_color), self.cooling * u * dr.sqrt(u))
+        if self.field is not None:
+            I, c = self._flame_sample(p)
             e_l = mi.Color3f(0.0)
             s_l = mi.Float(0.0)
             done = mi.Bool(False)
@@ -309,16 +327,10 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             e_fire += e_l * c
             sigma += s_l
             in_flame = done
-        for lo, hi, ts, te, is_fire in self.volumes:     # unrolled over volumes
-            vlo = mi.ScalarPoint3f(lo.tolist())
-            vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
-            q = (p - vlo) * vinv
-            vin = dr.all((q >= 0.0) & (q <= 1.0))
-            sv = ts.eval(mi.Point3f(q), vin)
-            ev = te.eval(mi.Point3f(q), vin)
-            sigma += dr.select(vin, sv[0], 0.0)
-            e = dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
-            if is_fire:
+        for vol in self.volumes:                # unrolled over volumes
+            sv, e = self._volume_sample(p, vol)
+            sigma += sv
+            if vol[4]:
                 e_fire += e
             else:
                 e_other += e
