@@ -1,4 +1,4 @@
-"""``usdfire`` command line: check / info / simulate / render / wedge / plugin-path.
+"""``usdfire`` command line: check / info / simulate / render / wedge / fit / plugin-path.
 
 Thin ``main() -> int`` over library code. Bad input exits 1 with one line per
 problem naming the prim and attribute; nothing is written on failure. Exit
@@ -183,6 +183,25 @@ def cmd_render(args) -> int:
                        motion_blur=args.motion_blur)
 
 
+def cmd_fit(args) -> int:
+    """``usdfire fit``: fit fire:look:* to target images (:mod:`usdfire.fit.command`)."""
+    from usdfire.fit.command import fit_main
+    from usdfire.frames import frame_codes
+
+    if args.frame is not None and args.frames is not None:
+        print("usdfire fit: error: give --frame or --frames, not both", file=sys.stderr)
+        return 2
+    if args.frames is not None:
+        frames = frame_codes(float(args.frames[0]), float(args.frames[1]))
+    else:
+        frames = [args.frame] if args.frame is not None else []
+    params = [x.strip() for a in (args.params or []) for x in a.split(",") if x.strip()] or None
+    return fit_main(args.stage, args.target, args.output, frames, cameras=args.camera, params=params,
+                    resolution=args.resolution, spp=args.spp, iterations=args.iterations,
+                    mask=args.mask, target_layer=args.target_layer, sim=args.sim, lr=args.lr,
+                    progress=not args.quiet)
+
+
 def cmd_wedge(args) -> int:
     """``usdfire wedge``: simulations (and renders) with FireSimulation attributes varied."""
     from usdfire import exitcodes as X
@@ -332,6 +351,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_farm_options(p)
     p.set_defaults(func=cmd_wedge)
+
+    p = sub.add_parser("fit", help="fit fire:look:* to target images (differentiable rendering); "
+                                   "writes a layer over the stage")
+    p.add_argument("stage")
+    p.add_argument("--target", action="append", required=True, metavar="IMAGE",
+                   help="linear EXR (its fire layer, else its beauty) or sRGB PNG; repeat for several "
+                        "frames/cameras, or one path with #### for the frame")
+    p.add_argument("--frame", type=float, help="time code of the target")
+    p.add_argument("--frames", type=_parse_frames, help="A:B: fit several frames at once (one target each)")
+    p.add_argument("-o", "--output", required=True, metavar="LOOK.usda", help="the fitted layer to write")
+    p.add_argument("--params", action="append", metavar="NAME[,NAME...]",
+                   help="look attributes to fit (default: fire:look:intensity,fire:look:layerColors; "
+                        "also fire:look:exposure)")
+    p.add_argument("--camera", action="append", help="UsdGeom.Camera prim path (repeatable; default: the first camera)")
+    p.add_argument("--resolution", type=_parse_resolution, default=None,
+                   help="WxH of the fit's renders (default: the target's size; the target is resampled)")
+    p.add_argument("--spp", type=_positive_int, default=8, help="samples per pixel per iteration")
+    p.add_argument("--iterations", type=_positive_int, default=100)
+    p.add_argument("--lr", type=float, default=0.08, help="Adam learning rate of the log-parameters")
+    p.add_argument("--mask", metavar="IMAGE", help="weights in [0, 1] (first channel): fit only there")
+    p.add_argument("--target-layer", choices=("fire", "beauty"),
+                   help="what the targets hold (default: an EXR's fire layer when present, else beauty)")
+    p.add_argument("--sim", help="FireSimulation prim path (default: the first one)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_fit)
 
     p = sub.add_parser("plugin-path", help="print the folder to put on PXR_PLUGINPATH_NAME")
     p.set_defaults(func=cmd_plugin_path)

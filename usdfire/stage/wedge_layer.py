@@ -165,7 +165,7 @@ def _relative(target: Path, start: Path) -> str:
 
 
 def build_wedge_layer(stage_path: str | Path, layer_path: str | Path, sim_path: str,
-                      values: dict[str, object]) -> Sdf.Layer:
+                      values: dict[str, object], documentation: str | None = None) -> Sdf.Layer:
     """An anonymous layer that sublayers ``stage_path`` (relative to where it
     will be saved, ``layer_path``), carries the input's stage metadata and holds
     only ``over`` opinions of ``values`` on ``sim_path``."""
@@ -187,7 +187,7 @@ def build_wedge_layer(stage_path: str | Path, layer_path: str | Path, sim_path: 
         aspec = Sdf.AttributeSpec(spec, attr, a.GetTypeName(), Sdf.VariabilityUniform
                                   if a.GetVariability() == Sdf.VariabilityUniform else Sdf.VariabilityVarying)
         aspec.default = value
-    layer.documentation = ("usdfire wedge: " + ", ".join(f"{k} = {v}" for k, v in values.items()))
+    layer.documentation = documentation or ("usdfire wedge: " + ", ".join(f"{k} = {v}" for k, v in values.items()))
     return layer
 
 
@@ -205,13 +205,14 @@ def check_wedge(stage_path: str | Path, layer_path: str | Path, sim_path: str,
 
 
 def write_wedge_layer(stage_path: str | Path, layer_path: str | Path, sim_path: str,
-                      values: dict[str, object]) -> Path:
-    """Write the wedge layer atomically (temporary name, then rename); returns its path."""
+                      values: dict[str, object], documentation: str | None = None) -> Path:
+    """Write the wedge layer atomically (temporary name, then rename); returns its path.
+    ``documentation``: the layer's documentation string (default: the values)."""
     dst = Path(layer_path).resolve()
     if dst == Path(stage_path).resolve():
         raise ValueError(f"wedge layer {dst} would overwrite the input layer")
     dst.parent.mkdir(parents=True, exist_ok=True)
-    layer = build_wedge_layer(stage_path, dst, sim_path, values)
+    layer = build_wedge_layer(stage_path, dst, sim_path, values, documentation)
     tmp = dst.with_name(f".{dst.stem}.tmp{os.getpid()}{dst.suffix}")
     if not layer.Export(str(tmp)):
         raise OSError(f"could not write {tmp}")
