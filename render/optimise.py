@@ -35,20 +35,21 @@ from typing import Callable
 import numpy as np
 
 from render.fit_render import Basis, LookVars
+from usdfire import tokens as T
 
 import mitsuba as mi
 import drjit as dr
 
-INTENSITY = "fire:look:intensity"
-COLORS = "fire:look:layerColors"
-EXPOSURE = "fire:look:exposure"
+INTENSITY = T.LOOK_INTENSITY
+COLORS = T.LOOK_LAYER_COLORS
+EXPOSURE = T.LOOK_EXPOSURE
 #: the look numbers a fit can change
 FITTABLE = (INTENSITY, COLORS, EXPOSURE)
 #: look numbers the gradients cannot reach, and why
 UNREACHABLE = {
-    "fire:look:layerThresholds": "the layer is a step of the threshold (zero derivative almost "
+    T.LOOK_LAYER_THRESHOLDS: "the layer is a step of the threshold (zero derivative almost "
                                  "everywhere) and the threshold also changes the transmittance",
-    "fire:look:isovalue": "the isovalue reshapes the flame field itself (the per-frame bake)",
+    T.LOOK_ISOVALUE: "the isovalue reshapes the flame field itself (the per-frame bake)",
 }
 DEFAULT_PARAMS = (INTENSITY, COLORS)
 #: Rec. 709 luminance weights (linear RGB)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
-import pytest
 from pxr import Sdf, Usd
 
 from fit_scene import TARGET_LOOK, write_look_layer, write_scene
@@ -72,21 +71,13 @@ def _recover(tmp_path, res, target_spp, fit_spp, iterations, check_spp):
     return fit_err, default_err, floor, outer_err
 
 
-def test_fit_recovers_a_known_look_small(tmp_path):
-    """Default-suite variant at 48×32: the held-out error drops at least 5× from the
-    default look's (the issue's ratio), and stays within 2× the MC noise floor +
-    5 % (the small images are noisier than the 96×64 heavy case)."""
-    fit_err, default_err, floor, _ = _recover(tmp_path, (48, 32), target_spp=32, fit_spp=4,
-                                              iterations=50, check_spp=16)
-    assert fit_err * 5 <= default_err
-    assert fit_err <= 0.05 + 2 * floor
-
-
-@pytest.mark.heavy
 def test_fit_recovers_a_known_look(tmp_path):
-    """The issue's recovery case at 96×64: held-out fire layer within 5 % relative
-    RMSE of the target look's, error down ≥ 5× from the default look's, outer
-    layer intensity × colour within 10 % (relative error of the RGB vector)."""
+    """The recovery case at 96×64: held-out fire layer within 5 % relative RMSE of
+    the target look's, error down ≥ 5× from the default look's, outer layer
+    intensity × colour within 10 % (relative error of the RGB vector). The
+    tolerances are the issue's; measured here they are ~0.6 %, ~60× and ~4 %,
+    beside a noise floor of ~1 % (two seeds of the target look at 64 spp).
+    About 35 s on 2 shared cores, under the ~60 s line for heavy cases."""
     fit_err, default_err, floor, outer_err = _recover(tmp_path, (96, 64), target_spp=128, fit_spp=8,
                                                       iterations=120, check_spp=64)
     assert fit_err <= 0.05
@@ -124,7 +115,7 @@ def test_png_target_is_srgb_decoded(tmp_path):
     ~0.6 % of a mid-grey in linear; compared where the beauty is below 1)."""
     from render.aov import FrameLayers
     from render.exr import write_exr, write_png
-    from usdfire.fit.targets import load_target
+    from render.fit_targets import load_target
 
     rng = np.random.default_rng(1)
     rgb = rng.uniform(0.02, 0.95, size=(16, 24, 3)).astype(np.float32)

@@ -37,21 +37,6 @@ def side_files(output: str | Path) -> tuple[Path, Path]:
     return out.with_name(out.stem + ".loss.png"), out.with_name(out.stem + ".triptych.png")
 
 
-def layer_values(result) -> dict:
-    """The fitted attributes as USD values (only those fitted)."""
-    from pxr import Gf, Vt
-    from render.optimise import COLORS, EXPOSURE, INTENSITY
-
-    v = {}
-    if INTENSITY in result.params:
-        v[INTENSITY] = float(result.intensity)
-    if COLORS in result.params:
-        v[COLORS] = Vt.Vec3fArray([Gf.Vec3f(*map(float, c)) for c in result.colors])
-    if EXPOSURE in result.params:
-        v[EXPOSURE] = float(result.exposure)
-    return v
-
-
 def fit_main(stage_path: str, targets: list[str], output: str, frames: list[float],
              cameras: list[str] | None = None, params=None, resolution=None, spp: int = 8,
              iterations: int = 100, mask: str | None = None, target_layer: str | None = None,
@@ -63,7 +48,7 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
         import usdfire  # noqa: F401  (schema registered before any stage is opened)
         from render.optimise import DEFAULT_PARAMS, EXPOSURE, Target, check_params, fit_look
         from usdfire.fit.frames import fit_frame
-        from usdfire.fit.targets import load_mask, load_target
+        from render.fit_targets import load_mask, load_target
         from usdfire.stage.look import read_look
         from usdfire.stage.render_read import open_stage
         from usdfire.stage.validate import StageError
@@ -112,7 +97,7 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
         return X.STAGE_ERRORS
 
     try:
-        result = _run(fit_targets, look0, names, iterations, spp, lr, fframes[0].exposure0, progress)
+        result = _run(fit_targets, look0, names, iterations, spp, lr, progress)
         _write(stage_path, out, str(sim_prim.GetPath()), result, look0)
         loss_png, trip_png = side_files(out)
         _reports(result, fit_targets[0], look0, spp, loss_png, trip_png)
@@ -124,7 +109,7 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
     return X.OK
 
 
-def _run(targets, look0, names, iterations, spp, lr, exposure0, progress):
+def _run(targets, look0, names, iterations, spp, lr, progress):
     from tqdm import tqdm
 
     from render.optimise import fit_look
@@ -136,24 +121,19 @@ def _run(targets, look0, names, iterations, spp, lr, exposure0, progress):
         bar.set_postfix(loss=f"{loss:.4g}")
 
     try:
-        return fit_look(targets, look0, names, iterations, spp, lr, exposure0, progress=step)
+        return fit_look(targets, look0, names, iterations, spp, lr, progress=step)
     finally:
         bar.close()
 
 
 def _write(stage_path, out: Path, sim_path: str, result, look0) -> None:
     """The fitted layer (atomic), checked by reading the composed look back."""
-    from pxr import Usd
+    from usdfire.stage.fit_layer import write_fit_layer
 
-    from usdfire.stage.look import read_look
-    from usdfire.stage.wedge_layer import write_wedge_layer
-
-    values = layer_values(result)
     doc = (f"usdfire fit: {', '.join(result.params)} fitted to the target image(s); "
            f"{result.tie}; final loss {result.losses[-1]:.4g}")
-    write_wedge_layer(stage_path, out, sim_path, values, documentation=doc)
-    composed = Usd.Stage.Open(str(out))
-    read_look(composed.GetPrimAtPath(sim_path))       # ValueError if the fitted look is out of range
+    write_fit_layer(stage_path, out, sim_path, result.params, result.intensity, result.colors,
+                    result.exposure, doc)
 
 
 def fitted_look(look0, result):

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from usdfire.stage.layers import current_umask
+
 
 def _save(img, path: str | Path) -> str:
     dest = Path(path)
@@ -16,6 +18,7 @@ def _save(img, path: str | Path) -> str:
     os.close(fd)
     try:
         img.save(tmp, format="PNG")
+        os.chmod(tmp, 0o666 & ~current_umask())    # mkstemp makes 0600; a report is a normal file
         os.replace(tmp, dest)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,4 +1,4 @@
-"""Target and mask images of a fit: linear EXR (its beauty or its ``fire``
+"""Target and mask images of a fit (``usdfire fit``): linear EXR (its beauty or its ``fire``
 layer) or 8-bit PNG (sRGB decoded to linear), resampled to the fit's resolution.
 """
 from __future__ import annotations
