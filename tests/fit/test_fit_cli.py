@@ -126,3 +126,39 @@ def test_png_target_is_srgb_decoded(tmp_path):
     assert (la, lb) == ("beauty", "beauty")
     assert np.allclose(a, rgb, rtol=0.03, atol=2e-3)
     assert np.allclose(b, rgb, atol=1e-6)
+
+
+def test_fit_two_frames_with_a_mask(tmp_path):
+    """--frames 1:2 with a #### target and a --mask on the left half: both frames
+    enter the loss, only masked pixels count (a target spoiled on the right half
+    does not spoil the fit), and the fitted outer layer A·C comes within 15 %
+    (24×16 pixels at 4 spp: noisier than the 96×64 case)."""
+    from render.aov import FrameLayers
+    from render.exr import write_exr
+
+    scene = write_scene(tmp_path / "scene.usda")
+    look = write_look_layer(scene, tmp_path / "look.usda")
+    assert main(["render", look, "--frames", "1:2", "-o", str(tmp_path / "t.####.exr"),
+                 "--resolution", "48x32", "--spp", "32"]) == 0
+    for f in (1, 2):                                    # spoil the right half of each target
+        from render.fit_targets import load_target
+        img, _ = load_target(str(tmp_path / f"t.000{f}.exr"), None)
+        img[:, 24:] = 5.0
+        write_exr(FrameLayers(rgb=img, fire=img), str(tmp_path / f"s.000{f}.exr"))
+    mask = np.zeros((32, 48, 3), np.float32)
+    mask[:, :24] = 1.0
+    write_exr(FrameLayers(rgb=mask), str(tmp_path / "mask.exr"))
+    out = tmp_path / "fit.usda"
+    rc = main(["fit", scene, "--target", str(tmp_path / "s.####.exr"), "--frames", "1:2",
+               "--mask", str(tmp_path / "mask.exr"), "-o", str(out), "--spp", "4",
+               "--iterations", "60", "-q"])
+    assert rc == 0
+    composed = Usd.Stage.Open(str(out))
+    fire = composed.GetPrimAtPath("/World/Fire")
+    A = float(fire.GetAttribute("fire:look:intensity").Get())
+    outer = np.array(fire.GetAttribute("fire:look:layerColors").Get()[2], float)
+    want = TARGET_LOOK["fire:look:intensity"] * np.array(TARGET_LOOK["fire:look:layerColors"][2])
+    assert np.linalg.norm(A * outer - want) / np.linalg.norm(want) < 0.15
+    # one target per (frame, camera): two frames and one plain target is a usage of the wrong count
+    assert main(["fit", scene, "--target", str(tmp_path / "s.0001.exr"), "--frames", "1:2",
+                 "-o", str(tmp_path / "x.usda"), "-q"]) == 1

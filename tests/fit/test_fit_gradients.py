@@ -106,3 +106,22 @@ def test_ad_matches_central_differences(frame):
         num = fd(name, 0.02)
         assert abs(g - num) <= 0.05 * abs(num) + 1e-6 * max(abs(v) for v in ad.values()), (name, g, num)
     assert all(abs(v) > 0 for v in ad.values())
+
+
+def test_exposure_and_intensity_recovered_together(frame):
+    """Exposure (smoke) and intensity (flames) are not a degenerate pair: a target
+    with the smoke one stop up and the flames 1.5× brighter gives back both
+    (within 0.05 stop and 3 %: the fit's Monte Carlo jitter at 4 spp is ~1 %)."""
+    from render.optimise import Target, fit_look
+
+    look = frame.look
+    truth = dataclasses.replace(look, intensity=1.5 * look.intensity)
+    b = frame.march.render_basis(frame.scene, seed=99, spp=64)
+    lv = constant_vars(truth, look)
+    lv.exposure_gain = mi.Float(2.0)
+    target = np.array(b.image(lv))
+    res = fit_look([Target(frame.basis, target)], look, ("fire:look:intensity", "fire:look:exposure"),
+                   iterations=80, spp=4, lr=0.08)
+    assert abs(res.exposure - 1.0) < 0.05, res.exposure
+    assert abs(res.intensity / truth.intensity - 1.0) < 0.03, res.intensity
+    assert res.losses[-1] < 0.05 * res.losses[0]
