@@ -94,6 +94,7 @@ def test_fit_bad_input(tmp_path):
     assert main(["fit", scene, "--target", str(img), "--frame", "1", "-o", scene, "-q"]) == 2     # -o is STAGE
     assert main(["fit", scene, "--target", str(img), "--frame", "1", "-o", str(out),
                  "--params", "fire:look:isovalue", "-q"]) == 2                                   # not differentiable
+    assert main(["fit", scene, "--target", str(img), "--frame", "1", "-o", str(out), "--lr", "-1", "-q"]) == 2
     assert main(["fit", scene, "--target", str(img), "--frame", "1", "-o", str(tmp_path / "o.txt"), "-q"]) == 2
     assert not out.exists()
 

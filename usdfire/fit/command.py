@@ -64,6 +64,8 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
             raise ValueError(f"{stage_path}: no such file")
         if not frames:
             raise ValueError("--frame or --frames: no frame to fit")
+        if not (np.isfinite(lr) and lr > 0):
+            raise ValueError(f"--lr must be > 0, got {lr}")
     except ValueError as e:
         print(f"usdfire fit: {e}", file=sys.stderr)
         return X.USAGE
