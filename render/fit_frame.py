@@ -23,9 +23,21 @@ class FitFrame:
     time: float
     camera: str | None
 
-    def basis(self, seed: int, spp: int):
-        """:meth:`render.fit_render.FitMarch.render_basis` of this frame."""
-        return self.march.render_basis(self.scene, seed=seed, spp=spp)
+    def basis(self, seed: int, spp: int, look=None):
+        """:meth:`render.fit_render.FitMarch.render_basis` of this frame; ``look``
+        (default: the starting look) gives the layer thresholds."""
+        start = self.march.look
+        self.march.look = look if look is not None else start
+        try:
+            return self.march.render_basis(self.scene, seed=seed, spp=spp)
+        finally:
+            self.march.look = start
+
+    def smooth(self, look_vars, thresholds, seed: int, spp: int, layer: str = "fire"):
+        """:func:`render.fit_thresholds.render_smooth` of this frame (taped, smoothed layers)."""
+        from render.fit_thresholds import render_smooth
+
+        return render_smooth(self.march, self.scene, look_vars, thresholds, seed, spp, layer)
 
 
 def fit_frame_from(frame: RenderFrame, volumes: VolumeFrame, resolution: tuple[int, int],

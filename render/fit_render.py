@@ -190,7 +190,7 @@ class FitMarch(LayeredFlamesIntegrator):
         into a :class:`Basis` (``seed`` and ``spp`` choose the samples)."""
         K = len(self.look.layer_thresholds)
         names = [f"b{j}.{ch}" for j in range(K + 4) for ch in "RGB"]
-        sampler, ray, weight, pos, film = _camera_rays(scene, seed, spp, names)
+        sampler, ray, weight, pos, film = camera_rays(scene, seed, spp, names)
         si, Ls, _, _ = self._surface(scene, sampler, ray, mi.Bool(True))
         t_surf = dr.select(si.is_valid(), si.t, dr.inf)
         bounds = self._bounds()
@@ -206,7 +206,7 @@ class FitMarch(LayeredFlamesIntegrator):
         return Basis(layers=b[:K], smoke=b[K], particles=b[K + 1], fixed=b[K + 2], rest=b[K + 3])
 
 
-def _camera_rays(scene, seed: int, spp: int, aovs: list[str]):
+def camera_rays(scene, seed: int, spp: int, aovs: list[str]):
     """(sampler, rays, weights, film positions, film) of ``scene``'s first sensor,
     through Mitsuba's own differentiable-integrator helpers, film prepared for ``aovs``."""
     from mitsuba.python.ad.integrators.common import ADIntegrator
@@ -229,7 +229,7 @@ def render_fire(march: LayeredFlamesIntegrator, scene, seed: int = 0, spp: int =
     """(H, W, 3) fire layer of ``march``'s frame and look with the integrator's own
     march (:meth:`LayeredFlamesIntegrator._march`), sampled like
     :meth:`FitMarch.render_basis` with the same ``seed`` and ``spp``."""
-    sampler, ray, weight, pos, film = _camera_rays(scene, seed, spp, [])
+    sampler, ray, weight, pos, film = camera_rays(scene, seed, spp, [])
     si, _, _, _ = march._surface(scene, sampler, ray, mi.Bool(True))
     t_surf = dr.select(si.is_valid(), si.t, dr.inf)
     bounds = march._bounds()

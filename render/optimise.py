@@ -6,7 +6,11 @@ The fitted numbers (``fire:look:*``) and how they are kept in range:
   0 but never reaches it);
 * ``fire:look:intensity`` A = exp(a) > 0;
 * ``fire:look:exposure`` e (stops, any real), which scales the smoke's
-  blackbody emission by 2^(e − e₀).
+  blackbody emission by 2^(e − e₀);
+* ``fire:look:layerThresholds`` θ_k, kept positive and in order (innermost
+  highest): θ_K = exp(t), ln θ_k − ln θ_{k+1} = exp(g_k). Fitted through the
+  smoothed layers of :mod:`render.fit_thresholds` (a taped march, several
+  times slower than the linear basis of :mod:`render.fit_render`).
 
 **Degenerate pairs.** The flames' emission is A · C_k: scaling A by s and every
 C_k by 1/s gives the same picture. When both are fitted the pair is *tied*:
@@ -43,12 +47,11 @@ import drjit as dr
 INTENSITY = T.LOOK_INTENSITY
 COLORS = T.LOOK_LAYER_COLORS
 EXPOSURE = T.LOOK_EXPOSURE
+THRESHOLDS = T.LOOK_LAYER_THRESHOLDS
 #: the look numbers a fit can change
-FITTABLE = (INTENSITY, COLORS, EXPOSURE)
+FITTABLE = (INTENSITY, COLORS, EXPOSURE, THRESHOLDS)
 #: look numbers the gradients cannot reach, and why
 UNREACHABLE = {
-    T.LOOK_LAYER_THRESHOLDS: "the layer is a step of the threshold (zero derivative almost "
-                                 "everywhere) and the threshold also changes the transmittance",
     T.LOOK_ISOVALUE: "the isovalue reshapes the flame field itself (the per-frame bake)",
 }
 DEFAULT_PARAMS = (INTENSITY, COLORS)
@@ -84,6 +87,10 @@ class Target:
     mask: np.ndarray | None = None
     layer: str = "fire"
     label: str = ""
+    #: ``smooth(look_vars, thresholds, seed, spp, layer) -> TensorXf``: the taped,
+    #: smoothed-layer render (:func:`render.fit_thresholds.render_smooth`), needed
+    #: when the thresholds are fitted
+    smooth: Callable | None = None
 
 
 @dataclass
@@ -93,6 +100,7 @@ class FitResult:
     intensity: float
     colors: np.ndarray
     exposure: float
+    thresholds: np.ndarray | None = None
     losses: list[float] = field(default_factory=list)
     params: tuple[str, ...] = ()
     tie: str = ""
@@ -121,7 +129,24 @@ class LookParameters:
             v["log_intensity"] = mi.Float(np.log(max(float(self.look.intensity), 1e-6)))
         if EXPOSURE in self.params:
             v["exposure"] = mi.Float(float(self.look.exposure))
+        if THRESHOLDS in self.params:
+            th = np.asarray(self.look.layer_thresholds, float)      # innermost (highest) first
+            gaps = np.log(np.maximum(np.log(th[:-1] / th[1:]), 1e-3))
+            v["log_threshold"] = mi.Float(float(np.log(th[-1])))
+            if len(gaps):
+                v["log_gap"] = mi.Float(gaps)
         return v
+
+    def thresholds(self, opt) -> list:
+        """θ_k innermost first, kept positive and in order: θ_K = exp(t), and
+        ln θ_k − ln θ_{k+1} = exp(g_k) > 0."""
+        K = len(self.look.layer_thresholds)
+        if THRESHOLDS not in self.params:
+            return [mi.Float(float(t)) for t in self.look.layer_thresholds]
+        out = [dr.exp(opt["log_threshold"])]
+        for k in range(K - 2, -1, -1):
+            out.insert(0, out[0] * dr.exp(dr.exp(dr.gather(mi.Float, opt["log_gap"], mi.UInt32(k)))))
+        return out
 
     def _colors(self, opt):
         K = len(self.col0)
@@ -143,14 +168,17 @@ class LookParameters:
                   else mi.Float(2.0 ** (float(self.look.exposure) - self.exposure0)))
         return LookVars(A, self._colors(opt), gain_e, A / max(A0, 1e-12))
 
-    def values(self, opt) -> tuple[float, np.ndarray, float]:
-        """(intensity, (K, 3) colours, exposure) of the current variables."""
+    def values(self, opt) -> tuple[float, np.ndarray, float, np.ndarray]:
+        """(intensity, (K, 3) colours, exposure, (K,) thresholds) of the current variables."""
+        def num(x):
+            return float(np.array(x).ravel()[0])
         with dr.suspend_grad():
             lv = self.vars(opt)
-            A = float(np.array(lv.intensity)[0])
-            cols = np.array([[float(np.array(c[i])[0]) for i in range(3)] for c in lv.colors])
-            e = float(np.array(opt["exposure"])[0]) if EXPOSURE in self.params else float(self.look.exposure)
-        return A, cols, e
+            A = num(lv.intensity)
+            cols = np.array([[num(c[i]) for i in range(3)] for c in lv.colors])
+            e = num(opt["exposure"]) if EXPOSURE in self.params else float(self.look.exposure)
+            th = np.array([num(t) for t in self.thresholds(opt)])
+        return A, cols, e, th
 
     def tie_note(self) -> str:
         if self.tied:
@@ -188,19 +216,26 @@ def fit_look(targets: list[Target], look, params=DEFAULT_PARAMS, iterations: int
     if iterations < 1 or spp < 1 or not lr > 0:
         raise ValueError(f"iterations and spp must be >= 1 and lr > 0, got {iterations}, {spp}, {lr}")
     lp = LookParameters(look, params, exposure0)
+    taped = THRESHOLDS in lp.params
+    if taped and any(t.smooth is None for t in targets):
+        raise ValueError("fitting fire:look:layerThresholds needs the smoothed render of every target")
     opt = mi.ad.Adam(lr=lr, params=lp.initial())
     losses = []
     for it in range(iterations):
         opt.set_learning_rate(lr * 0.1 ** (it / max(iterations - 1, 1)))
         total = 0.0
         for j, t in enumerate(targets):
-            b = t.basis(it * len(targets) + j, spp)
-            loss = relative_loss(b.image(lp.vars(opt), t.layer), t)
+            seed = it * len(targets) + j
+            if taped:
+                img = t.smooth(lp.vars(opt), lp.thresholds(opt), seed, spp, t.layer)
+            else:
+                img = t.basis(seed, spp).image(lp.vars(opt), t.layer)
+            loss = relative_loss(img, t)
             dr.backward(loss)
             total += float(np.array(loss).ravel()[0])
         opt.step()
         losses.append(total)
         if progress is not None:
             progress(it, total)
-    A, cols, e = lp.values(opt)
-    return FitResult(A, cols, e, losses, lp.params, lp.tie_note())
+    A, cols, e, th = lp.values(opt)
+    return FitResult(A, cols, e, th, losses, lp.params, lp.tie_note())

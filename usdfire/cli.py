@@ -363,7 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="LOOK.usda", help="the fitted layer to write")
     p.add_argument("--params", action="append", metavar="NAME[,NAME...]",
                    help="look attributes to fit (default: fire:look:intensity,fire:look:layerColors; "
-                        "also fire:look:exposure)")
+                        "also fire:look:exposure, and fire:look:layerThresholds through smoothed layers, "
+                        "several times slower)")
     p.add_argument("--camera", action="append", help="UsdGeom.Camera prim path (repeatable; default: the first camera)")
     p.add_argument("--resolution", type=_parse_resolution, default=None,
                    help="WxH of the fit's renders (default: the target's size; the target is resampled)")

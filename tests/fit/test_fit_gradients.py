@@ -125,3 +125,53 @@ def test_exposure_and_intensity_recovered_together(frame):
     assert abs(res.exposure - 1.0) < 0.05, res.exposure
     assert abs(res.intensity / truth.intensity - 1.0) < 0.03, res.intensity
     assert res.losses[-1] < 0.05 * res.losses[0]
+
+
+def test_threshold_gradients_of_the_smoothed_layers(frame):
+    """d loss / d θ_k through the taped, smoothed march (render.fit_thresholds) vs
+    central differences of the same smoothed march, same seed: within 5 %."""
+    from render.fit_thresholds import render_smooth
+
+    look = frame.look
+    rng = np.random.default_rng(2)
+    target = _production(frame, look) * rng.uniform(0.5, 1.5, size=(RES[1], RES[0], 3)).astype(np.float32)
+    lv = constant_vars(look)
+
+    def loss_at(th_values, grad=False):
+        th = [mi.Float(float(t)) for t in th_values]
+        if grad:
+            dr.enable_grad(*th)
+        img = render_smooth(frame.march, frame.scene, lv, th, seed=SEED, spp=SPP)
+        loss = dr.sum(dr.square(img - mi.TensorXf(target)), axis=None)
+        if not grad:
+            return float(np.array(loss).ravel()[0])
+        dr.backward(loss)
+        return [float(np.array(dr.grad(t)).ravel()[0]) for t in th]
+
+    th0 = np.asarray(look.layer_thresholds, float)
+    ad = loss_at(th0, grad=True)
+    for k in range(len(th0)):
+        h = 0.01 * th0[k]
+        up, dn = th0.copy(), th0.copy()
+        up[k] += h
+        dn[k] -= h
+        num = (loss_at(up) - loss_at(dn)) / (2 * h)
+        assert abs(ad[k] - num) <= 0.05 * abs(num), (k, ad[k], num)
+        assert abs(num) > 0
+
+
+@pytest.mark.heavy
+def test_thresholds_recovered_from_a_hard_render(frame):
+    """A target rendered with the renderer's hard layers at thresholds (20, 9, 4.5)
+    instead of (16, 8, 4): fitting the thresholds alone through the smoothed
+    layers gives them back within 10 % each, and the loss drops 5× (the smoothed
+    model is not the hard one: ~1 % of the image differs at τ = 0.05)."""
+    from render.optimise import Target, fit_look
+
+    look = frame.look
+    truth = dataclasses.replace(look, layer_thresholds=np.array([20.0, 9.0, 4.5]))
+    target = np.array(frame.basis(77, 64, truth).image(constant_vars(look)))
+    res = fit_look([Target(frame.basis, target, smooth=frame.smooth)], look,
+                   ("fire:look:layerThresholds",), iterations=40, spp=4, lr=0.05)
+    assert np.all(np.abs(res.thresholds / truth.layer_thresholds - 1) < 0.10), res.thresholds
+    assert res.losses[-1] * 5 < res.losses[0]

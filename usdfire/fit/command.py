@@ -82,7 +82,7 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
             res = res or (img.shape[1], img.shape[0])
             ff = fit_frame(stage, f, res, cam)
             m = load_mask(mask, res) if mask else None
-            fit_targets.append(Target(ff.basis, img, m, layer, tpath))
+            fit_targets.append(Target(ff.basis, img, m, layer, tpath, ff.smooth))
             fframes.append(ff)
         if not any(ff.has_flames for ff in fframes):
             raise ValueError(f"{stage_path}: no flames at frame(s) {', '.join(f'{f:g}' for f in frames)}: "
@@ -135,16 +135,17 @@ def _write(stage_path, out: Path, sim_path: str, result, look0) -> None:
     doc = (f"usdfire fit: {', '.join(result.params)} fitted to the target image(s); "
            f"{result.tie}; final loss {result.losses[-1]:.4g}")
     write_fit_layer(stage_path, out, sim_path, result.params, result.intensity, result.colors,
-                    result.exposure, doc)
+                    result.exposure, doc, result.thresholds)
 
 
 def fitted_look(look0, result):
     """``look0`` with the fitted numbers of ``result``."""
     import dataclasses
 
+    th = look0.layer_thresholds if result.thresholds is None else np.asarray(result.thresholds, float)
     return dataclasses.replace(look0, intensity=float(result.intensity),
                                layer_colors=np.asarray(result.colors, float),
-                               exposure=float(result.exposure))
+                               exposure=float(result.exposure), layer_thresholds=th)
 
 
 def _reports(result, target, look0, spp, loss_png, trip_png) -> None:
@@ -152,14 +153,15 @@ def _reports(result, target, look0, spp, loss_png, trip_png) -> None:
     from usdfire.fit.report import loss_curve_png, triptych_png
 
     loss_curve_png(result.losses, loss_png)
-    b = target.basis(10_000_019, 4 * spp)                # fresh samples, not ones the fit saw
-    before = np.array(b.image(constant_vars(look0), target.layer))
-    after = np.array(b.image(constant_vars(fitted_look(look0, result), look0), target.layer))
+    seed = 10_000_019                                    # fresh samples, not ones the fit saw
+    fitted = fitted_look(look0, result)
+    before = np.array(target.basis(seed, 4 * spp).image(constant_vars(look0), target.layer))
+    after = np.array(target.basis(seed, 4 * spp, fitted).image(constant_vars(fitted, look0), target.layer))
     triptych_png(target.image, before, after, trip_png)
 
 
 def _print_summary(result, look0, out, loss_png, trip_png) -> None:
-    from render.optimise import COLORS, EXPOSURE, INTENSITY
+    from render.optimise import COLORS, EXPOSURE, INTENSITY, THRESHOLDS
 
     print(f"fitted {', '.join(result.params)}  ({result.tie})")
     print(f"  loss {result.losses[0]:.4g} -> {result.losses[-1]:.4g} over {len(result.losses)} iterations")
@@ -171,5 +173,8 @@ def _print_summary(result, look0, out, loss_png, trip_png) -> None:
                   f"({', '.join(f'{x:.3f}' for x in b)})")
     if EXPOSURE in result.params:
         print(f"  fire:look:exposure    {look0.exposure:.4g} -> {result.exposure:.4g}")
+    if THRESHOLDS in result.params:
+        print(f"  fire:look:layerThresholds  {np.round(look0.layer_thresholds, 3).tolist()} -> "
+              f"{np.round(result.thresholds, 3).tolist()}  (smoothed layers, see docs/fit.md)")
     print(f"wrote {out}  (sublayers the stage; only the fitted opinions)")
     print(f"loss curve {loss_png}; target / before / after {trip_png}")

@@ -15,9 +15,11 @@ from usdfire.stage.look import read_look
 from usdfire.stage.wedge_layer import write_wedge_layer
 
 
-def fit_values(params, intensity: float, colors, exposure: float) -> dict:
+def fit_values(params, intensity: float, colors, exposure: float, thresholds=None) -> dict:
     """The fitted attributes named in ``params`` as USD values."""
     v = {}
+    if T.LOOK_LAYER_THRESHOLDS in params:
+        v[T.LOOK_LAYER_THRESHOLDS] = Vt.FloatArray([float(t) for t in np.asarray(thresholds)])
     if T.LOOK_INTENSITY in params:
         v[T.LOOK_INTENSITY] = float(intensity)
     if T.LOOK_LAYER_COLORS in params:
@@ -28,9 +30,11 @@ def fit_values(params, intensity: float, colors, exposure: float) -> dict:
 
 
 def write_fit_layer(stage_path: str | Path, out: str | Path, sim_path: str, params, intensity: float,
-                    colors, exposure: float, documentation: str) -> Path:
-    """Write the fitted layer atomically and check the composed look; returns its path."""
-    dst = write_wedge_layer(stage_path, out, sim_path, fit_values(params, intensity, colors, exposure),
+                    colors, exposure: float, documentation: str, thresholds=None) -> Path:
+    """Write the fitted layer atomically and check the composed look; returns its path.
+    ``thresholds`` innermost first, as :class:`usdfire.model.Look` holds them."""
+    dst = write_wedge_layer(stage_path, out, sim_path,
+                            fit_values(params, intensity, colors, exposure, thresholds),
                             documentation=documentation)
     composed = Usd.Stage.Open(str(dst))
     read_look(composed.GetPrimAtPath(sim_path))        # ValueError naming prim and attribute
