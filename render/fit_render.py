@@ -24,10 +24,11 @@ that Monte Carlo image with respect to every look number, at the cost of one
 primal march instead of a reverse pass through the march's loop (whose
 reverse mode would store every loop iteration: rays × ``max_steps`` × state).
 
-**What this cannot differentiate.** The layer thresholds: the layer is the
+**What this does not differentiate.** The layer thresholds: the layer is the
 innermost k with I ≥ θ_k, a step of θ whose derivative is zero almost
-everywhere, and θ also changes T; the isovalue, which reshapes the field bake.
-Both stay as authored.
+everywhere, and θ also changes T (:mod:`render.fit_thresholds` smooths the
+step and tapes the march for them); the isovalue, which reshapes the field
+bake, stays as authored.
 
 :func:`render_fire` renders the fire layer of a plain look with the
 integrator's own march and the same samples as :meth:`FitMarch.render_basis`
