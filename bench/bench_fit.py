@@ -31,9 +31,9 @@ def run(quick: bool = False) -> list[dict]:
     from fit_scene import write_look_layer, write_scene     # the fit tests' scene
 
     from usdfire.cli import main
-    from render.optimise import Target, fit_look
+    from usdfire.render.optimise import Target, fit_look
     from usdfire.fit.frames import fit_frame
-    from render.fit_targets import load_target
+    from usdfire.render.fit_targets import load_target
     from usdfire.stage.render_read import open_stage
 
     iters = 40 if quick else 120

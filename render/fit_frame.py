@@ -1,5 +1,5 @@
 """One fitted (frame, camera) from plain records: its Mitsuba scene and a
-:class:`render.fit_render.FitMarch` holding its baked field and its volumes,
+:class:`usdfire.render.fit_render.FitMarch` holding its baked field and its volumes,
 grouped by what the look scales (smoke: exposure; flame particles: intensity;
 the rest: nothing)."""
 from __future__ import annotations
@@ -24,7 +24,7 @@ class FitFrame:
     camera: str | None
 
     def basis(self, seed: int, spp: int, look=None):
-        """:meth:`render.fit_render.FitMarch.render_basis` of this frame; ``look``
+        """:meth:`usdfire.render.fit_render.FitMarch.render_basis` of this frame; ``look``
         (default: the starting look) gives the layer thresholds."""
         start = self.march.look
         self.march.look = look if look is not None else start
@@ -34,8 +34,8 @@ class FitFrame:
             self.march.look = start
 
     def smooth(self, look_vars, thresholds, seed: int, spp: int, layer: str = "fire"):
-        """:func:`render.fit_thresholds.render_smooth` of this frame (taped, smoothed layers)."""
-        from render.fit_thresholds import render_smooth
+        """:func:`usdfire.render.fit_thresholds.render_smooth` of this frame (taped, smoothed layers)."""
+        from usdfire.render.fit_thresholds import render_smooth
 
         return render_smooth(self.march, self.scene, look_vars, thresholds, seed, spp, layer)
 
@@ -45,11 +45,11 @@ def fit_frame_from(frame: RenderFrame, volumes: VolumeFrame, resolution: tuple[i
     """The :class:`FitFrame` of a frame's records at ``resolution`` (width, height)."""
     import mitsuba as mi
 
-    from render.field import bake
-    from render.fit_render import FIXED, PARTICLES, SMOKE, FitMarch
-    from render.frame import field_params, reference_length
-    from render.scene import ensure_variant, scene_from_frame
-    from render.stage_volumes import smoke_from, voxel_from
+    from usdfire.render.field import bake
+    from usdfire.render.fit_render import FIXED, PARTICLES, SMOKE, FitMarch
+    from usdfire.render.frame import field_params, reference_length
+    from usdfire.render.scene import ensure_variant, scene_from_frame
+    from usdfire.render.volume_records import smoke_from, voxel_from
 
     ensure_variant()
     fs = scene_from_frame(frame, tuple(resolution))

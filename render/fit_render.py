@@ -1,6 +1,6 @@
 """The fire layer of one frame as a differentiable function of the look (Dr.Jit AD).
 
-With the layer thresholds held fixed, the march of :mod:`render.integrator`
+With the layer thresholds held fixed, the march of :mod:`usdfire.render.integrator`
 is *linear* in the look's emission numbers: the transmittance T depends only on
 the extinctions σ_k (``layer_opacity``) and the volumes' σ_t, never on the
 colours, the intensity or the exposure. So the fire layer of a pixel is exactly
@@ -26,7 +26,7 @@ reverse mode would store every loop iteration: rays × ``max_steps`` × state).
 
 **What this does not differentiate.** The layer thresholds: the layer is the
 innermost k with I ≥ θ_k, a step of θ whose derivative is zero almost
-everywhere, and θ also changes T (:mod:`render.fit_thresholds` smooths the
+everywhere, and θ also changes T (:mod:`usdfire.render.fit_thresholds` smooths the
 step and tapes the march for them); the isovalue, which reshapes the field
 bake, stays as authored.
 
@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.integrator import LayeredFlamesIntegrator
+from usdfire.render.integrator import LayeredFlamesIntegrator
 
 import mitsuba as mi
 import drjit as dr
@@ -124,7 +124,7 @@ class FitMarch(LayeredFlamesIntegrator):
 
     ``max_steps`` (≥ 1, default 768) and the other integrator parameters
     (``layer_emission``, ``layer_opacity``, ``cooling``, ``tip_color``,
-    ``emitter_samples``) as in :class:`render.integrator.LayeredFlamesIntegrator`.
+    ``emitter_samples``) as in :class:`usdfire.render.integrator.LayeredFlamesIntegrator`.
     """
 
     def __init__(self, props: dict | None = None):

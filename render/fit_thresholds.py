@@ -11,7 +11,7 @@ sample are the w-weighted sums of the layers'. As τ → 0 this is the
 renderer's step; τ (default 0.05, a width in ln I, i.e. ~5 % of the field
 value) trades gradient reach for faithfulness. Because θ moves σ, the
 transmittance T depends on it, and the image is no longer linear in the look
-(:mod:`render.fit_render`'s basis does not apply): the whole march is taped.
+(:mod:`usdfire.render.fit_render`'s basis does not apply): the whole march is taped.
 
 **Reverse mode through the loop.** The march is a Dr.Jit loop with a
 ``max_iterations`` hint (``max_steps``). Dr.Jit 1.5's reverse mode of the
@@ -29,7 +29,7 @@ from __future__ import annotations
 import mitsuba as mi
 import drjit as dr
 
-from render.fit_render import PARTICLES, SMOKE, LookVars, camera_rays
+from usdfire.render.fit_render import PARTICLES, SMOKE, LookVars, camera_rays
 
 #: default smoothing width τ of the layer membership, in units of ln I
 TAU = 0.05
@@ -92,7 +92,7 @@ def _march(march, sampler, ray, active, t_surf, bounds, lv: LookVars, th, tau: f
 def render_smooth(march, scene, lv: LookVars, thresholds, seed: int = 0, spp: int = 8,
                   layer: str = "fire", tau: float = TAU):
     """(H, W, 3) ``mi.TensorXf`` of the ``fire`` layer or ``beauty`` of ``march``'s
-    frame (a :class:`render.fit_render.FitMarch` with its frame set) with look
+    frame (a :class:`usdfire.render.fit_render.FitMarch` with its frame set) with look
     ``lv`` and ``thresholds`` (K mi.Float θ_k > 0, innermost first), in the AD
     graph of both (module doc)."""
     if layer not in ("fire", "beauty"):

@@ -9,8 +9,8 @@ The fitted numbers (``fire:look:*``) and how they are kept in range:
   blackbody emission by 2^(e − e₀);
 * ``fire:look:layerThresholds`` θ_k, kept positive and in order (innermost
   highest): θ_K = exp(t), ln θ_k − ln θ_{k+1} = exp(g_k). Fitted through the
-  smoothed layers of :mod:`render.fit_thresholds` (a taped march, several
-  times slower than the linear basis of :mod:`render.fit_render`).
+  smoothed layers of :mod:`usdfire.render.fit_thresholds` (a taped march, several
+  times slower than the linear basis of :mod:`usdfire.render.fit_render`).
 
 **Degenerate pairs.** The flames' emission is A · C_k: scaling A by s and every
 C_k by 1/s gives the same picture. When both are fitted the pair is *tied*:
@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from render.fit_render import Basis, LookVars
+from usdfire.render.fit_render import Basis, LookVars
 from usdfire import tokens as T
 
 import mitsuba as mi
@@ -88,7 +88,7 @@ class Target:
     layer: str = "fire"
     label: str = ""
     #: ``smooth(look_vars, thresholds, seed, spp, layer) -> TensorXf``: the taped,
-    #: smoothed-layer render (:func:`render.fit_thresholds.render_smooth`), needed
+    #: smoothed-layer render (:func:`usdfire.render.fit_thresholds.render_smooth`), needed
     #: when the thresholds are fitted
     smooth: Callable | None = None
 

@@ -18,10 +18,11 @@ def _sha(path) -> str:
 
 def _fire(stage_path, frame, res, spp, seed):
     """The fire layer of ``frame`` rendered by the production renderer."""
-    from render.frame import FrameOptions, render_layers
+    from usdfire.render.frame import FrameOptions
+    from usdfire.render_stage import render_layers
 
     return render_layers(Usd.Stage.Open(str(stage_path)), float(frame), res, spp=spp, seed=seed,
-                         options=FrameOptions(aovs=True)).fire
+                         volumes=(), options=FrameOptions(aovs=True)).fire
 
 
 def _rel_rmse(x, y) -> float:
@@ -114,9 +115,9 @@ def test_png_target_is_srgb_decoded(tmp_path):
     """A PNG target is decoded from sRGB to linear: the beauty written as PNG reads
     back within 8-bit quantisation of the linear EXR's (1/255 in sRGB is at most
     ~0.6 % of a mid-grey in linear; compared where the beauty is below 1)."""
-    from render.aov import FrameLayers
-    from render.exr import write_exr, write_png
-    from render.fit_targets import load_target
+    from usdfire.render.aov import FrameLayers
+    from usdfire.render.exr import write_exr, write_png
+    from usdfire.render.fit_targets import load_target
 
     rng = np.random.default_rng(1)
     rgb = rng.uniform(0.02, 0.95, size=(16, 24, 3)).astype(np.float32)
@@ -134,15 +135,15 @@ def test_fit_two_frames_with_a_mask(tmp_path):
     enter the loss, only masked pixels count (a target spoiled on the right half
     does not spoil the fit), and the fitted outer layer A·C comes within 15 %
     (24×16 pixels at 4 spp: noisier than the 96×64 case)."""
-    from render.aov import FrameLayers
-    from render.exr import write_exr
+    from usdfire.render.aov import FrameLayers
+    from usdfire.render.exr import write_exr
 
     scene = write_scene(tmp_path / "scene.usda")
     look = write_look_layer(scene, tmp_path / "look.usda")
     assert main(["render", look, "--frames", "1:2", "-o", str(tmp_path / "t.####.exr"),
                  "--resolution", "48x32", "--spp", "32"]) == 0
     for f in (1, 2):                                    # spoil the right half of each target
-        from render.fit_targets import load_target
+        from usdfire.render.fit_targets import load_target
         img, _ = load_target(str(tmp_path / f"t.000{f}.exr"), None)
         img[:, 24:] = 5.0
         write_exr(FrameLayers(rgb=img, fire=img), str(tmp_path / f"s.000{f}.exr"))

@@ -14,9 +14,9 @@ import usdfire.backend  # noqa: F401  (Dr.Jit backend before Mitsuba)
 import mitsuba as mi
 import drjit as dr
 
-from render.fit_render import LookVars, SMOKE, constant_vars, render_fire
-from render.integrator import LayeredFlamesIntegrator
-from render.volumes import EmissiveVolume
+from usdfire.render.fit_render import LookVars, SMOKE, constant_vars, render_fire
+from usdfire.render.integrator import LayeredFlamesIntegrator
+from usdfire.render.volumes import EmissiveVolume
 from usdfire.fit.frames import fit_frame
 from usdfire.stage.render_read import open_stage
 
@@ -112,7 +112,7 @@ def test_exposure_and_intensity_recovered_together(frame):
     """Exposure (smoke) and intensity (flames) are not a degenerate pair: a target
     with the smoke one stop up and the flames 1.5× brighter gives back both
     (within 0.05 stop and 3 %: the fit's Monte Carlo jitter at 4 spp is ~1 %)."""
-    from render.optimise import Target, fit_look
+    from usdfire.render.optimise import Target, fit_look
 
     look = frame.look
     truth = dataclasses.replace(look, intensity=1.5 * look.intensity)
@@ -130,7 +130,7 @@ def test_exposure_and_intensity_recovered_together(frame):
 def test_threshold_gradients_of_the_smoothed_layers(frame):
     """d loss / d θ_k through the taped, smoothed march (render.fit_thresholds) vs
     central differences of the same smoothed march, same seed: within 5 %."""
-    from render.fit_thresholds import render_smooth
+    from usdfire.render.fit_thresholds import render_smooth
 
     look = frame.look
     rng = np.random.default_rng(2)
@@ -166,7 +166,7 @@ def test_thresholds_recovered_from_a_hard_render(frame):
     instead of (16, 8, 4): fitting the thresholds alone through the smoothed
     layers gives them back within 10 % each, and the loss drops 5× (the smoothed
     model is not the hard one: ~1 % of the image differs at τ = 0.05)."""
-    from render.optimise import Target, fit_look
+    from usdfire.render.optimise import Target, fit_look
 
     look = frame.look
     truth = dataclasses.replace(look, layer_thresholds=np.array([20.0, 9.0, 4.5]))

@@ -1,7 +1,7 @@
 """``usdfire fit STAGE --target IMAGE --frame F -o LOOK.usda``: the command.
 
 Stage → one differentiable frame per target (:mod:`usdfire.fit.frames`) →
-Adam on the look (:func:`render.optimise.fit_look`) → a layer over STAGE with
+Adam on the look (:func:`usdfire.render.optimise.fit_look`) → a layer over STAGE with
 only the fitted ``fire:look:*`` opinions on the FireSimulation prim (written
 atomically; STAGE is only read), plus ``<out>.loss.png`` and
 ``<out>.triptych.png`` beside it. Exit codes: :mod:`usdfire.exitcodes`.
@@ -20,7 +20,7 @@ def _targets_for(targets: list[str], pairs: list[tuple[float, str | None]]) -> l
     """One target path per (frame, camera): a ``####`` pattern is expanded per
     frame; otherwise as many targets as pairs, in order (frames, then cameras)."""
     from usdfire.frames import frame_decimals
-    from render.cli import frame_path
+    from usdfire.render_job import frame_path
 
     if len(targets) == 1 and "#" in targets[0]:
         d = frame_decimals([f for f, _ in pairs])
@@ -46,9 +46,9 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
 
     try:
         import usdfire  # noqa: F401  (schema registered before any stage is opened)
-        from render.optimise import DEFAULT_PARAMS, EXPOSURE, Target, check_params, fit_look
+        from usdfire.render.optimise import DEFAULT_PARAMS, EXPOSURE, Target, check_params, fit_look
         from usdfire.fit.frames import fit_frame
-        from render.fit_targets import load_mask, load_target
+        from usdfire.render.fit_targets import load_mask, load_target
         from usdfire.stage.look import read_look
         from usdfire.stage.render_read import open_stage
         from usdfire.stage.validate import StageError
@@ -114,7 +114,7 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
 def _run(targets, look0, names, iterations, spp, lr, progress):
     from tqdm import tqdm
 
-    from render.optimise import fit_look
+    from usdfire.render.optimise import fit_look
 
     bar = tqdm(total=iterations, desc="fit", unit="it", disable=not progress, file=sys.stderr)
 
@@ -149,7 +149,7 @@ def fitted_look(look0, result):
 
 
 def _reports(result, target, look0, spp, loss_png, trip_png) -> None:
-    from render.fit_render import constant_vars
+    from usdfire.render.fit_render import constant_vars
     from usdfire.fit.report import loss_curve_png, triptych_png
 
     loss_curve_png(result.losses, loss_png)
@@ -161,7 +161,7 @@ def _reports(result, target, look0, spp, loss_png, trip_png) -> None:
 
 
 def _print_summary(result, look0, out, loss_png, trip_png) -> None:
-    from render.optimise import COLORS, EXPOSURE, INTENSITY, THRESHOLDS
+    from usdfire.render.optimise import COLORS, EXPOSURE, INTENSITY, THRESHOLDS
 
     print(f"fitted {', '.join(result.params)}  ({result.tie})")
     print(f"  loss {result.losses[0]:.4g} -> {result.losses[-1]:.4g} over {len(result.losses)} iterations")
