@@ -58,7 +58,8 @@ def describe(inputs) -> list[str]:
         lo, hi = f.points.min(0), f.points.max(0)
         lines.append(f"surface fuel {f.path}: {f.vertex_count} vertices, {len(f.faces)} triangles, "
                      f"density {f.density.min():g}..{f.density.max():g}, burn {f.burn_duration:g} s, "
-                     f"{'combustible' if f.combustible else 'NON-combustible'}, bounds "
+                     f"{'combustible' if f.combustible else 'NON-combustible'}, "
+                     f"{f.motion_kind}, bounds "
                      f"{lo.round(3).tolist()}..{hi.round(3).tolist()}")
     for v in inputs.volumes:
         lines.append(f"volume fuel {v.path}: grid {v.density.shape}, voxel {v.voxel_size.round(4).tolist()}, "

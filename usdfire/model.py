@@ -50,6 +50,57 @@ class StageInfo:
         return -self.up * (9.81 / self.meters_per_unit)
 
 
+#: how a surface fuel moves over the run (``usdfire info`` prints it per fuel)
+MOTION_KINDS = ("static", "transformed", "deforming", "skinned")
+
+
+@dataclass
+class MeshMotion:
+    """A surface fuel's posed vertex positions over the run, on fixed topology.
+
+    ``points[k]`` is the world-space pose (stage units) at ``times[k]``
+    (seconds since the simulation's start, strictly increasing); between
+    samples the pose is linear in time per vertex (what USD does between the
+    time samples of ``points``; for animated transforms and skinning the
+    samples are dense enough that the chord error is small, see
+    :mod:`usdfire.stage.posed`), and it is held outside the sampled span.
+    ``kind`` is one of :data:`MOTION_KINDS` (never "static": a static fuel
+    has no motion).
+    """
+
+    kind: str
+    times: np.ndarray    #: (S,) float64 seconds, S >= 1
+    points: np.ndarray   #: (S, V, 3) float64 world space, stage units
+
+    def _bracket(self, t: float) -> tuple[int, int, float]:
+        ts = self.times
+        if t <= ts[0] or ts.size == 1:
+            return 0, 0, 0.0
+        if t >= ts[-1]:
+            return ts.size - 1, ts.size - 1, 0.0
+        k = int(np.searchsorted(ts, t, side="right")) - 1
+        return k, k + 1, float((t - ts[k]) / (ts[k + 1] - ts[k]))
+
+    def points_at(self, t: float) -> np.ndarray:
+        """(V, 3) posed points at ``t`` seconds."""
+        a, b, w = self._bracket(float(t))
+        if w == 0.0:
+            return self.points[a]
+        return self.points[a] + w * (self.points[b] - self.points[a])
+
+    def velocity_at(self, t: float) -> np.ndarray:
+        """(V, 3) vertex velocities at ``t`` seconds (stage units/s; 0 outside the span)."""
+        ts = self.times
+        if ts.size < 2 or t < ts[0] or t > ts[-1]:
+            return np.zeros_like(self.points[0])
+        k = min(int(np.searchsorted(ts, t, side="right")) - 1, ts.size - 2)
+        return (self.points[k + 1] - self.points[k]) / (ts[k + 1] - ts[k])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) world box of every sampled pose."""
+        return self.points.min(axis=(0, 1)), self.points.max(axis=(0, 1))
+
+
 @dataclass
 class FuelMesh:
     """A surface fuel: a world-space triangle mesh with per-vertex fuel properties.
@@ -67,6 +118,20 @@ class FuelMesh:
     burn_duration: float      #: seconds a point burns before it is burnt out, > 0
     combustible: bool = True  #: False: never ignites
     face_polygon: np.ndarray | None = None  #: (F,) index of the source polygon of each triangle
+    #: posed surface over the run (None: static); ``points`` is then its pose at t = 0 s
+    motion: MeshMotion | None = None
+
+    @property
+    def motion_kind(self) -> str:
+        return self.motion.kind if self.motion is not None else "static"
+
+    def points_at(self, t: float) -> np.ndarray:
+        """(V, 3) world points at ``t`` seconds since the start (``points`` when static)."""
+        return self.points if self.motion is None else self.motion.points_at(t)
+
+    def velocity_at(self, t: float) -> np.ndarray:
+        """(V, 3) vertex velocities at ``t`` seconds, stage units/s (0 when static)."""
+        return np.zeros_like(self.points) if self.motion is None else self.motion.velocity_at(t)
 
     @property
     def vertex_count(self) -> int:

@@ -73,19 +73,29 @@ class SpeedModel:
                    slope_factor=float(spread.slope_factor), up=up, wind_ref=1.0 / mpu,
                    wind=_wind_of(inputs.winds) if inputs.winds else None)
 
-    def factor(self, x: np.ndarray, n: np.ndarray, t: float) -> np.ndarray:
-        """The wind-and-slope factor exp(...) (N,) at positions x with outward normals n."""
+    def factor(self, x: np.ndarray, n: np.ndarray, t: float,
+               surface_velocity: np.ndarray | None = None) -> np.ndarray:
+        """The wind-and-slope factor exp(...) (N,) at positions x with outward normals n.
+
+        ``surface_velocity`` (N, 3) stage units/s: the fuel's own motion at x; the
+        wind term then uses the air relative to the surface, w - u (a torch carried
+        through still air meets a head wind)."""
         expo = np.zeros(x.shape[0])
-        if self.wind is not None and self.wind_factor > 0:
-            w = np.asarray(self.wind(x, t), dtype=np.float64)
+        if self.wind_factor > 0 and (self.wind is not None or surface_velocity is not None):
+            w = np.asarray(self.wind(x, t), dtype=np.float64) if self.wind is not None \
+                else np.zeros_like(x)
+            if surface_velocity is not None:
+                w = w - surface_velocity
             expo += self.wind_factor * np.sum(w * n, axis=1) / self.wind_ref
         if self.up is not None and self.slope_factor > 0:
             expo += self.slope_factor * (n @ self.up)
         return np.exp(np.clip(expo, -EXPONENT_CLAMP, EXPONENT_CLAMP))
 
-    def speed(self, fuel_term: np.ndarray, x: np.ndarray, n: np.ndarray, t: float) -> np.ndarray:
-        """s (N,) stage units / s from the fuel term F = rho * O (N,), positions and normals."""
-        return self.base * np.maximum(fuel_term, 0.0) * self.factor(x, n, t)
+    def speed(self, fuel_term: np.ndarray, x: np.ndarray, n: np.ndarray, t: float,
+              surface_velocity: np.ndarray | None = None) -> np.ndarray:
+        """s (N,) stage units / s from the fuel term F = rho * O (N,), positions and normals
+        (and the surface's own velocity, see :meth:`factor`)."""
+        return self.base * np.maximum(fuel_term, 0.0) * self.factor(x, n, t, surface_velocity)
 
 
 def _wind_of(winds) -> Callable[[np.ndarray, float], np.ndarray]:

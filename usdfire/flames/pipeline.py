@@ -39,6 +39,15 @@ fuel meshes (:mod:`usdfire.flames.collide`, a signed distance grid built once
 per run): flames on an underside creep round the object instead of rising
 through it.
 
+Moving fuels (``fuel.motion``): roots are (face, barycentric) points, so they
+ride the posed surface; births are planted on the pose at the sub-step
+(areas of the posed faces). A flame's skeleton follows the air **relative to
+its moving root**, the streamline of V − u_root: that is where the particles
+the root emitted over the last instants are, seen from the root, so a fuel
+carried through still air trails its flames. Detached bases drift in world
+space. Moving fuels are left out of the collider (it is one grid of the start
+pose).
+
 Time: sub-steps of at most min(1/fps, lifetime/8) seconds; the spread
 population is pre-rolled from ``start − 1.2·lifetime`` so a fire already
 burning at the first frame already carries its flames. Same seed (``fire:seed``)
@@ -46,7 +55,7 @@ burning at the first frame already carries its flames. Same seed (``fire:seed``)
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -163,10 +172,16 @@ def _plant_candles(pop: Population, inputs: SimInputs, s: FlamesParams, candle) 
                 planting.surface_points(fuel, roots.face, roots.bary))
 
 
+def _posed(fuel: FuelMesh, t: float) -> FuelMesh:
+    """``fuel`` with its points posed at ``t`` seconds (itself when static)."""
+    return fuel if fuel.motion is None else replace(fuel, points=fuel.points_at(t))
+
+
 def _births(pop: Population, s: FlamesParams, spread, t0: float, t1: float,
             rng: np.random.Generator) -> None:
     rate = s.density / s.lifetime
     for i, fuel, arrival in spread:
+        fuel = _posed(fuel, 0.5 * (t0 + t1))
         roots = planting.plant_births(fuel, arrival, t0, t1, rate, rng)
         n = len(roots)
         if n == 0:
@@ -180,11 +195,25 @@ def _births(pop: Population, s: FlamesParams, spread, t0: float, t1: float,
                 planting.surface_points(fuel, roots.face, roots.bary))
 
 
-def _root_positions(pop: Population, fuels: list[FuelMesh]) -> np.ndarray:
+def _root_positions(pop: Population, fuels: list[FuelMesh], t: float) -> np.ndarray:
+    """(N, 3) roots on the surfaces posed at ``t`` seconds."""
     out = np.empty((len(pop), 3))
     for i in np.unique(pop.fuel):
         m = pop.fuel == i
-        out[m] = planting.surface_points(fuels[i], pop.face[m], pop.bary[m])
+        out[m] = planting.surface_points(_posed(fuels[i], t), pop.face[m], pop.bary[m])
+    return out
+
+
+def _root_velocities(pop: Population, fuels: list[FuelMesh], t: float) -> np.ndarray | None:
+    """(N, 3) velocities of the roots at ``t`` (stage units/s); None when no fuel moves."""
+    if all(fuels[i].motion is None for i in np.unique(pop.fuel)):
+        return None
+    out = np.zeros((len(pop), 3))
+    for i in np.unique(pop.fuel):
+        if fuels[i].motion is not None:
+            m = pop.fuel == i
+            u = fuels[i].velocity_at(t)[fuels[i].faces[pop.face[m]]]
+            out[m] = np.einsum("nk,nkd->nd", pop.bary[m], u)
     return out
 
 
@@ -197,7 +226,7 @@ def _advance(pop: Population, inputs: SimInputs, fuels, wind, t: float, t1: floa
         going = (t_det <= t1) & (t_det < pop.death)
         new = going & ~pop.free
         if np.any(new):                    # leave the root at the detach time
-            pop.base[new] = _root_positions(pop, fuels)[new]
+            pop.base[new] = _root_positions(pop, fuels, t1)[new]
             pop.free[new] = True
         if np.any(going):
             dt = t1 - np.maximum(t, t_det[going])
@@ -215,9 +244,18 @@ def _frame(pop: Population, inputs: SimInputs, fuels, buoyancy: float, t: float,
     lengths = lifecycle.flame_length(age, pop.life[idx], pop.peak[idx], pop.plateau[idx],
                                      pop.detach_age[idx])
     detached = age > pop.detach_age[idx]
-    roots = _root_positions(pop, fuels)[idx] if idx.size else np.zeros((0, 3))
+    roots = _root_positions(pop, fuels, t)[idx] if idx.size else np.zeros((0, 3))
     roots[detached] = pop.base[idx][detached]
-    pts = kernels.skeletons_dr(inputs, roots, lengths, n, t, buoyancy, up, collider)
+    vel = _root_velocities(pop, fuels, t) if idx.size else None
+    if vel is not None:               # moving roots: the streamline of the air relative to each root
+        rel = vel[idx]
+        rel[detached] = 0.0
+
+        def wind(x, tt):
+            return windmod.flame_wind(inputs, x, tt, buoyancy) - rel
+        pts = skeleton.build_skeletons(roots, lengths, n, wind, t, up, collider)
+    else:
+        pts = kernels.skeletons_dr(inputs, roots, lengths, n, t, buoyancy, up, collider)
     return FlameFrame(float(code), float(t), pts, age, lengths, detached,
                       pop.ids[idx].copy(), pop.fuel[idx].copy(), pop.life[idx].copy(),
                       pop.plateau[idx].copy(), pop.peak[idx].copy())
@@ -263,7 +301,7 @@ def simulate(inputs: SimInputs, params: FlamesParams, sink: OutputSink,
     fuels = list(inputs.fuels)
     for i, fuel, _ in spread:
         fuels[i] = fuel
-    collider = collidemod.build_collider(fuels) if collide else None
+    collider = collidemod.build_collider([f for f in fuels if f.motion is None]) if collide else None
     rng = np.random.default_rng([int(s.seed) & 0xFFFFFFFF, 0x666C616D])   # "flam"
     pop = Population()
     _plant_candles(pop, inputs, s, candle)

@@ -54,8 +54,10 @@ class FluidRunParams:
 
 
 def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:
-    """World (min, max) over every surface and volume fuel, or None when there are none."""
+    """World (min, max) over every surface and volume fuel, or None when there are none;
+    a moving fuel counts with every pose of the run (the domain stays fixed in the world)."""
     pts = [f.points for f in inputs.fuels if f.points.size]
+    pts += [np.asarray(f.motion.bounds()) for f in inputs.fuels if f.motion is not None]
     for v in inputs.volumes:
         n = np.asarray(v.density.shape)
         corners = np.array([[i, j, k, 1.0] for i in (-0.5, n[0] - 0.5) for j in (-0.5, n[1] - 0.5)

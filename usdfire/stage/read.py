@@ -86,8 +86,12 @@ def _get(prim: Usd.Prim, name: str, time=Usd.TimeCode.Default()):
 
 
 def read_mesh(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> FuelMesh:
-    """A Mesh prim with FireFuelAPI -> world-space :class:`FuelMesh` (stage units)."""
+    """A Mesh prim with FireFuelAPI -> world-space :class:`FuelMesh` (stage units), posed
+    at ``time`` (skinning included, :mod:`usdfire.stage.posed`); no motion attached."""
+    from usdfire.stage.posed import posed_points
+
     mesh = UsdGeom.Mesh(prim)
+    code = time.GetValue() if not time.IsDefault() else None
     pts = np.asarray(mesh.GetPointsAttr().Get(time), dtype=np.float64)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time))
     idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time))
@@ -97,9 +101,10 @@ def read_mesh(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> Fu
     if left != (np.linalg.det(m[:3, :3]) < 0):   # keep outward normals counter-clockwise
         tris = tris[:, ::-1].copy()
     n = len(pts)
+    world = _transform_points(m, pts) if code is None else posed_points(prim, code)
     return FuelMesh(
         path=str(prim.GetPath()), name=prim.GetName(),
-        points=_transform_points(m, pts), faces=tris,
+        points=world, faces=tris,
         density=_vertex_primvar(prim, T.PRIMVAR_FUEL_DENSITY, n, _get(prim, T.FUEL_DENSITY)),
         oxygen=_vertex_primvar(prim, T.PRIMVAR_OXYGEN, n, _get(prim, T.FUEL_OXYGEN)),
         burn_duration=float(_get(prim, T.FUEL_BURN_DURATION)),
@@ -175,7 +180,21 @@ def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code:
     world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
     t = _get(prim, T.IGNITION_TIME)
     t = default_time_code if t is None else float(t)
-    if target in fuels:
+    if target in fuels and fuels[target].motion is not None:
+        # projected onto the surface as posed at the ignition's time, then carried to
+        # the same (face, barycentric) point of the start pose the solvers walk on
+        from dataclasses import replace
+
+        fuel = fuels[target]
+        world = _transform_points(_world_matrix(prim, Usd.TimeCode(t)), local)
+        posed = replace(fuel, points=fuel.points_at((t - default_time_code) / fps))
+        surf_t, faces = _closest_on_mesh(posed, world)
+        tri = posed.points[posed.faces[faces]]
+        from trimesh.triangles import points_to_barycentric
+
+        bary = points_to_barycentric(tri, surf_t)
+        surf = np.einsum("nk,nkd->nd", bary, fuel.points[fuel.faces[faces]])
+    elif target in fuels:
         surf, faces = _closest_on_mesh(fuels[target], world)
     else:
         surf, faces = world.copy(), np.full(len(world), -1, dtype=np.int64)
@@ -318,6 +337,38 @@ def _surface_area(fuel: FuelMesh) -> float:
     return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
+def _moving_fuels(fuel_prims, settings: Settings) -> dict:
+    """{path: MeshMotion} of the fuel meshes that move over the run; StageError for a
+    fuel whose topology changes, or a moving fuel burnt as a volume."""
+    from usdfire.stage.posed import motion_kind, read_motion, topology_problem, transform_animated
+
+    start, end = settings.start_time_code, settings.end_time_code
+    problems, out = [], {}
+    for prim in fuel_prims:
+        path = str(prim.GetPath())
+        if not prim.IsA(UsdGeom.Mesh):
+            if transform_animated(prim):
+                problems.append(Problem(path, "xformOp", "a volume fuel whose transform is animated "
+                                        "is not supported (the voxel grid stays where it is at the "
+                                        "start): burn it where it stands, or give it a static transform"))
+            continue
+        bad = topology_problem(prim, start, end)
+        if bad is not None:
+            problems.append(Problem(path, *bad))
+            continue
+        kind = motion_kind(prim)
+        if kind != "static" and float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
+            problems.append(Problem(path, T.FUEL_VOXEL_SIZE, f"a {kind} mesh cannot be burnt as a "
+                                    "volume (voxel fuels do not deform or move); set it to 0 to burn "
+                                    "its surface"))
+            continue
+        if kind != "static":
+            out[path] = read_motion(prim, start, end, settings.time_codes_per_second)
+    if problems:
+        raise StageError(problems)
+    return out
+
+
 def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = None,
                        strict: bool = False, *, force: bool = False):
     """(:class:`SimInputs`, :class:`usdfire.preflight.Estimate`) of a stage.
@@ -340,9 +391,11 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
     fuel_prims, ignition_prims, wind_prims = participants(stage, sim)
     meshes: dict[str, FuelMesh] = {}
     voxel_sizes: dict[str, float] = {}
+    moving = _moving_fuels(fuel_prims, settings)
     for prim in fuel_prims:
         if prim.IsA(UsdGeom.Mesh):
-            meshes[str(prim.GetPath())] = read_mesh(prim)
+            meshes[str(prim.GetPath())] = read_mesh(prim, Usd.TimeCode(settings.start_time_code))
+            meshes[str(prim.GetPath())].motion = moving.get(str(prim.GetPath()))
             voxel_sizes[str(prim.GetPath())] = float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0)
     surface = [m for p, m in meshes.items() if voxel_sizes[p] <= 0]
     specs = [_volume_spec(p, meshes.get(str(p.GetPath())), voxel_sizes.get(str(p.GetPath()), 0.0))

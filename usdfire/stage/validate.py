@@ -306,9 +306,11 @@ def _check_mesh(prim: Usd.Prim, reader: _Reader, mpu: float) -> list[Problem]:
     path = str(prim.GetPath())
     mesh = UsdGeom.Mesh(prim)
     try:
-        pts = mesh.GetPointsAttr().Get()
-        counts = mesh.GetFaceVertexCountsAttr().Get()
-        idx = mesh.GetFaceVertexIndicesAttr().Get()
+        # time-sampled meshes (animated caches) are checked at their first sample
+        first = Usd.TimeCode.EarliestTime()
+        pts = mesh.GetPointsAttr().Get(first)
+        counts = mesh.GetFaceVertexCountsAttr().Get(first)
+        idx = mesh.GetFaceVertexIndicesAttr().Get(first)
     except Exception as exc:
         return [Problem(path, "points", f"mesh cannot be read: {exc}")]
     if pts is None or len(pts) == 0:

@@ -35,6 +35,15 @@ that changed, each field's ``filePath`` is sampled only when its file changes,
 and a volume none of whose grids changed writes no file. A non-combustible
 volume fuel therefore gets one static file for the whole run.
 
+**World space whatever the ancestors.** Solvers give world-space results. When
+the simulation prim sits under transformed ancestors (an effect nested in a
+x100 asset, an animated carrier), each output prim under it gets one
+``xformOp:transform`` that cancels its parent's local-to-world at every written
+frame (time-sampled when that changes), so points, widths, velocities and VDB
+grids stay world-space numbers and land where the fire is
+(:func:`usdfire.stage.posed.world_matrix` of the parent, inverted). Moving the
+whole asset later, rigidly, moves the fire with it.
+
 File names: ``<prim path with _>.<frame>.vdb``, the frame formatted by
 :func:`usdfire.frames.format_frame` (e.g. ``World_Fire_Smoke.1001.vdb``).
 """
@@ -136,6 +145,8 @@ class UsdSink:
         self.sim_path = Sdf.Path(sim_path or DEFAULT_SIM_PATH)
         self.look = look
         self.decimals = frame_decimals(frame_codes) if frame_codes is not None else None
+        self._codes = [] if frame_codes is None else [float(c) for c in frame_codes]
+        self._cancel = None           #: {time code: inverse parent-to-world}, or {} (identity)
         self._defined: dict[str, Usd.Prim] = {}
         self._sources = {str(self._path(k)): v for k, v in (sources or {}).items()}
         self._held: dict[tuple[str, str], _Held] = {}
@@ -162,9 +173,41 @@ class UsdSink:
                         scope.CreatePurposeAttr(UsdGeom.Tokens.guide)
                     self._defined[str(anc)] = scope.GetPrim()
             self._defined[key] = schema.Define(self.stage, key).GetPrim()
+            if p.HasPrefix(self.sim_path):
+                self._place_in_world(self._defined[key])
             if key in self._sources:
                 link_source(self._defined[key], self._sources[key])
         return schema(self._defined[key])
+
+    def _cancelling(self) -> dict:
+        """{time code: Gf.Matrix4d} undoing the simulation prim's ancestors at each frame
+        ({} when they are the identity at every frame); computed once."""
+        if self._cancel is None:
+            from usdfire.stage.posed import world_matrix
+
+            anchor = self.sim_path
+            while not self.stage.GetPrimAtPath(anchor) and anchor != Sdf.Path.absoluteRootPath:
+                anchor = anchor.GetParentPath()
+            prim = self.stage.GetPrimAtPath(anchor)
+            mats = {c: world_matrix(prim, c) for c in (self._codes or [0.0])} if prim else {}
+            if all(np.allclose(m, np.eye(4), rtol=0, atol=1e-12) for m in mats.values()):
+                self._cancel = {}
+            else:
+                self._cancel = {c: Gf.Matrix4d(np.linalg.inv(m).T.tolist()) for c, m in mats.items()}
+        return self._cancel
+
+    def _place_in_world(self, prim: Usd.Prim) -> None:
+        """Author the cancelling transform on a new output prim (see the module doc)."""
+        cancel = self._cancelling()
+        if not cancel or not prim.IsA(UsdGeom.Xformable):
+            return
+        op = UsdGeom.Xformable(prim).AddTransformOp()
+        vals = list(cancel.values())
+        if all(v == vals[0] for v in vals):
+            op.Set(vals[0])
+        else:
+            for c, v in cancel.items():
+                op.Set(v, Usd.TimeCode(c))
 
     def _set(self, attr: Usd.Attribute, value, t: float, compare=None) -> None:
         """Set ``attr`` at ``t`` unless it equals the previous sample (see the module doc).

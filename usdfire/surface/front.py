@@ -88,8 +88,13 @@ class FrontSolver:
     """Front state on one mesh plus the arrival-time field on its vertices."""
 
     def __init__(self, topo: MeshTopology, vertex_fuel: np.ndarray, speed: SpeedModel,
-                 t0: float = 0.0):
+                 t0: float = 0.0, pose=None):
+        """``pose``: None for a static fuel, else the posed surface of a moving one
+        (:class:`usdfire.surface.posed.PosedSurface`): the front then walks ``topo``
+        (the start pose) as (face, barycentric) points, and its speed is measured on
+        the pose at the current time (see :meth:`_speed`)."""
         self.topo = topo
+        self.pose = pose
         self.fuel = np.asarray(vertex_fuel, dtype=np.float64)   #: F = rho * O per vertex
         # uniform fuel (the common case): F at a front vertex needs no interpolation
         self._fuel_uniform = (float(self.fuel[0]) if self.fuel.size and
@@ -156,14 +161,29 @@ class FrontSolver:
         cuts = np.nonzero(self.loop[1:] != self.loop[:-1])[0] + 1
         return np.split(self.pos, cuts)
 
-    def curves(self) -> tuple[np.ndarray, np.ndarray]:
-        """(points (P, 3), counts (C,)) of every closed polyline with >= 3 vertices."""
+    def curves(self, t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(points (P, 3), counts (C,)) of every closed polyline with >= 3 vertices;
+        with a ``pose`` and a time ``t`` (seconds) the points are posed at t."""
         if self.n == 0:
             return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
         counts = np.bincount(self.loop)
         keep = counts[self.loop] >= 3
         c = counts[counts >= 3]
+        if self.pose is not None and t is not None:
+            return self.pose.place(self.face[keep], self.pos[keep], t), c.astype(np.int64)
         return self.pos[keep].copy(), c.astype(np.int64)
+
+    def _speed(self, fuel: np.ndarray, face: np.ndarray, pos: np.ndarray, dirs: np.ndarray,
+               t: float) -> np.ndarray:
+        """|v| in units of ``topo`` per second at (face, pos) moving along ``dirs``.
+
+        On a moving fuel the law is evaluated on the posed surface at ``t`` (position,
+        outward normal, the wind relative to the surface's own velocity) and the
+        posed normal speed is turned into the distance to walk on ``topo``."""
+        if self.pose is None:
+            return self.speed_model.speed(fuel, pos, dirs, t)
+        x, n, stretch, u = self.pose.speed_terms(face, pos, dirs, t)
+        return self.speed_model.speed(fuel, x, n, t, surface_velocity=u) / stretch
 
     # ------------------------------------------------------------------ physics
     def normals(self) -> np.ndarray:
@@ -190,7 +210,7 @@ class FrontSolver:
             fuel = np.full(self.n, self._fuel_uniform)
         else:
             fuel = fuel_term_at(self.topo, self.fuel, self.face, self.pos)
-        s = self.speed_model.speed(fuel, self.pos, nrm, self.t)
+        s = self._speed(fuel, self.face, self.pos, nrm, self.t)
         s[self.pinned] = 0.0
         return s
 
@@ -246,7 +266,7 @@ class FrontSolver:
         ff = np.full(SEED_VERTICES, f)
         pp = np.broadcast_to(p, (SEED_VERTICES, 3))
         fuel = fuel_term_at(topo, self.fuel, ff, pp)
-        s = self.speed_model.speed(fuel, pp, d, t_ignite)
+        s = self._speed(fuel, ff, pp, d, t_ignite)
         if not np.any(s > 0):
             return None
         tau0 = SEED_RADIUS * topo.h[f] / s.max()

@@ -12,6 +12,11 @@ over ``inputs.clock`` and writes, per docs/outputs.md:
 
 Sub-steps inside a frame keep every front vertex moving at most CFL * h per step
 (h = local mean edge length); ignitions are step boundaries.
+
+A moving fuel (``fuel.motion``: transformed, deforming or skinned) is walked on
+its start pose as (face, barycentric) points and measured and written on its
+pose at each sub-step and frame (:mod:`usdfire.surface.posed`); the arrival
+field is per mesh vertex, so ``fire:ignitionTime`` rides the posed surface too.
 """
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ import numpy as np
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.output_names import fronts_path
 from usdfire.surface.front import FrontSolver
+from usdfire.surface.posed import PosedSurface
 from usdfire.fields.speed import SpeedModel, SpreadParams
 from usdfire.surface.topology import MeshTopology, build_topology
 
@@ -89,7 +95,8 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
         seeds += [(float(ig.time), int(f), p) for f, p in zip(fcs, pts)]
     seeds.sort(key=lambda s: s[0])
     t0 = min([frame_seconds[0]] + [s[0] for s in seeds])
-    solver = FrontSolver(topo, fuel_v, speed, t0=t0)
+    pose = PosedSurface(topo, fuel.motion) if fuel.motion is not None else None
+    solver = FrontSolver(topo, fuel_v, speed, t0=t0, pose=pose)
     # each seed's circle appears at t_ignite + tau0 (pending events, sorted)
     events = []
     for t_ig, f, p in seeds:
@@ -113,7 +120,7 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
             t_next = min(t_next, solver.t + solver.max_dt())
             solver.step(t_next - solver.t)
             result.substeps += 1
-        pts, counts = solver.curves()
+        pts, counts = solver.curves(float(tf))
         result.fronts.append(FrontFrame(time_code=float(code), seconds=float(tf),
                                         points=pts, counts=counts))
     result.arrival_time = solver.arrival
@@ -131,6 +138,10 @@ def front_width(fuel) -> float:
     the same line; > 0 for any mesh with extent."""
     pts = np.asarray(fuel.points, dtype=np.float64).reshape(-1, 3)
     diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.0
+    motion = getattr(fuel, "motion", None)
+    if motion is not None:            # the largest pose (a growing mesh), not its travel
+        ext = motion.points.max(axis=1) - motion.points.min(axis=1)
+        diag = float(np.linalg.norm(ext, axis=1).max())
     return FRONT_WIDTH_OF_DIAGONAL * diag if diag > 0 else 1e-3
 
 
