@@ -108,8 +108,11 @@ def torch(path: Path, start: float = 1, frames: int = 24, sections: int = 24) ->
     return path
 
 
-def arm(path: Path, start: float = 1, frames: int = 24) -> Path:
-    """A skinned two-joint arm along +X (shoulder at 0, elbow at 1 m) bending 90 degrees up."""
+def arm(path: Path, start: float = 1, frames: int = 24, edge: float = 0.1,
+        skinned: bool = True) -> Path:
+    """A skinned two-joint arm along +X (shoulder at 0, elbow at 1 m) bending 90 degrees up;
+    ``edge``: target edge length of the tube mesh (m); ``skinned=False``: the same mesh
+    unbound (static, in the rest pose: the benchmark's baseline)."""
     end = start + frames - 1
     stage = _stage(path, start, end)
     UsdGeom.Xform.Define(stage, "/World")
@@ -134,16 +137,12 @@ def arm(path: Path, start: float = 1, frames: int = 24) -> Path:
     tm = trimesh.creation.cylinder(radius=0.08, height=2.0, sections=24)
     tm.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
     tm.apply_translation([1.0, 0.0, 0.0])
-    tm = tm.subdivide_to_size(0.1)
+    tm = tm.subdivide_to_size(edge)
     mesh = _mesh(stage, "/World/Arm/Mesh", tm)
     x = np.asarray(tm.vertices)[:, 0]
     w_elbow = np.clip((x - 0.85) / 0.3, 0.0, 1.0)       # smooth blend 0.85..1.15 m
-    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-    binding.CreateJointIndicesPrimvar(False, 2).Set(Vt.IntArray([0, 1] * len(x)))
-    binding.CreateJointWeightsPrimvar(False, 2).Set(
-        Vt.FloatArray(np.c_[1.0 - w_elbow, w_elbow].astype(np.float32).ravel().tolist()))
-    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
+    if skinned:
+        _bind(UsdSkel.BindingAPI.Apply(mesh.GetPrim()), skel, x, w_elbow)
     _fuel(mesh.GetPrim(), burn=3.0)
     _ignite(stage, "/World/Fire/Ignite", "/World/Arm/Mesh", [(1.6, 0.08, 0.0)])
     _sim(stage, "/World/Fire", ["/World/Arm/Mesh"], start, end,
@@ -153,6 +152,15 @@ def arm(path: Path, start: float = 1, frames: int = 24) -> Path:
     root.GetPrim()          # (keep the SkelRoot referenced for readers)
     stage.GetRootLayer().Save()
     return path
+
+
+def _bind(binding, skel, x, w_elbow):
+    """Bind a mesh to the arm's skeleton: shoulder weight 1 - w, elbow weight w per vertex."""
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    binding.CreateJointIndicesPrimvar(False, 2).Set(Vt.IntArray([0, 1] * len(x)))
+    binding.CreateJointWeightsPrimvar(False, 2).Set(
+        Vt.FloatArray(np.c_[1.0 - w_elbow, w_elbow].astype(np.float32).ravel().tolist()))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
 
 
 def growing(path: Path, start: float = 1, frames: int = 24) -> Path:

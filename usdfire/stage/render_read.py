@@ -127,6 +127,11 @@ def read_mesh(prim, tc) -> MeshData | None:
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
         tris = tris[:, [0, 2, 1]]
     M = _world(prim, tc)
+    from usdfire.stage.posed import posed_points, skin_of
+
+    skin = skin_of(prim)
+    if skin is not None:              # UsdSkel poses it: world-space skinned points
+        P, M = posed_points(prim, tc.GetValue() if not tc.IsDefault() else 0.0, skin), np.eye(4)
     color = read_surface_color(prim, tc, len(P), np.asarray(idx))
     out = MeshData(str(prim.GetPath()), P, tris, M, color, _scope(prim),
                    scheme=str(mesh.GetSubdivisionSchemeAttr().Get() or "catmullClark"))

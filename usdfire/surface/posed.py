@@ -53,9 +53,10 @@ class PosedSurface:
         return self._P, self._U
 
     def barycentric(self, face: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """(N, 3) λ of start-pose points ``pos`` in ``face``, clipped into the face."""
-        lam = np.clip(self.topo.barycentric(face, pos), 0.0, None)
-        return lam / np.maximum(lam.sum(axis=1, keepdims=True), 1e-300)
+        """(N, 3) λ of start-pose points ``pos`` in ``face`` (sum 1; not clipped: a point
+        the walk left a round-off outside its face keeps its place, which makes a rigid
+        motion exact)."""
+        return self.topo.barycentric(face, pos)
 
     def place(self, face: np.ndarray, pos: np.ndarray, t: float) -> np.ndarray:
         """(N, 3) world positions at ``t`` seconds of start-pose points (face, pos)."""

@@ -1,0 +1,75 @@
+"""Benchmark: a skinned fuel against the same fuel static (fronts + flames, frames/s).
+
+The bending arm of ``tests/moving_scenes.py`` (a UsdSkel two-joint tube, ~20k
+triangles), simulated twice per round in one run, interleaved: once unbound
+(static, rest pose) and once skinned (posed by UsdSkel at every sub-step,
+fronts walked as (face, barycentric) points, flames rooted on the pose with
+skeletons in the air relative to the moving roots). Reading the stage
+(including sampling the skinned pose) is outside the timed block; the timed
+block is the surface fronts and the flames over every frame, into a
+:class:`usdfire.model.MemorySink`. Target: skinned <= 1.5 x static
+(ratio of medians over the rounds).
+
+Run: ``.venv/bin/python -m bench.bench_moving`` (``--quick``: 8 frames, 1 round).
+"""
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bench.common import peak_memory_mb as _peak_mb
+
+#: target edge length of the arm mesh for ~20k triangles (m)
+EDGE = 0.078
+TARGET_RATIO = 1.5
+
+
+def _inputs(folder: Path, skinned: bool, frames: int):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    import moving_scenes as ms
+    from usdfire.stage.read import read
+
+    path = ms.arm(folder / ("arm_skinned.usda" if skinned else "arm_static.usda"), frames=frames,
+                  edge=EDGE, skinned=skinned)
+    return read(str(path))
+
+
+def _simulate(inputs) -> float:
+    from usdfire import solver_params as P
+    from usdfire.flames.pipeline import simulate as flames
+    from usdfire.model import MemorySink
+    from usdfire.surface.pipeline import simulate as surface
+
+    sink = MemorySink()
+    t = time.perf_counter()
+    res = surface(inputs, P.spread_params(inputs.settings, inputs.stage.meters_per_unit), sink)
+    flames(inputs, P.flames_params(inputs.settings), sink, res)
+    return time.perf_counter() - t
+
+
+def run(quick: bool = False) -> list[dict]:
+    frames, rounds = (8, 1) if quick else (24, 3)
+    with tempfile.TemporaryDirectory() as tmp:
+        static = _inputs(Path(tmp), False, frames)
+        skinned = _inputs(Path(tmp), True, frames)
+        tris = len(skinned.fuels[0].faces)
+        _simulate(static)                   # warm-up (imports, Dr.Jit kernels)
+        ts, tk = [], []
+        for _ in range(rounds):
+            ts.append(_simulate(static))
+            tk.append(_simulate(skinned))
+    s, k = statistics.median(ts), statistics.median(tk)
+    ratio = k / s
+    note = (f"skinned / static = {ratio:.2f} (target <= {TARGET_RATIO}); static {frames / s:.2f} "
+            f"frames/s; median of {rounds} interleaved rounds")
+    return [dict(kernel="moving.skinned_vs_static", size=f"{tris} triangles x {frames} frames",
+                 throughput=frames / k, unit="frames/s", seconds=k, peak_mem_mb=_peak_mb(),
+                 bound_fraction=None, notes=note)]
+
+
+if __name__ == "__main__":
+    for row in run(quick="--quick" in sys.argv):
+        print(row)
