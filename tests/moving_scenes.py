@@ -209,7 +209,7 @@ def nested(path: Path, animated: bool = False, frames: int = 12) -> Path:
         tr = prop.AddTranslateOp()
         ry = prop.AddRotateYOp()
         for k in range(frames):
-            tr.Set(Gf.Vec3d(300.0 * k / (frames - 1), 20.0 * k / (frames - 1), -50.0), 1 + k)
+            tr.Set(Gf.Vec3d(60.0 * k / (frames - 1), 20.0 * k / (frames - 1), -50.0), 1 + k)
             ry.Set(60.0 * k / (frames - 1), 1 + k)
     prop.AddScaleOp().Set(Gf.Vec3f(100.0, 100.0, 100.0))
     stage.GetRootLayer().Save()

@@ -28,7 +28,9 @@ from __future__ import annotations
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
+from usdfire import tokens as T
 from usdfire.model import MeshMotion
+from usdfire.stage.problems import Problem
 
 #: pose samples per frame for animated transforms and skinning (>= 1)
 SUBSAMPLES = 4
@@ -184,3 +186,38 @@ def topology_problem(prim: Usd.Prim, start: float, end: float) -> tuple[str, str
                                    f"but {n0} at the start ({start:g}); a fuel's topology must "
                                    "stay fixed over the run")
     return None
+
+
+def sim_range(stage: Usd.Stage, sim: Usd.Prim | None) -> tuple[float, float]:
+    """(start, end) time codes of the run: the FireSimulation's, else the stage's."""
+    from usdfire.stage.typed import get
+
+    start = get(sim, T.SIM_START) if sim is not None else None
+    end = get(sim, T.SIM_END) if sim is not None else None
+    return (float(stage.GetStartTimeCode()) if start is None else float(start),
+            float(stage.GetEndTimeCode()) if end is None else float(end))
+
+
+def motion_problems(fuel_prims, start: float, end: float) -> list[Problem]:
+    """Fuels that cannot move the way they do over [start, end]: a mesh whose topology
+    changes, a moving mesh burnt as a volume, a volume fuel with an animated transform."""
+    from usdfire.stage.typed import get
+
+    out = []
+    for prim in fuel_prims:
+        path = str(prim.GetPath())
+        if not prim.IsA(UsdGeom.Mesh):
+            if transform_animated(prim):
+                out.append(Problem(path, "xformOpOrder", "a volume fuel whose transform is animated "
+                                   "is not supported (the voxel grid would stay where it is at the "
+                                   "start): burn it where it stands, or give it a static transform"))
+            continue
+        bad = topology_problem(prim, start, end)
+        if bad is not None:
+            out.append(Problem(path, *bad))
+            continue
+        kind = motion_kind(prim)
+        if kind != "static" and float(get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
+            out.append(Problem(path, T.FUEL_VOXEL_SIZE, f"a {kind} mesh cannot be burnt as a volume "
+                               "(voxel fuels do not deform or move); set it to 0 to burn its surface"))
+    return out

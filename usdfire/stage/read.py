@@ -338,35 +338,16 @@ def _surface_area(fuel: FuelMesh) -> float:
 
 
 def _moving_fuels(fuel_prims, settings: Settings) -> dict:
-    """{path: MeshMotion} of the fuel meshes that move over the run; StageError for a
-    fuel whose topology changes, or a moving fuel burnt as a volume."""
-    from usdfire.stage.posed import motion_kind, read_motion, topology_problem, transform_animated
+    """{path: MeshMotion} of the fuel meshes that move over the run (StageError for the
+    ones that cannot move that way, :func:`usdfire.stage.posed.motion_problems`)."""
+    from usdfire.stage.posed import motion_kind, motion_problems, read_motion
 
     start, end = settings.start_time_code, settings.end_time_code
-    problems, out = [], {}
-    for prim in fuel_prims:
-        path = str(prim.GetPath())
-        if not prim.IsA(UsdGeom.Mesh):
-            if transform_animated(prim):
-                problems.append(Problem(path, "xformOp", "a volume fuel whose transform is animated "
-                                        "is not supported (the voxel grid stays where it is at the "
-                                        "start): burn it where it stands, or give it a static transform"))
-            continue
-        bad = topology_problem(prim, start, end)
-        if bad is not None:
-            problems.append(Problem(path, *bad))
-            continue
-        kind = motion_kind(prim)
-        if kind != "static" and float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
-            problems.append(Problem(path, T.FUEL_VOXEL_SIZE, f"a {kind} mesh cannot be burnt as a "
-                                    "volume (voxel fuels do not deform or move); set it to 0 to burn "
-                                    "its surface"))
-            continue
-        if kind != "static":
-            out[path] = read_motion(prim, start, end, settings.time_codes_per_second)
+    problems = motion_problems(fuel_prims, start, end)
     if problems:
         raise StageError(problems)
-    return out
+    return {str(p.GetPath()): read_motion(p, start, end, settings.time_codes_per_second)
+            for p in fuel_prims if p.IsA(UsdGeom.Mesh) and motion_kind(p) != "static"}
 
 
 def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = None,

@@ -790,6 +790,10 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
     for p in winds:
         out += _check_wind(p, mpu)
     out += _check_run_bounds(stage, sim, any(_is_surface_fuel(p) for p in fuels))
+    if not errors(out):               # fuels that cannot move the way they do over the run
+        from usdfire.stage.posed import motion_problems, sim_range
+
+        out += motion_problems([p for p in fuels if p.HasAPI(T.FIRE_FUEL_API)], *sim_range(stage, sim))
     return _scoped_validation(stage, sim, strict) + out
 
 
