@@ -74,6 +74,16 @@ def _sim(stage, path, fuels, start, end, **attrs):
     return prim
 
 
+def _lights(stage):
+    """A key light and a dim sky, so the fuel shows beside its flames."""
+    from pxr import UsdLux
+
+    key = UsdLux.DistantLight.Define(stage, "/World/Key")
+    key.CreateIntensityAttr(1.5)
+    UsdGeom.Xformable(key).AddRotateXYZOp().Set(Gf.Vec3f(-45, 30, 0))
+    UsdLux.DomeLight.Define(stage, "/World/Sky").CreateIntensityAttr(0.15)
+
+
 def _camera(stage, path, eye, target, up=(0, 1, 0)):
     cam = UsdGeom.Camera.Define(stage, path)
     cam.GetFocalLengthAttr().Set(30.0)
@@ -103,7 +113,8 @@ def torch(path: Path, start: float = 1, frames: int = 24, sections: int = 24) ->
     _sim(stage, "/World/Fire", ["/World/Carrier/Torch"], start, end,
          **{"fire:spread:speed": 0.05, "fire:flames:peakLength": 0.12, "fire:flames:density": 4000.0,
             "fire:flames:lifetime": 0.5, "fire:seed": 5})
-    _camera(stage, "/World/Camera", (0.6, 0.9, 2.6), (0.45, 0.2, 0.45))
+    _camera(stage, "/World/Camera", (0.55, 1.5, 1.5), (0.5, 0.05, -0.45))
+    _lights(stage)
     stage.GetRootLayer().Save()
     return path
 
@@ -148,7 +159,8 @@ def arm(path: Path, start: float = 1, frames: int = 24, edge: float = 0.1,
     _sim(stage, "/World/Fire", ["/World/Arm/Mesh"], start, end,
          **{"fire:spread:speed": 0.25, "fire:flames:peakLength": 0.15, "fire:flames:density": 800.0,
             "fire:flames:lifetime": 0.5, "fire:seed": 2})
-    _camera(stage, "/World/Camera", (0.9, 0.9, 3.6), (0.9, 0.5, 0.0))
+    _camera(stage, "/World/Camera", (1.0, 0.7, 3.2), (0.8, 0.45, 0.0))
+    _lights(stage)
     root.GetPrim()          # (keep the SkelRoot referenced for readers)
     stage.GetRootLayer().Save()
     return path
