@@ -10,6 +10,12 @@ block is the surface fronts and the flames over every frame, into a
 :class:`usdfire.model.MemorySink`. Target: skinned <= 1.5 x static
 (ratio of medians over the rounds).
 
+The spread's wind and slope factors are set to 0 in both runs: on the skinned
+arm the air relative to the moving surface and the changing slope make a
+different (here larger) fire, which is physics, not the cost of posing; with
+them off both runs burn the same fire on the start pose and the ratio is what
+moving costs.
+
 Run: ``.venv/bin/python -m bench.bench_moving`` (``--quick``: 8 frames, 1 round).
 """
 from __future__ import annotations
@@ -22,8 +28,8 @@ from pathlib import Path
 
 from bench.common import peak_memory_mb as _peak_mb
 
-#: target edge length of the arm mesh for ~20k triangles (m)
-EDGE = 0.078
+#: edge length (m) and sections of the arm mesh: 19,680 triangles
+EDGE, SECTIONS = 0.07, 40
 TARGET_RATIO = 1.5
 
 
@@ -33,8 +39,10 @@ def _inputs(folder: Path, skinned: bool, frames: int):
     from usdfire.stage.read import read
 
     path = ms.arm(folder / ("arm_skinned.usda" if skinned else "arm_static.usda"), frames=frames,
-                  edge=EDGE, skinned=skinned)
-    return read(str(path))
+                  edge=EDGE, skinned=skinned, sections=SECTIONS)
+    inputs = read(str(path))
+    inputs.settings.spread_wind_factor = inputs.settings.spread_slope_factor = 0.0
+    return inputs
 
 
 def _simulate(inputs) -> float:

@@ -120,9 +120,9 @@ def torch(path: Path, start: float = 1, frames: int = 24, sections: int = 24) ->
 
 
 def arm(path: Path, start: float = 1, frames: int = 24, edge: float = 0.1,
-        skinned: bool = True) -> Path:
+        skinned: bool = True, sections: int = 24) -> Path:
     """A skinned two-joint arm along +X (shoulder at 0, elbow at 1 m) bending 90 degrees up;
-    ``edge``: target edge length of the tube mesh (m); ``skinned=False``: the same mesh
+    ``edge``: target edge length of the tube mesh (m), ``sections`` around it; ``skinned=False``: the same mesh
     unbound (static, in the rest pose: the benchmark's baseline)."""
     end = start + frames - 1
     stage = _stage(path, start, end)
@@ -145,7 +145,7 @@ def arm(path: Path, start: float = 1, frames: int = 24, edge: float = 0.1,
         q = Gf.Quatf(math.cos(a / 2), Gf.Vec3f(0, 0, math.sin(a / 2)))
         rot.Set(Vt.QuatfArray([Gf.Quatf(1, Gf.Vec3f(0, 0, 0)), q]), start + k)
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-    tm = trimesh.creation.cylinder(radius=0.08, height=2.0, sections=24)
+    tm = trimesh.creation.cylinder(radius=0.08, height=2.0, sections=sections)
     tm.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
     tm.apply_translation([1.0, 0.0, 0.0])
     tm = tm.subdivide_to_size(edge)
