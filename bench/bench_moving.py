@@ -45,7 +45,8 @@ def _inputs(folder: Path, skinned: bool, frames: int):
     return inputs
 
 
-def _simulate(inputs) -> float:
+def _simulate(inputs) -> tuple[float, float]:
+    """(fronts seconds, flames seconds) of one run into a MemorySink."""
     from usdfire import solver_params as P
     from usdfire.flames.pipeline import simulate as flames
     from usdfire.model import MemorySink
@@ -54,8 +55,9 @@ def _simulate(inputs) -> float:
     sink = MemorySink()
     t = time.perf_counter()
     res = surface(inputs, P.spread_params(inputs.settings, inputs.stage.meters_per_unit), sink)
+    t1 = time.perf_counter()
     flames(inputs, P.flames_params(inputs.settings), sink, res)
-    return time.perf_counter() - t
+    return t1 - t, time.perf_counter() - t1
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -69,9 +71,14 @@ def run(quick: bool = False) -> list[dict]:
         for _ in range(rounds):
             ts.append(_simulate(static))
             tk.append(_simulate(skinned))
-    s, k = statistics.median(ts), statistics.median(tk)
+    s, k = statistics.median(map(sum, ts)), statistics.median(map(sum, tk))
+    fr = statistics.median(b[0] for b in tk) / statistics.median(a[0] for a in ts)
+    fl = statistics.median(b[1] for b in tk) / statistics.median(a[1] for a in ts)
     ratio = k / s
-    note = (f"skinned / static = {ratio:.2f} (target <= {TARGET_RATIO}); static {frames / s:.2f} "
+    # the static arm's flames keep out of it by a distance-grid collider; the skinned
+    # arm's flames do not (a moving fuel is left out of the one-pose collider)
+    note = (f"skinned / static = {ratio:.2f} (target <= {TARGET_RATIO}; fronts {fr:.2f}, "
+            f"flames {fl:.2f}, the static flames pay for collision); static {frames / s:.2f} "
             f"frames/s; median of {rounds} interleaved rounds")
     return [dict(kernel="moving.skinned_vs_static", size=f"{tris} triangles x {frames} frames",
                  throughput=frames / k, unit="frames/s", seconds=k, peak_mem_mb=_peak_mb(),

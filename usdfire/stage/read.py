@@ -177,16 +177,16 @@ def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code:
     """Seeds to world space, then projected onto their target (meshes; volumes keep them)."""
     target = str(prim.GetRelationship(T.IGNITION_TARGET).GetTargets()[0])
     local = np.asarray(_get(prim, T.IGNITION_POINTS), dtype=np.float64).reshape(-1, 3)
-    world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
     t = _get(prim, T.IGNITION_TIME)
     t = default_time_code if t is None else float(t)
+    # where the seeds are when they ignite (an ignition may be carried by an animated parent)
+    world = _transform_points(_world_matrix(prim, Usd.TimeCode(t)), local)
     if target in fuels and fuels[target].motion is not None:
         # projected onto the surface as posed at the ignition's time, then carried to
         # the same (face, barycentric) point of the start pose the solvers walk on
         from dataclasses import replace
 
         fuel = fuels[target]
-        world = _transform_points(_world_matrix(prim, Usd.TimeCode(t)), local)
         posed = replace(fuel, points=fuel.points_at((t - default_time_code) / fps))
         surf_t, faces = _closest_on_mesh(posed, world)
         tri = posed.points[posed.faces[faces]]
