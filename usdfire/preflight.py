@@ -136,10 +136,16 @@ def estimate(*, frames: int, fps: float, surface_vertices: list[int], surface_ar
              flames_enabled: bool, flames_density: float, flames_segments: int, flames_lifetime: float,
              volumes: list[VolumeSpec], fluid_enabled: bool, fluid_resolution: tuple[int, int, int],
              voxel_padding: int = 6, voxel_max_particles: int = 200_000,
-             wind_grid_voxels: list[int] = (), available_bytes: int | None = None) -> Estimate:
+             wind_grid_voxels: list[int] = (), available_bytes: int | None = None,
+             motion_bytes: float = 0.0) -> Estimate:
     """Estimate each enabled solver. Lengths in stage units, ``flames_density`` per stage unit²;
-    ``wind_grid_voxels``: dense voxel count of each ``field`` wind's VDB grid (vec3 float32)."""
+    ``wind_grid_voxels``: dense voxel count of each ``field`` wind's VDB grid (vec3 float32);
+    ``motion_bytes``: the pose tables of the moving surface fuels
+    (:func:`usdfire.stage.posed.sample_codes` samples x vertices x 24 bytes)."""
     est = Estimate(frames=frames, available_bytes=available_bytes)
+    if motion_bytes > 0:
+        est.solvers.append(SolverEstimate("posed surfaces", float(motion_bytes), 0.0,
+                                          "pose of every moving fuel at each sample"))
     if wind_grid_voxels:
         n = float(sum(wind_grid_voxels))
         est.solvers.append(SolverEstimate("wind fields", n * 12, 0.0,

@@ -337,17 +337,24 @@ def _surface_area(fuel: FuelMesh) -> float:
     return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
-def _moving_fuels(fuel_prims, settings: Settings) -> dict:
-    """{path: MeshMotion} of the fuel meshes that move over the run (StageError for the
-    ones that cannot move that way, :func:`usdfire.stage.posed.motion_problems`)."""
-    from usdfire.stage.posed import motion_kind, motion_problems, read_motion
+def _moving_fuels(fuel_prims, settings: Settings) -> tuple[dict, float]:
+    """({path: (prim, kind)} of the fuel meshes that move over the run, bytes their pose
+    tables will take); StageError for the ones that cannot move that way
+    (:func:`usdfire.stage.posed.motion_problems`)."""
+    from usdfire.stage.posed import local_points, motion_kind, motion_problems, sample_codes
 
     start, end = settings.start_time_code, settings.end_time_code
     problems = motion_problems(fuel_prims, start, end)
     if problems:
         raise StageError(problems)
-    return {str(p.GetPath()): read_motion(p, start, end, settings.time_codes_per_second)
-            for p in fuel_prims if p.IsA(UsdGeom.Mesh) and motion_kind(p) != "static"}
+    moving, nbytes = {}, 0.0
+    for p in fuel_prims:
+        kind = motion_kind(p) if p.IsA(UsdGeom.Mesh) else "static"
+        if kind != "static":
+            n = len(local_points(p, start))
+            moving[str(p.GetPath())] = (p, kind)
+            nbytes += 24.0 * n * len(sample_codes(p, kind, start, end, n))
+    return moving, nbytes
 
 
 def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = None,
@@ -372,11 +379,10 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
     fuel_prims, ignition_prims, wind_prims = participants(stage, sim)
     meshes: dict[str, FuelMesh] = {}
     voxel_sizes: dict[str, float] = {}
-    moving = _moving_fuels(fuel_prims, settings)
+    moving, motion_bytes = _moving_fuels(fuel_prims, settings)
     for prim in fuel_prims:
         if prim.IsA(UsdGeom.Mesh):
             meshes[str(prim.GetPath())] = read_mesh(prim, Usd.TimeCode(settings.start_time_code))
-            meshes[str(prim.GetPath())].motion = moving.get(str(prim.GetPath()))
             voxel_sizes[str(prim.GetPath())] = float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0)
     surface = [m for p, m in meshes.items() if voxel_sizes[p] <= 0]
     specs = [_volume_spec(p, meshes.get(str(p.GetPath())), voxel_sizes.get(str(p.GetPath()), 0.0))
@@ -389,9 +395,15 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
         flames_segments=settings.flames_segments, flames_lifetime=settings.flames_lifetime,
         volumes=specs, fluid_enabled=settings.fluid_enabled, fluid_resolution=settings.fluid_resolution,
         wind_grid_voxels=[_wind_grid_voxels(p) for p in wind_prims if _get(p, T.WIND_TYPE) == "field"],
+        motion_bytes=motion_bytes,
         available_bytes=preflight.available_memory())
     if est.over_memory and not force:
         raise StageError([Problem(settings.path or "/", "", est.refusal())])
+    from usdfire.stage.posed import read_motion
+
+    for path, (prim, _kind) in moving.items():     # the posed surfaces, once the memory is known
+        meshes[path].motion = read_motion(prim, settings.start_time_code, settings.end_time_code,
+                                          settings.time_codes_per_second)
     fuels: list[FuelMesh] = []
     volumes: list[FuelVolume] = []
     for prim in fuel_prims:
