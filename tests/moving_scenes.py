@@ -37,6 +37,7 @@ def _stage(path: Path, start=1, end=24, mpu=1.0, up="Y"):
     stage.SetTimeCodesPerSecond(24)
     stage.SetStartTimeCode(start)
     stage.SetEndTimeCode(end)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
     return stage
 
 
