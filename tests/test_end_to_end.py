@@ -20,7 +20,7 @@ from usd_helpers import add_trimesh, new_stage
 from usdfire.cli import main
 from usdfire.model import Grid
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
-from usdfire.stage.validate import usd_validation_problems
+from usdfire.stage.validate_usd import usd_validation_problems
 from usdfire.stage.vdb import write_vdb
 
 

@@ -11,7 +11,8 @@ from usdfire import tokens as T
 from usdfire.plugin.generate import SCHEMA_SOURCE
 from usdfire.ranges import NON_NEGATIVE, POSITIVE, RANGES, Range, simulation_scalars
 from usdfire.solver_params import spread_params
-from usdfire.stage.validate import check, errors
+from usdfire.stage.problems import errors
+from usdfire.stage.validate import check
 
 
 def test_interval_semantics_and_words():

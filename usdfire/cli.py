@@ -19,7 +19,8 @@ def _print_problems(problems, stream=None) -> None:
 
 def cmd_check(args) -> int:
     from usdfire.stage.read import open_stage
-    from usdfire.stage.validate import StageError, check, errors
+    from usdfire.stage.problems import StageError, errors
+    from usdfire.stage.validate import check
 
     try:
         stage = open_stage(args.stage)
@@ -75,7 +76,7 @@ def describe(inputs) -> list[str]:
 
 def cmd_info(args) -> int:
     from usdfire.stage.read import open_stage, read_with_estimate
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     try:
         stage = open_stage(args.stage)
@@ -102,7 +103,7 @@ def cmd_simulate(args) -> int:
     from usdfire import exitcodes as X
     from usdfire.sim import simulate_to_layer
     from usdfire.stage.layers import OutputBusy
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     output = args.output or default_output(args.stage)
     try:
@@ -188,7 +189,7 @@ def cmd_wedge(args) -> int:
     from usdfire import exitcodes as X
     from usdfire.farm.cluster import parse_scheduler
     from usdfire.farm.wedge import RenderPlan, run_wedges
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     try:
         spec = parse_scheduler(args.scheduler) if args.scheduler else None

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from usdfire import tokens as T
 from usdfire.model import OutputSink, SimInputs
 
 
@@ -148,7 +149,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     from usdfire.stage.naming import output_sources
     from usdfire.stage.read import open_stage, read
     from usdfire.stage.reproducible import source_date_epoch
-    from usdfire.stage.validate import DEFAULT_SIM_PATH, StageError
+    from usdfire.stage.problems import StageError
     from usdfire.stage.write import UsdSink
 
     stage = open_stage(stage_path)
@@ -171,7 +172,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
         out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
                            max(inputs.stage.end_time_code, s.end_time_code))
         instancing.author_deinstanced(out.stage, deinstanced)
-        sink = UsdSink(out, s.path or DEFAULT_SIM_PATH, look=s.look, frame_codes=inputs.clock.codes,
+        sink = UsdSink(out, s.path or T.DEFAULT_SIM_PATH, look=s.look, frame_codes=inputs.clock.codes,
                        half=half,
                        sources=output_sources([f.path for f in inputs.fuels + inputs.volumes if f.path]))
         report = run(inputs, sink, progress=progress)

@@ -33,6 +33,8 @@ WIND_FIELD_NAME = "fire:wind:fieldName"
 WIND_TYPES = ("uniform", "vortex", "radial", "turbulence", "field")
 
 # FireSimulation
+#: where the output goes when no FireSimulation is authored (usdfire.sim.simulate_to_layer)
+DEFAULT_SIM_PATH = "/World/Fire"
 SIM_FUELS = "fire:fuels"
 SIM_IGNITIONS = "fire:ignitions"
 SIM_WINDS = "fire:winds"

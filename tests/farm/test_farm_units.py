@@ -48,7 +48,7 @@ def test_vary_text_splits_outside_brackets_and_makes_a_product():
 def test_vary_values_typed_by_the_usd_attribute(shot):
     from pxr import Gf
 
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
     from usdfire.stage.wedge_layer import typed_values
 
     sim, typed = typed_values(shot[0], None, {

@@ -29,7 +29,7 @@ from usdfire.stage.author import add_ignition, add_simulation, apply_fuel
 from usdfire.stage.vdb import read_vdb, write_vdb
 from usdfire.stage.layers import OutputLayer
 from usdfire.stage.read import open_stage, stage_info
-from usdfire.stage.validate import usd_validation_problems
+from usdfire.stage.validate_usd import usd_validation_problems
 from usdfire.stage.write import FRONT_COLOR, UsdSink, look_display_color
 
 REPO = Path(__file__).resolve().parents[2]

@@ -11,7 +11,7 @@ from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_f
 from usdfire.fields.triangulate import triangulate
 from usdfire.fields.wind import user_wind
 from usdfire.stage.read import read, read_look, read_mesh
-from usdfire.stage.validate import StageError
+from usdfire.stage.problems import StageError
 
 
 def _transform(mesh):

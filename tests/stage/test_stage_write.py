@@ -11,7 +11,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdVol
 from usdfire.model import Grid, NEVER_IGNITED
 from usdfire.stage.layers import OutputLayer
 from usdfire.stage.read import open_stage, stage_info
-from usdfire.stage.validate import usd_validation_problems
+from usdfire.stage.validate_usd import usd_validation_problems
 from usdfire.stage.vdb import read_vdb, write_vdb
 from usdfire.stage.write import UsdSink
 

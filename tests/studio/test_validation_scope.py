@@ -5,7 +5,9 @@ from pxr import Sdf, Usd, UsdGeom
 
 import usdfire  # noqa: F401
 from usdfire.stage.author import add_ignition, add_simulation, apply_fuel
-from usdfire.stage.validate import LISTED_FINDINGS, check, errors
+from usdfire.stage.problems import errors
+from usdfire.stage.validate import check
+from usdfire.stage.validate_usd import LISTED_FINDINGS
 
 from usd_helpers import make_grid_mesh, new_stage
 

@@ -13,8 +13,7 @@ import itertools
 import re
 from dataclasses import dataclass
 
-_OPEN, _CLOSE = "([{", ")]}"
-
+from usdfire.value_text import split_values
 
 @dataclass(frozen=True)
 class Vary:
@@ -22,27 +21,6 @@ class Vary:
 
     attr: str
     texts: tuple[str, ...]
-
-
-def split_values(text: str) -> list[str]:
-    """Split on commas that are not inside (), [] or {}; ``ValueError`` on unbalanced brackets."""
-    out, depth, cur = [], 0, []
-    for ch in text:
-        if ch in _OPEN:
-            depth += 1
-        elif ch in _CLOSE:
-            depth -= 1
-            if depth < 0:
-                raise ValueError(f"unbalanced {ch!r} in {text!r}")
-        if ch == "," and depth == 0:
-            out.append("".join(cur).strip())
-            cur = []
-        else:
-            cur.append(ch)
-    if depth != 0:
-        raise ValueError(f"unclosed bracket in {text!r}")
-    out.append("".join(cur).strip())
-    return out
 
 
 def parse_vary(text: str) -> Vary:

@@ -89,7 +89,7 @@ def plan_wedges(stage_path: str | Path, vary_texts: list[str], out_dir: str | Pa
     :class:`usdfire.stage.validate.StageError` (naming prim, attribute and
     value) for unknown attributes, unparsable values and rejected wedges.
     """
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
     from usdfire.stage.wedge_layer import check_wedge, typed_values
 
     varies = parse_varies(vary_texts)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from pxr import Usd, UsdUtils
 
-from usdfire.stage.validate import Problem
+from usdfire.stage.problems import Problem
 
 #: extensions an ``Sdf.Layer`` can be exported to
 WRITABLE_EXTENSIONS = (".usda", ".usdc", ".usd")

@@ -20,22 +20,10 @@ from usdfire.fields.triangulate import triangulate_with_source
 from usdfire.model import (FuelMesh, FuelVolume, Ignition, Settings, SimInputs, StageInfo,
                            WindBasis)
 from usdfire.stage.look import read_look
-from usdfire.stage.validate import Problem, StageError, check, errors, participants, simulation_prims
-
-
-def open_stage(path: str | Path) -> Usd.Stage:
-    """Open a stage read-only in spirit (usdfire never saves it); clear error if it cannot."""
-    path = Path(path)
-    if not path.is_file():
-        raise StageError([Problem(str(path), "", "stage file not found")])
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Exception as exc:  # pxr raises Tf.ErrorException
-        from usdfire.stage.validate import safe_message
-        raise StageError([Problem(str(path), "", f"cannot open stage: {safe_message(exc)}")]) from None
-    if stage is None:
-        raise StageError([Problem(str(path), "", "cannot open stage")])
-    return stage
+from usdfire.stage.problems import Problem, StageError, errors
+from usdfire.stage.query import (find_simulation, open_stage, participants, relationship_targets,
+                                  schema_fallback, transform_points, world_matrix)
+from usdfire.stage.validate import check
 
 
 def stage_info(stage: Usd.Stage) -> StageInfo:
@@ -49,17 +37,6 @@ def stage_info(stage: Usd.Stage) -> StageInfo:
         start_time_code=float(stage.GetStartTimeCode()),
         end_time_code=float(stage.GetEndTimeCode()),
     )
-
-
-def _world_matrix(prim: Usd.Prim, time: Usd.TimeCode) -> np.ndarray:
-    """4x4 local-to-world in column-vector convention (USD stores row vectors)."""
-    m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time) if prim.IsA(UsdGeom.Xformable) \
-        else UsdGeom.XformCache(time).GetLocalToWorldTransform(prim)
-    return np.array(m, dtype=np.float64).T
-
-
-def _transform_points(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    return pts @ m[:3, :3].T + m[:3, 3]
 
 
 def _vertex_primvar(prim: Usd.Prim, name: str, n: int, fallback: float) -> np.ndarray:
@@ -92,14 +69,14 @@ def read_mesh(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> Fu
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time))
     idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time))
     tris, poly = triangulate_with_source(counts, idx)
-    m = _world_matrix(prim, time)
+    m = world_matrix(prim, time)
     left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
     if left != (np.linalg.det(m[:3, :3]) < 0):   # keep outward normals counter-clockwise
         tris = tris[:, ::-1].copy()
     n = len(pts)
     return FuelMesh(
         path=str(prim.GetPath()), name=prim.GetName(),
-        points=_transform_points(m, pts), faces=tris,
+        points=transform_points(m, pts), faces=tris,
         density=_vertex_primvar(prim, T.PRIMVAR_FUEL_DENSITY, n, _get(prim, T.FUEL_DENSITY)),
         oxygen=_vertex_primvar(prim, T.PRIMVAR_OXYGEN, n, _get(prim, T.FUEL_OXYGEN)),
         burn_duration=float(_get(prim, T.FUEL_BURN_DURATION)),
@@ -121,7 +98,7 @@ def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> 
 
     path = str(prim.GetPath())
     field_name = _get(prim, T.FUEL_DENSITY_FIELD) or "density"
-    targets = prim.GetRelationship(f"field:{field_name}").GetTargets()
+    targets = relationship_targets(prim, f"field:{field_name}")
     field = prim.GetStage().GetPrimAtPath(targets[0])
     file_path = _resolve_field_file(field, time)
     if not file_path:
@@ -129,7 +106,7 @@ def read_volume(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> 
                                   f"the VDB of field {field_name!r} of {path} does not resolve")])
     grid_name = UsdVol.OpenVDBAsset(field).GetFieldNameAttr().Get() or field_name
     g = files.read_vdb_grid(file_path, str(field.GetPath()), "filePath", str(grid_name))
-    m = _world_matrix(prim, time) @ g.index_to_world
+    m = world_matrix(prim, time) @ g.index_to_world
     return FuelVolume(path=path, name=prim.GetName(), density=g.data.astype(np.float32),
                       index_to_world=m, isovalue=float(_get(prim, T.FUEL_ISOVALUE)),
                       burn_duration=float(_get(prim, T.FUEL_BURN_DURATION)),
@@ -170,9 +147,9 @@ def _closest_on_mesh(fuel: FuelMesh, pts: np.ndarray) -> tuple[np.ndarray, np.nd
 def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code: float,
                   fps: float) -> Ignition:
     """Seeds to world space, then projected onto their target (meshes; volumes keep them)."""
-    target = str(prim.GetRelationship(T.IGNITION_TARGET).GetTargets()[0])
+    target = str(relationship_targets(prim, T.IGNITION_TARGET)[0])
     local = np.asarray(_get(prim, T.IGNITION_POINTS), dtype=np.float64).reshape(-1, 3)
-    world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
+    world = transform_points(world_matrix(prim, Usd.TimeCode.Default()), local)
     t = _get(prim, T.IGNITION_TIME)
     t = default_time_code if t is None else float(t)
     if target in fuels:
@@ -187,7 +164,7 @@ def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code:
 def read_wind(prim: Usd.Prim, info: StageInfo, seed: int, origin_code: float = 0.0) -> WindBasis:
     """A FireWind prim -> :class:`WindBasis` in world space, stage units/s, seconds
     since the time code ``origin_code`` (the simulation's start)."""
-    m = _world_matrix(prim, Usd.TimeCode.Default())
+    m = world_matrix(prim, Usd.TimeCode.Default())
     d = np.asarray(_get(prim, T.WIND_DIRECTION), dtype=np.float64) @ m[:3, :3].T
     d = d / np.linalg.norm(d)
     attr = prim.GetAttribute(T.WIND_SPEED)
@@ -224,8 +201,7 @@ def read_wind(prim: Usd.Prim, info: StageInfo, seed: int, origin_code: float = 0
 def read_settings(sim: Usd.Prim | None, info: StageInfo) -> Settings:
     """FireSimulation attributes (or schema fallbacks when there is none), units converted."""
     if sim is None:
-        defn = Usd.SchemaRegistry().FindConcretePrimDefinition(T.FIRE_SIMULATION)
-        get = defn.GetAttributeFallbackValue
+        get = schema_fallback
         path = ""
     else:
         get = lambda name: _get(sim, name)  # noqa: E731
@@ -266,13 +242,6 @@ def read_settings(sim: Usd.Prim | None, info: StageInfo) -> Settings:
     )
 
 
-def find_simulation(stage: Usd.Stage, sim_path: str | None = None) -> Usd.Prim | None:
-    if sim_path:
-        return stage.GetPrimAtPath(sim_path)
-    sims = simulation_prims(stage)
-    return sims[0] if sims else None
-
-
 def read(source: str | Path | Usd.Stage, sim_path: str | None = None,
          strict: bool = False, *, force: bool = False) -> SimInputs:
     """Validate a stage and turn it into :class:`SimInputs`. Raises :class:`StageError`.
@@ -293,15 +262,15 @@ def _volume_spec(prim: Usd.Prim, mesh: FuelMesh | None, voxel: float):
         lo, hi = mesh.points.min(0), mesh.points.max(0)
         return VolumeSpec(tuple(lo), tuple(hi), voxel, voxelized=True)
     field_name = _get(prim, T.FUEL_DENSITY_FIELD) or "density"
-    field = prim.GetStage().GetPrimAtPath(prim.GetRelationship(f"field:{field_name}").GetTargets()[0])
+    field = prim.GetStage().GetPrimAtPath(relationship_targets(prim, f"field:{field_name}")[0])
     file_path = _resolve_field_file(field, Usd.TimeCode.Default())
     grid_name = UsdVol.OpenVDBAsset(field).GetFieldNameAttr().Get() or field_name
     g = files.vdb_grid_info(file_path, str(field.GetPath()), "filePath")[str(grid_name)]
     ijk = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.float64)
     corners = np.asarray(g.index_lo) + ijk * (np.asarray(g.shape) - 1)
     local = np.asarray(g.origin) + corners * np.asarray(g.voxel_size)
-    world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
-    scale = float(np.linalg.norm(_world_matrix(prim, Usd.TimeCode.Default())[:3, 0]))
+    world = transform_points(world_matrix(prim, Usd.TimeCode.Default()), local)
+    scale = float(np.linalg.norm(world_matrix(prim, Usd.TimeCode.Default())[:3, 0]))
     return VolumeSpec(tuple(world.min(0)), tuple(world.max(0)), float(g.voxel_size[0]) * scale)
 
 

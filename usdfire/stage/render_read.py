@@ -34,19 +34,12 @@ from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightDat
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
+from usdfire.stage.query import open_stage, simulation_prims, world_matrix  # noqa: F401 (re-exported)
 from usdfire.stage.look import read_look
 from usdfire.stage.vdb import read_vdb
 
 
 # --------------------------------------------------------------------------- opening
-def open_stage(path: str):
-    """``Usd.Stage.Open(path)``; ``ValueError`` naming the file when USD cannot open it."""
-    stage = Usd.Stage.Open(str(path))
-    if stage is None:
-        raise ValueError(f"{path}: USD could not open the stage")
-    return stage
-
-
 def frame_range(stage) -> tuple[float, float]:
     """(startTimeCode, endTimeCode) of the stage."""
     return stage.GetStartTimeCode(), stage.GetEndTimeCode()
@@ -65,10 +58,6 @@ def _mat(m) -> np.ndarray:
 
 def _xf(points: np.ndarray, M: np.ndarray) -> np.ndarray:
     return points @ M[:3, :3].T + M[:3, 3]
-
-
-def _world(prim, tc) -> np.ndarray:
-    return _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
 
 
 def _scope(prim) -> str:
@@ -126,7 +115,7 @@ def read_mesh(prim, tc) -> MeshData | None:
         return None
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
         tris = tris[:, [0, 2, 1]]
-    M = _world(prim, tc)
+    M = world_matrix(prim, tc)
     color = read_surface_color(prim, tc, len(P), np.asarray(idx))
     out = MeshData(str(prim.GetPath()), P, tris, M, color, _scope(prim),
                    scheme=str(mesh.GetSubdivisionSchemeAttr().Get() or "catmullClark"))
@@ -146,7 +135,7 @@ def read_mesh(prim, tc) -> MeshData | None:
 
 def read_shape(prim, tc) -> ShapeData:
     """A Sphere or Cube gprim; to_world includes its radius or half size."""
-    M = _world(prim, tc)
+    M = world_matrix(prim, tc)
     if prim.IsA(UsdGeom.Sphere):
         r = float(UsdGeom.Sphere(prim).GetRadiusAttr().Get(tc))
         S = np.diag([r, r, r, 1.0]); kind = "sphere"
@@ -160,15 +149,15 @@ def read_light(prim, tc) -> LightData | None:
     """A Distant, Sphere, Rect or Dome light; None for other prims."""
     path = str(prim.GetPath())
     if prim.IsA(UsdLux.DistantLight):
-        return LightData(path, "distant", _world(prim, tc), _light_radiance(prim, tc))
+        return LightData(path, "distant", world_matrix(prim, tc), _light_radiance(prim, tc))
     if prim.IsA(UsdLux.SphereLight):
-        M = _world(prim, tc)
+        M = world_matrix(prim, tc)
         L = _light_radiance(prim, tc)
         sl = UsdLux.SphereLight(prim)
         return LightData(path, "sphere", M, L, radius=float(sl.GetRadiusAttr().Get(tc) or 0.0),
                          treat_as_point=bool(sl.GetTreatAsPointAttr().Get(tc)))
     if prim.IsA(UsdLux.RectLight):
-        M = _world(prim, tc)
+        M = world_matrix(prim, tc)
         rl = UsdLux.RectLight(prim)
         w = float(rl.GetWidthAttr().Get(tc)); h = float(rl.GetHeightAttr().Get(tc))
         return LightData(path, "rect", M, _light_radiance(prim, tc), width=w, height=h)
@@ -202,7 +191,7 @@ def read_prims(stage, time: float) -> list:
 
 # --------------------------------------------------------------------------- flames
 def _flame_curves(stage) -> tuple[list, list]:
-    sims = [p for p in stage.Traverse() if p.GetTypeName() == T.FIRE_SIMULATION]
+    sims = simulation_prims(stage)
     curves = []
     for s in sims:
         c = s.GetChild(T.OUT_FLAMES)
@@ -240,7 +229,7 @@ def read_flames(stage, time: float) -> tuple[FlameSkeletons, str]:
         if C.sum() != len(P):
             raise ValueError(f"{c.GetPath()}: curveVertexCounts sums to {C.sum()} but points has "
                              f"{len(P)} entries at time {tc}")
-        P = _xf(P, _world(c, tc))
+        P = _xf(P, world_matrix(c, tc))
         off = np.concatenate([[0], np.cumsum(C)[:-1]])
         w = bc.GetWidthsAttr().Get(tc)
         if w is not None and len(w):
@@ -337,15 +326,11 @@ def _combustible(burn) -> bool:
     return bool(attr.Get()) if attr else True
 
 
-def _sims(stage):
-    return (p for p in stage.Traverse() if p.GetTypeName() == T.FIRE_SIMULATION)
-
-
 def read_smoke(stage, time: float) -> list[SmokeData]:
     """Every ``<sim>/Smoke`` volume with both its density and temperature fields."""
     out = []
     t = Usd.TimeCode(float(time))
-    for sim in _sims(stage):
+    for sim in simulation_prims(stage):
         prim = sim.GetChild(T.OUT_SMOKE)
         if not prim or not prim.IsA(UsdVol.Volume):
             continue
@@ -362,7 +347,7 @@ def read_voxel(stage, time: float) -> list:
     """Per sim, its ``Burn/<fuel>`` volumes (BurnData) then its ``Particles`` (ParticleData)."""
     out = []
     t = Usd.TimeCode(float(time))
-    for sim in _sims(stage):
+    for sim in simulation_prims(stage):
         burn = sim.GetChild(T.OUT_BURN)
         for prim in (burn.GetChildren() if burn else []):
             if not prim.IsA(UsdVol.Volume):
@@ -393,7 +378,7 @@ def missing_vdb_files(stage, first: float, last: float) -> list[str]:
     """``<field prim>.filePath @ frame: file`` for every .vdb a simulated volume names in
     [first, last] that does not exist (e.g. a deleted ``fire_vdb/`` folder)."""
     out = []
-    for sim in _sims(stage):
+    for sim in simulation_prims(stage):
         for prim in Usd.PrimRange(sim):
             if not prim.IsA(UsdVol.OpenVDBAsset):
                 continue

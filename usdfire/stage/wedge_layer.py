@@ -25,27 +25,15 @@ from pathlib import Path
 from pxr import Sdf, Usd
 
 import usdfire  # noqa: F401  (schema registered before any stage is opened)
-from usdfire import tokens as T
-from usdfire.stage.read import open_stage
-from usdfire.stage.validate import Problem, StageError, check, errors, simulation_prims
+from usdfire.stage.problems import Problem, StageError, errors
+from usdfire.stage.query import open_stage, require_simulation
+from usdfire.stage.validate import check
+from usdfire.value_text import split_values
 
 _TRUE = {"true", "1", "yes", "on"}
 _FALSE = {"false", "0", "no", "off"}
 _INTS = {"int", "uint", "int64", "uint64", "uchar"}
 _FLOATS = {"float", "double", "half", "timecode"}
-
-
-def find_simulation(stage: Usd.Stage, sim_path: str | None) -> Usd.Prim:
-    """The FireSimulation prim at ``sim_path``, or the first one; ``StageError`` if none."""
-    if sim_path:
-        prim = stage.GetPrimAtPath(sim_path)
-        if not prim or prim.GetTypeName() != T.FIRE_SIMULATION:
-            raise StageError([Problem(sim_path, "", "no FireSimulation prim at this path")])
-        return prim
-    sims = simulation_prims(stage)
-    if not sims:
-        raise StageError([Problem("/", "", "no FireSimulation prim on the stage: nothing to vary")])
-    return sims[0]
 
 
 def _strip_quotes(text: str) -> str:
@@ -109,8 +97,6 @@ def parse_value(text: str, type_name: Sdf.ValueTypeName):
     """``text`` as a value of USD type ``type_name`` (arrays as ``[a, b, ...]``)."""
     if not type_name.isArray:
         return _scalar(text, type_name.scalarType)
-    from usdfire.farm.vary import split_values
-
     t = text.strip()
     if not (t.startswith("[") and t.endswith("]")):
         raise ValueError(f"{text!r}: an array value is written [a, b, ...]")
@@ -126,7 +112,7 @@ def typed_values(stage_path: str | Path, sim_path: str | None,
     that do not parse, and tokens outside the allowed list are all reported
     together as a ``StageError`` naming the prim, attribute and value."""
     stage = open_stage(stage_path)
-    sim = find_simulation(stage, sim_path)
+    sim = require_simulation(stage, sim_path, ": nothing to vary")
     where = str(sim.GetPath())
     schema_attrs = [n for n in sim.GetPrimDefinition().GetPropertyNames()
                     if sim.GetPrimDefinition().GetSchemaAttributeSpec(n)]

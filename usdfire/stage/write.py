@@ -43,11 +43,11 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol, Vt
 
+from usdfire import tokens as T
 from usdfire.frames import format_frame, frame_decimals
 from usdfire.model import Grid, Look
 from usdfire.stage.layers import OutputLayer
 from usdfire.stage.naming import link_source
-from usdfire.stage.validate import DEFAULT_SIM_PATH
 from usdfire.stage.vdb import write_vdb
 
 #: display colour of fire fronts (guides): a cyan that no fire colour is
@@ -126,14 +126,14 @@ class UsdSink:
     :mod:`usdfire.frames`); ``half``: float grids stored as 16-bit halves.
     """
 
-    def __init__(self, out: OutputLayer, sim_path: str = DEFAULT_SIM_PATH, look: Look | None = None,
+    def __init__(self, out: OutputLayer, sim_path: str = T.DEFAULT_SIM_PATH, look: Look | None = None,
                  frame_codes=None, half: bool = False, sources: dict[str, str] | None = None):
         """``sources``: {output path: fuel prim path} (:func:`usdfire.stage.naming.output_sources`);
         each such output prim gets a ``fire:source`` relationship to its fuel when defined."""
         self.half = bool(half)
         self.out = out
         self.stage = out.stage
-        self.sim_path = Sdf.Path(sim_path or DEFAULT_SIM_PATH)
+        self.sim_path = Sdf.Path(sim_path or T.DEFAULT_SIM_PATH)
         self.look = look
         self.decimals = frame_decimals(frame_codes) if frame_codes is not None else None
         self._defined: dict[str, Usd.Prim] = {}
