@@ -33,10 +33,17 @@ def _schema_docs() -> dict[str, str]:
     return {p.name: " ".join(p.documentation.split()) for prim in layer.rootPrims for p in prim.properties}
 
 
+#: per-vertex primvars are documented with the attribute they override
+_OVERRIDES = {T.PRIMVAR_FUEL_DENSITY: T.FUEL_DENSITY, T.PRIMVAR_OXYGEN: T.FUEL_OXYGEN}
+
+
 @pytest.mark.parametrize("name", sorted(RANGES))
 def test_table_agrees_with_the_schema_doc(name):
-    doc = _schema_docs()[name]
-    assert str(RANGES[name]) in doc, f"{name}: schema doc does not state {RANGES[name]}: {doc!r}"
+    doc = _schema_docs()[_OVERRIDES.get(name, name)]
+    r = RANGES[name]
+    assert str(r) in doc, f"{name}: schema doc does not state {r}: {doc!r}"
+    if math.isfinite(r.cap):
+        assert f"at most {r.cap:g}" in doc, f"{name}: schema doc does not state the cap {r.cap:g}"
 
 
 def _outside(r: Range) -> float:

@@ -74,7 +74,7 @@ CASES = [
     (_missing_target, "/World/Fire/Ignite.fire:target", "does not exist"),
     (_only_noncombustible, "/World/Plane.fire:fuel:combustible", "nothing can burn"),
     (_negative_density, "/World/Plane.fire:fuel:density", "-0.5"),
-    (_negative_primvar, "/World/Plane.primvars:fire:fuelDensity", "negative value -1"),
+    (_negative_primvar, "/World/Plane.primvars:fire:fuelDensity", "value -1.0 at index 0 must be finite and >= 0"),
     (_nan_points, "/World/Plane.points", "non-finite point (NaN/inf) at index 3"),
     (_degenerate, "/World/Plane.points", "degenerate mesh"),
     (_bad_index, "/World/Plane.faceVertexIndices", "out of range"),

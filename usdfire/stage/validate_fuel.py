@@ -26,11 +26,7 @@ def check_fuel(prim: Usd.Prim, mpu: float) -> list[Problem]:
                         "over of the fuel, which USD does not allow in instances; set instanceable = false "
                         "on its instance root for the fire setup")]
     r = PropertyReader(prim, out)
-    r.scalar(T.FUEL_DENSITY, 0.0, limits.MAX_FUEL_FACTOR)
-    r.scalar(T.FUEL_OXYGEN, 0.0, limits.MAX_FUEL_FACTOR)
-    r.scalar(T.FUEL_BURN_DURATION, 0.0, lo_open=True)
-    r.scalar(T.FUEL_ISOVALUE, 0.0, lo_open=True)
-    r.scalar(T.FUEL_VOXEL_SIZE, 0.0)
+    r.check_ranges()
     r.bad |= {p.attribute for p in out if p.severity == "error"}
     if prim.IsA(UsdGeom.Mesh):
         out += check_mesh(prim, r, mpu)
@@ -80,7 +76,7 @@ def check_ignition(stage: Usd.Stage, prim: Usd.Prim, mpu: float) -> list[Problem
         out.append(Problem(path, T.IGNITION_POINTS, "no ignition points"))
     elif not np.all(np.isfinite(pts)):
         out.append(Problem(path, T.IGNITION_POINTS, "non-finite point (NaN/inf)"))
-    r.scalar(T.IGNITION_TIME)
+    r.check_ranges()
     xf, m = check_transform(prim, mpu, invertible=False)
     if m is not None and pts is not None and len(pts) and T.IGNITION_POINTS not in r.bad \
             and np.all(np.isfinite(pts)):
@@ -107,9 +103,7 @@ def check_wind(prim: Usd.Prim, mpu: float) -> list[Problem]:
                                           or np.linalg.norm(d) == 0):
         out.append(Problem(path, T.WIND_DIRECTION, f"value {None if d is None else d.tolist()} must be a "
                                                    "finite non-zero vector"))
-    r.scalar(T.WIND_SPEED)
-    r.scalar(T.WIND_RADIUS, 0.0)
-    r.scalar(T.WIND_FREQUENCY, 0.0, lo_open=True)
+    r.check_ranges()
     xf, m = check_transform(prim, mpu, invertible=True)
     out += xf
     if m is not None and d is not None and T.WIND_DIRECTION not in r.bad and np.all(np.isfinite(d)):

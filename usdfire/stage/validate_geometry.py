@@ -9,7 +9,7 @@ import math
 import numpy as np
 from pxr import Usd, UsdGeom, UsdVol
 
-from usdfire import limits
+from usdfire import limits, ranges
 from usdfire import tokens as T
 from usdfire.stage import typed
 from usdfire.stage.problems import Problem
@@ -136,12 +136,9 @@ def check_mesh(prim: Usd.Prim, reader: PropertyReader, mpu: float) -> list[Probl
         if interp not in ("vertex", "varying", "constant"):
             out.append(Problem(path, pv, f"interpolation {interp!r} not supported (use vertex or constant)"))
             continue
-        if not np.all(np.isfinite(vals)):
-            out.append(Problem(path, pv, "non-finite value (NaN/inf)"))
-        elif np.any(vals < 0):
-            out.append(Problem(path, pv, f"negative value {float(vals.min())} (must be >= 0)"))
-        elif np.any(vals > limits.MAX_FUEL_FACTOR):
-            out.append(Problem(path, pv, f"value {float(vals.max())} over {limits.MAX_FUEL_FACTOR:g}"))
+        bad = first_out_of_range(pv, vals)
+        if bad is not None:
+            out.append(Problem(path, pv, bad))
     return out
 
 
@@ -206,3 +203,15 @@ def check_volume(prim: Usd.Prim, reader: PropertyReader, mpu: float) -> list[Pro
         return [Problem(fpath, "filePath", f"the grid {grid_name!r} has voxels {h * mpu:.3g} m wide in "
                                            f"world space: check the prim's scale and the VDB's transform")]
     return []
+
+
+def first_out_of_range(name: str, values) -> str | None:
+    """"value V at index I must be ..." for the first of ``values`` outside ``RANGES[name]``
+    (:func:`usdfire.ranges.violation` once per distinct value), else None."""
+    vals = np.asarray(values, dtype=np.float64).ravel()
+    bad = [float(v) for v in np.unique(vals) if ranges.violation(name, float(v))]
+    if not bad:
+        return None
+    mask = np.isin(vals, bad) | (np.isnan(vals) if any(np.isnan(bad)) else False)
+    i = int(np.flatnonzero(mask)[0])
+    return f"value {float(vals[i])!r} at index {i} {ranges.violation(name, float(vals[i]))}"

@@ -5,9 +5,10 @@ skipped, so one mistake is one problem.
 """
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from pxr import Usd
+
+from usdfire import ranges
 
 from usdfire.stage import typed
 from usdfire.stage.problems import Problem
@@ -50,21 +51,22 @@ class PropertyReader:
                 return []
         return out
 
-    def scalar(self, name: str, lo: float | None = None, hi: float | None = None, *,
-               lo_open: bool = False, hi_open: bool = False, why: str = "",
-               rule: str | None = None) -> None:
-        """Every authored value of ``name`` finite and within [lo, hi] (open ends when asked);
-        ``rule``: the range as the message states it (e.g. :attr:`usdfire.ranges.Range.rule`)."""
+    def in_range(self, name: str) -> None:
+        """Every authored value of ``name`` (default and time samples) through the one range
+        check, :func:`usdfire.ranges.violation`; the first outside is one problem naming the
+        value, its time and the bound."""
         for t, v in self.values(name):
-            at = "" if t is None else f" at time {t:g}"
-            ok = math.isfinite(v) and (lo is None or (v > lo if lo_open else v >= lo)) \
-                and (hi is None or (v < hi if hi_open else v <= hi))
-            if not ok:
-                rng = [rule] if rule else []
-                if lo is not None and not rule:
-                    rng.append(f"{'>' if lo_open else '>='} {lo:g}")
-                if hi is not None and not rule:
-                    rng.append(f"{'<' if hi_open else '<='} {hi:g}")
-                self.out.append(Problem(self.path, name, f"value {v!r}{at} must be finite"
-                                        + (f" and {' and '.join(rng)}" if rng else "") + why))
+            value = tuple(int(x) for x in v) if isinstance(v, np.ndarray) else v
+            broken = ranges.violation(name, value)
+            if broken:
+                at = "" if t is None else f" at time {t:g}"
+                self.out.append(Problem(self.path, name, f"value {value!r}{at} {broken}"))
                 return
+
+    def check_ranges(self) -> None:
+        """:meth:`in_range` for every row of :data:`usdfire.ranges.RANGES` that the prim's
+        schema declares (per-vertex primvars are checked with their mesh)."""
+        declared = typed.expected_types(self.prim)
+        for name in ranges.check_order(n for n in ranges.RANGES
+                                       if n in declared and not declared[n].endswith("[]")):
+            self.in_range(name)

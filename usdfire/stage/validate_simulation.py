@@ -9,7 +9,7 @@ import math
 import numpy as np
 from pxr import Usd
 
-from usdfire import limits, ranges
+from usdfire import limits
 from usdfire import tokens as T
 from usdfire.stage.problems import Problem
 from usdfire.stage.query import relationship_targets
@@ -34,20 +34,7 @@ def check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
     path = str(sim.GetPath())
     out: list[Problem] = []
     r = PropertyReader(sim, out)
-    r.scalar(T.SIM_START)
-    r.scalar(T.SIM_END)
-    for name in ranges.simulation_scalars():      # the allowed ranges live in usdfire.ranges
-        rng = ranges.RANGES[name]
-        r.scalar(name, rng.lo, None if math.isinf(rng.hi) else rng.hi, lo_open=rng.lo_open,
-                 hi_open=rng.hi_open, why=" (m/s)" if name == T.SPREAD_SPEED else "", rule=rng.rule)
-    r.scalar(T.LOOK_EXPOSURE)
-    seg, seg_range = r.get(T.FLAMES_SEGMENTS), ranges.RANGES[T.FLAMES_SEGMENTS]
-    if seg is not None and not seg_range.contains(seg):
-        out.append(Problem(path, T.FLAMES_SEGMENTS, f"value {seg} not in {seg_range}"))
-    res, res_range = r.get(T.FLUID_RESOLUTION), ranges.RANGES[T.FLUID_RESOLUTION]
-    if res is not None and not all(res_range.contains(int(v)) for v in res):
-        out.append(Problem(path, T.FLUID_RESOLUTION, f"value {tuple(int(v) for v in res)}: each must be "
-                                                     f"in {res_range}"))
+    r.check_ranges()        # every setting of the range table (usdfire.ranges)
     bnd = r.get(T.FLUID_BOUNDARY)
     if bnd is not None and bnd not in T.FLUID_BOUNDARIES:
         out.append(Problem(path, T.FLUID_BOUNDARY, f"value {bnd!r} is not one of {list(T.FLUID_BOUNDARIES)}"))
