@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from usdfire.model import (FuelMesh, Ignition, MemorySink, Settings, SimInputs,  # noqa: E402
                            StageInfo, WindBasis)
-from usdfire.solver_params import spread_params  # noqa: E402
+from usdfire.solver_params import surface_params  # noqa: E402
 from usdfire.surface.pipeline import SurfaceResult, simulate  # noqa: E402
 
 
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=8)
     args = ap.parse_args(argv)
     inputs = demo_inputs(args.frames)
-    res = simulate(inputs, spread_params(inputs.settings), MemorySink())["/World/Ground"]
+    res = simulate(inputs, surface_params(inputs.settings), MemorySink())["/World/Ground"]
     plot(res, args.out)
     print(f"wrote {args.out}: {len(res.fronts)} frames, "
           f"{int(np.isfinite(res.arrival_time).sum())}/{res.fuel.vertex_count} vertices reached")

@@ -5,13 +5,16 @@ from __future__ import annotations
 import math
 
 import pytest
-from pxr import Sdf, Usd
+from pxr import Gf, Sdf, Usd, UsdGeom
 
+from usdfire import solver_params as P
 from usdfire import tokens as T
+from usdfire.model import Settings
 from usdfire.plugin.generate import SCHEMA_SOURCE
 from usdfire.ranges import NON_NEGATIVE, POSITIVE, RANGES, Range, simulation_scalars
 from usdfire.solver_params import spread_params
 from usdfire.stage.problems import errors
+from usdfire.stage.read import read
 from usdfire.stage.validate import check
 
 
@@ -70,8 +73,121 @@ def test_inside_values_pass_validation(fire_stage):
 
 
 def test_speed_guard_uses_the_table():
-    class S:   # the few settings spread_params reads
-        path, spread_speed, spread_wind_factor, spread_slope_factor = "/World/Fire", 0.1, -0.5, 1.0
-
+    s = Settings(path="/World/Fire", start_time_code=1.0, end_time_code=24.0, time_codes_per_second=24.0,
+                 spread_speed=0.1, spread_wind_factor=-0.5)
     with pytest.raises(ValueError, match=r"/World/Fire: fire:spread:windFactor = -0.5 must be finite and >= 0"):
-        spread_params(S())
+        spread_params(s)
+
+
+# -- each row of the table is enforced exactly once, by ranges.violation ------------------------
+def _legal(name: str):
+    """A value inside the shipped range of ``name``."""
+    r = RANGES[name]
+    if name == T.FLUID_RESOLUTION:
+        return (16, 16, 16)
+    if name == T.FLAMES_SEGMENTS:
+        return 8
+    if name in (T.SIM_START, T.IGNITION_TIME):
+        return 1.0
+    if name == T.SIM_END:
+        return 5.0
+    if name == T.FUEL_VOXEL_SIZE:
+        return 0.0           # > 0 would ask to voxelize the plane, which is open
+    return 1.0 if math.isinf(r.lo) else min(r.lo + 1.0, r.hi, r.cap)
+
+
+def _just_outside(name: str):
+    """A value just outside the shipped range (NaN for a row that only asks for a number)."""
+    r = RANGES[name]
+    if name == T.FLUID_RESOLUTION:
+        return (4, 16, 16)
+    if name == T.FLAMES_SEGMENTS:
+        return 65
+    if math.isinf(r.lo):
+        return math.nan
+    return r.lo if r.lo_open else r.lo - 1.0
+
+
+def _prim_of(name: str) -> str:
+    if name.startswith(("fire:fuel:", "primvars:")):
+        return "/World/Plane"
+    if name.startswith("fire:wind:"):
+        return "/World/Wind"
+    if name == T.IGNITION_TIME:
+        return "/World/Fire/Ignite"
+    return "/World/Fire"
+
+
+def _scene(name: str, value) -> Usd.Stage:
+    """fire_stage's shape, built with plain pxr, plus a wind; ``name`` authored as ``value``."""
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(5)
+    stage.SetTimeCodesPerSecond(24)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    mesh = UsdGeom.Mesh.Define(stage, "/World/Plane")
+    n = 5
+    pts = [(i / (n - 1), 0.0, j / (n - 1)) for j in range(n) for i in range(n)]
+    quads = [(j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i)
+             for j in range(n - 1) for i in range(n - 1)]
+    mesh.CreatePointsAttr(pts)
+    mesh.CreateFaceVertexCountsAttr([4] * len(quads))
+    mesh.CreateFaceVertexIndicesAttr([k for q in quads for k in q])
+    mesh.GetPrim().AddAppliedSchema(T.FIRE_FUEL_API)
+    ig = stage.DefinePrim("/World/Fire/Ignite", T.FIRE_IGNITION)
+    ig.CreateRelationship(T.IGNITION_TARGET).SetTargets(["/World/Plane"])
+    ig.CreateAttribute(T.IGNITION_POINTS, Sdf.ValueTypeNames.Point3fArray).Set([(0.5, 0.0, 0.5)])
+    wind = stage.DefinePrim("/World/Wind", T.FIRE_WIND)
+    wind.CreateAttribute(T.WIND_TYPE, Sdf.ValueTypeNames.Token).Set("turbulence")
+    sim = stage.DefinePrim("/World/Fire", T.FIRE_SIMULATION)
+    sim.CreateAttribute(T.SIM_END, Sdf.ValueTypeNames.Double).Set(5.0)
+    sim.CreateAttribute(T.FLAMES_ENABLED, Sdf.ValueTypeNames.Bool).Set(False)
+    prim = stage.GetPrimAtPath(_prim_of(name))
+    if name.startswith("primvars:"):
+        pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(name.removeprefix("primvars:"), Sdf.ValueTypeNames.FloatArray,
+                                                     UsdGeom.Tokens.vertex)
+        pv.Set([value] * len(pts))
+    else:
+        spec = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(T.FIRE_FUEL_API) \
+            if name.startswith("fire:fuel:") else prim.GetPrimDefinition()
+        type_name = spec.GetSchemaAttributeSpec(name).typeName
+        prim.CreateAttribute(name, type_name).Set(Gf.Vec3i(*value) if name == T.FLUID_RESOLUTION else value)
+    return stage
+
+
+_SHIPPED = dict(RANGES)
+
+
+def _reported(stage, name: str) -> list:
+    return [p for p in errors(check(stage)) if p.attribute == name]
+
+
+@pytest.mark.parametrize("name", list(RANGES))
+def test_each_row_is_enforced_exactly_once(monkeypatch, name):
+    """A legal value passes; the same value with the row patched to exclude it is refused once
+    by ``check`` and by the Python API; a value outside the shipped range with the row patched
+    to allow anything passes ``check``: no second copy of the bound anywhere."""
+    value, outside = _legal(name), _just_outside(name)
+    stage = _scene(name, value)
+    assert _reported(stage, name) == [], "a legal value is refused"
+    inputs = read(stage)
+    P.check(inputs)
+
+    lo = value[0] if isinstance(value, tuple) else value
+    monkeypatch.setitem(RANGES, name, Range(float(lo), lo_open=True))     # excludes exactly ``value``
+    bad = _reported(stage, name)
+    assert len(bad) == 1 and bad[0].path == _prim_of(name), bad
+    if name not in (T.FUEL_VOXEL_SIZE, T.FUEL_ISOVALUE):    # meshes read no voxel size or isovalue
+        with pytest.raises(ValueError) as exc:
+            P.check(inputs)
+        assert sum(f": {name} = " in line for line in str(exc.value).splitlines()) == 1, exc.value
+
+    if math.isinf(_SHIPPED[name].lo):
+        return                 # a row that only asks for a number has no bound to open
+    monkeypatch.setitem(RANGES, name, Range(-math.inf, lo_open=True) if name != T.FLUID_RESOLUTION
+                        else Range(1))       # the resolution stays a count, a grid of 0 cells is no grid
+    stage = _scene(name, outside)
+    assert _reported(stage, name) == [], "a second check of the same bound"

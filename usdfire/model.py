@@ -147,7 +147,8 @@ class Look:
     isovalue v > 0 (outer flame surface I = v); layer_thresholds (K,) field
     values > 0, innermost (highest) first; layer_colors (K, 3) linear RGB >= 0;
     intensity >= 0. All dimensionless (no unit conversion).
-    :func:`usdfire.stage.read.read_look` is the one reader of these attributes.
+    :func:`usdfire.stage.look.read_look` is the one reader of these attributes and
+    :func:`usdfire.stage.look.look_problems` their one check.
     """
 
     isovalue: float = 4.0
@@ -156,20 +157,6 @@ class Look:
     layer_thresholds: np.ndarray = field(default_factory=lambda: np.array([16.0, 8.0, 4.0]))  # innermost first
     intensity: float = 1.0
     exposure: float = 0.0     #: stops, blackbody emission of hot gas is scaled by 2**exposure
-
-    def validate(self, where: str) -> None:
-        """ValueError naming ``where`` (the prim path), the attribute and the value."""
-        if not (np.isfinite(self.isovalue) and self.isovalue > 0):
-            raise ValueError(f"{where}: fire:look:isovalue must be > 0, got {self.isovalue}")
-        th = np.asarray(self.layer_thresholds, dtype=np.float64)
-        col = np.asarray(self.layer_colors, dtype=np.float64)
-        if th.ndim != 1 or th.size == 0 or np.any(~np.isfinite(th)) or np.any(th <= 0):
-            raise ValueError(f"{where}: fire:look:layerThresholds must be positive, got {th.tolist()}")
-        if col.shape != (th.size, 3) or np.any(col < 0):
-            raise ValueError(f"{where}: fire:look:layerColors must be {th.size} colours >= 0, "
-                             f"got shape {col.shape}")
-        if not (np.isfinite(self.intensity) and self.intensity >= 0):
-            raise ValueError(f"{where}: fire:look:intensity must be >= 0, got {self.intensity}")
 
 
 @dataclass

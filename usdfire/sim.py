@@ -73,8 +73,11 @@ class RunReport:
         return out + list(self.notes)
 
 
-def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport:
-    """Run every enabled solver on ``inputs``, pushing results into ``sink``."""
+def run(inputs: SimInputs, sink: OutputSink, progress: bool = True, params=None) -> RunReport:
+    """Run every enabled solver on ``inputs``, pushing results into ``sink``.
+
+    ``params``: the :class:`usdfire.solver_params.RunParams` the stage reader returned
+    (:func:`usdfire.stage.read.read_run`); None builds them, checking ``inputs`` first."""
     report = RunReport()
     s = inputs.settings
     n_frames = len(inputs.clock.codes)
@@ -91,30 +94,30 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
             bar.close()
             report.seconds[label] = time.perf_counter() - t0
 
-    from usdfire import solver_params as P   # each solver's params, checked once there
+    if params is None:
+        from usdfire.solver_params import build
+
+        params = build(inputs)
 
     surface_results = {}
     if inputs.fuels:
         from usdfire.surface.pipeline import simulate as simulate_surface
 
-        spread = P.spread_params(s, inputs.stage.meters_per_unit)
-        surface_results = solve("surface fronts", lambda out: simulate_surface(inputs, spread, out))
+        surface_results = solve("surface fronts", lambda out: simulate_surface(inputs, params.surface, out))
         report.counts["surface fuels"] = len(surface_results)
 
     flames = None
     if s.flames_enabled and inputs.fuels:      # flames grow on surface fuels (voxel fuels emit particles)
         from usdfire.flames.pipeline import simulate as simulate_flames
 
-        flames_p = P.flames_params(s)
-        flames = solve("flames", lambda out: simulate_flames(inputs, flames_p, out,
+        flames = solve("flames", lambda out: simulate_flames(inputs, params.flames, out,
                                                              surface_results or None))
 
     voxel = None
     if inputs.volumes:
         from usdfire.voxel.pipeline import simulate as simulate_voxel
 
-        voxel_p = P.voxel_params(s, inputs.stage.meters_per_unit)
-        voxel = solve("voxel fire", lambda out: simulate_voxel(inputs, voxel_p, out))
+        voxel = solve("voxel fire", lambda out: simulate_voxel(inputs, params.voxel, out))
         report.counts["voxel fuels"] = len(inputs.volumes)
 
     if s.fluid_enabled:
@@ -122,8 +125,7 @@ def run(inputs: SimInputs, sink: OutputSink, progress: bool = True) -> RunReport
         from usdfire.sources import fire_emitters
 
         emitters = fire_emitters(inputs, surface_results, flames, voxel)
-        fluid_p = P.fluid_params(inputs)
-        solve("stable fluids", lambda out: simulate_fluid(inputs, fluid_p, out, emitters))
+        solve("stable fluids", lambda out: simulate_fluid(inputs, params.fluid, out, emitters))
     return report
 
 
@@ -147,7 +149,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     from usdfire.stage.guard import input_files, output_problems
     from usdfire.stage.layers import OutputLayer
     from usdfire.stage.naming import output_sources
-    from usdfire.stage.read import open_stage, read
+    from usdfire.stage.read import open_stage, read_run
     from usdfire.stage.reproducible import source_date_epoch
     from usdfire.stage.problems import StageError
     from usdfire.stage.write import UsdSink
@@ -157,7 +159,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     refused = output_problems(output, stage, files=files)
     deinstanced = instancing.deinstance(stage) if deinstance else []
     try:
-        inputs = read(stage, sim_path, strict=strict, force=force)
+        inputs, params = read_run(stage, sim_path, strict=strict, force=force)
     except StageError as exc:             # report the refused output with the stage's errors
         raise StageError(refused + exc.problems) from None
     read_files = [v.file_path for v in inputs.volumes] + [w.field_file for w in inputs.winds]
@@ -175,7 +177,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
         sink = UsdSink(out, s.path or T.DEFAULT_SIM_PATH, look=s.look, frame_codes=inputs.clock.codes,
                        half=half,
                        sources=output_sources([f.path for f in inputs.fuels + inputs.volumes if f.path]))
-        report = run(inputs, sink, progress=progress)
+        report = run(inputs, sink, progress=progress, params=params)
         for v in inputs.volumes:          # Burn/<fuel> replaces each volume fuel in the viewport
             sink.hide(v.path)
         if source_date_epoch() is None:   # reproducible runs: no wall-clock timings

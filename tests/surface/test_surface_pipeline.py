@@ -6,7 +6,7 @@ import pytest
 
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on
 from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
-from usdfire.solver_params import spread_params
+from usdfire.solver_params import check, surface_params
 from usdfire.surface.pipeline import simulate, simulate_fuel
 from usdfire.fields.speed import SpeedModel
 from usdfire.surface.topology import build_topology
@@ -24,7 +24,7 @@ def test_memorysink_names_closed_curves_and_time_codes():
     ig = ignition_on(P, F, [0.1, 0.0, 0.0], target="/World/Ground", time=1.0)
     sink = MemorySink()
     inp = _inputs([fuel], [ig])
-    out = simulate(inp, spread_params(inp.settings), sink)
+    out = simulate(inp, surface_params(inp.settings), sink)
     curves = sink.get("curves", "Fronts/World__Ground")
     assert sorted(curves) == list(np.arange(0.0, 11.0))         # one sample per frame
     for code, rec in curves.items():
@@ -47,7 +47,10 @@ def test_bad_primvar_and_seed_raise_naming_prim_and_attribute():
     P, F = grid_plane(5, 1.0)
     fuel = fuel_of(P, F, density=-np.ones(len(P)))
     with pytest.raises(ValueError, match=r"/World/Fuel.*primvars:fire:fuelDensity.*-1"):
-        simulate_fuel(fuel, [], SpeedModel(base=0.05), np.arange(3.0))
+        check(SimInputs(stage=StageInfo(path="", default_prim="World", up_axis="Z", meters_per_unit=1.0,
+                                        time_codes_per_second=24.0, start_time_code=1.0, end_time_code=3.0),
+                        settings=Settings(path="/World/Fire", start_time_code=1.0, end_time_code=3.0,
+                                          time_codes_per_second=24.0), fuels=[fuel]))
     ig = ignition_on(P, F, [0, 0, 0])
     ig.faces = np.array([10 ** 6])
     with pytest.raises(ValueError, match=r"/World/Ignite.*fire:points"):

@@ -41,13 +41,20 @@ EXPONENT_CLAMP = 8.0
 class SpreadParams:
     """The ``fire:spread:*`` settings of the speed formula, units converted.
 
-    Built and range-checked once by :func:`usdfire.solver_params.spread_params`;
-    both the surface fronts and the voxel fronts take it.
+    Part of the surface fronts' and the voxel fronts' params
+    (:class:`usdfire.surface.params.SurfaceParams`,
+    :class:`usdfire.voxel.params.VoxelParams`), built from checked settings.
     """
 
     speed: float = 0.05          #: s0, stage units / s, >= 0
     wind_factor: float = 1.0     #: k_w, dimensionless, >= 0
     slope_factor: float = 1.0    #: k_s, dimensionless, >= 0
+
+    @classmethod
+    def from_settings(cls, settings) -> "SpreadParams":
+        """``fire:spread:*`` of checked :class:`usdfire.model.Settings` (speed in stage units/s)."""
+        return cls(speed=float(settings.spread_speed), wind_factor=float(settings.spread_wind_factor),
+                   slope_factor=float(settings.spread_slope_factor))
 
 
 @dataclass

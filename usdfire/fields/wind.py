@@ -92,8 +92,6 @@ def turbulence_modes(basis: WindBasis) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
     Returns ``(k (M,3), e (M,3) = c·k×A, omega (M,), phase (M,))``.
     """
-    if not (basis.frequency > 0.0 and np.isfinite(basis.frequency)):
-        raise ValueError(f"{basis.path}: fire:wind:frequency = {basis.frequency!r} must be > 0")
     rng = np.random.default_rng([int(basis.seed) & 0xFFFFFFFF, 0x7475726B])  # "turk"
     m = TURBULENCE_MODES
     kdir = rng.normal(size=(m, 3))

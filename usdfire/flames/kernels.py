@@ -270,8 +270,6 @@ def skeletons_dr(inputs, roots: np.ndarray, lengths: np.ndarray, segments: int, 
     flame wind of ``inputs`` (user winds + ``buoyancy`` stage units/s along −g),
     and the same ``collider`` (or None).
     """
-    if segments < 1:
-        raise ValueError(f"fire:flames:segments = {segments!r} must be >= 1")
     roots = np.asarray(roots, dtype=np.float64).reshape(-1, 3)
     n_f = roots.shape[0]
     if n_f == 0:

@@ -119,11 +119,9 @@ def _check(fuel: FuelMesh, arrival: np.ndarray) -> np.ndarray:
                          f"({fuel.vertex_count},) (one per vertex)")
     if np.any(np.isnan(arrival)) or np.any(arrival == -np.inf):
         raise ValueError(f"{fuel.path}: primvars:fire:ignitionTime has nan or -inf values")
-    if not (fuel.burn_duration > 0.0):
-        raise ValueError(f"{fuel.path}: fire:fuel:burnDuration = {fuel.burn_duration!r} must be > 0")
-    if np.any(fuel.density < 0) or fuel.density.shape != (fuel.vertex_count,):
-        raise ValueError(f"{fuel.path}: fire:fuel:density must be >= 0 per vertex, got "
-                         f"min {float(np.min(fuel.density)) if fuel.density.size else 'none'}")
+    if fuel.density.shape != (fuel.vertex_count,):
+        raise ValueError(f"{fuel.path}: fire:fuel:density has {fuel.density.size} values, expected "
+                         f"one per vertex ({fuel.vertex_count})")
     return arrival
 
 

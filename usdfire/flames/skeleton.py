@@ -32,8 +32,6 @@ def build_skeletons(roots: np.ndarray, lengths: np.ndarray, segments: int, wind:
     that enters the fuel is turned out of it at its length
     (:meth:`~usdfire.flames.collide.Collider.slide`).
     """
-    if segments < 1:
-        raise ValueError(f"fire:flames:segments = {segments!r} must be >= 1")
     roots = np.asarray(roots, dtype=np.float64).reshape(-1, 3)
     step = np.asarray(lengths, dtype=np.float64).reshape(-1, 1) / segments
     out = np.empty((roots.shape[0], segments + 1, 3))

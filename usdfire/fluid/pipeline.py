@@ -20,8 +20,9 @@ from typing import Callable
 
 import numpy as np
 
-from usdfire.fluid.grid import FluidGrid, GridSpec, grid_from_spec
-from usdfire.fluid.solver import FluidParams, FluidSolver
+from usdfire.fluid.grid import FluidGrid, grid_from_spec
+from usdfire.fluid.params import FluidRunParams
+from usdfire.fluid.solver import FluidSolver
 from usdfire.fluid.sources import Emitters
 from usdfire.model import OutputSink, SimInputs
 
@@ -41,16 +42,6 @@ class FluidResult:
     density: np.ndarray | None = None        #: final (nx, ny, nz) smoke density
     temperature: np.ndarray | None = None    #: final (nx, ny, nz) K
     velocity: np.ndarray | None = None       #: final (nx, ny, nz, 3) stage units / s
-
-
-@dataclass(frozen=True)
-class FluidRunParams:
-    """What :func:`simulate` reads besides the stage inputs, built and checked by
-    :func:`usdfire.solver_params.fluid_params` from the ``fire:fluid:*`` settings."""
-
-    physics: FluidParams = field(default_factory=FluidParams)  #: the solver's coefficients
-    grid: GridSpec = field(default_factory=GridSpec)           #: resolution, boundary, domain
-    enabled: bool = True                                       #: ``fire:fluid:enabled``
 
 
 def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:

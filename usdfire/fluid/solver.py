@@ -49,12 +49,12 @@ class FluidParams:
     source_relax_time: float = 0.05  #: τ, s: how fast emitter velocity is imposed
 
     def validate(self, where: str = "fluid") -> None:
-        for name in ("viscosity", "buoyancy", "cooling", "smoke_dissipation", "source_relax_time"):
+        """The tunables that are not settings (the settings' ranges are checked when the
+        stage is read, or by :func:`usdfire.solver_params.check`)."""
+        for name in ("smoke_dissipation", "source_relax_time"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{where}: {name} = {v!r} must be finite and >= 0")
-        if not (np.isfinite(self.ambient) and self.ambient > 0):
-            raise ValueError(f"{where}: ambient temperature {self.ambient!r} K must be > 0")
         if self.scheme not in adv.SCHEMES:
             raise ValueError(f"{where}: advection scheme {self.scheme!r} not in {adv.SCHEMES}")
         if self.trace not in adv.TRACES:

@@ -253,6 +253,16 @@ def read(source: str | Path | Usd.Stage, sim_path: str | None = None,
     return read_with_estimate(source, sim_path, strict=strict, force=force)[0]
 
 
+def read_run(source: str | Path | Usd.Stage, sim_path: str | None = None,
+             strict: bool = False, *, force: bool = False):
+    """(:class:`SimInputs`, :class:`usdfire.solver_params.RunParams`): :func:`read`, and every
+    solver's params built from the settings the validation pass has just checked."""
+    from usdfire.solver_params import build
+
+    inputs = read(source, sim_path, strict=strict, force=force)
+    return inputs, build(inputs, checked=True)
+
+
 def _volume_spec(prim: Usd.Prim, mesh: FuelMesh | None, voxel: float):
     """World bounds and voxel size of a voxel fuel, from its mesh or its VDB's metadata (no voxels read)."""
     from usdfire.preflight import VolumeSpec

@@ -104,7 +104,7 @@ def check_mesh(prim: Usd.Prim, reader: PropertyReader, mpu: float) -> list[Probl
                                                "check its transform and units"))
         else:
             voxel = reader.get(T.FUEL_VOXEL_SIZE)
-            if voxel:
+            if voxel and voxel > 0:       # a negative one is the range table's to report
                 out += check_voxel_size(path, extent, float(voxel))
                 import trimesh
                 if not out and not trimesh.Trimesh(world, tris, process=False).is_watertight:

@@ -63,34 +63,13 @@ def check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
 
 
 def check_look(sim: Usd.Prim, r: PropertyReader) -> list[Problem]:
+    """The look's colours and thresholds (:func:`usdfire.stage.look.look_problems`; its
+    scalars are in the range table, checked with every other setting)."""
+    from usdfire.stage.look import look_problems
+
     path = str(sim.GetPath())
-    out = []
-    colors = r.get(T.LOOK_LAYER_COLORS)
-    thr = r.get(T.LOOK_LAYER_THRESHOLDS)
-    if colors is not None and not np.all(np.isfinite(colors)):
-        out.append(Problem(path, T.LOOK_LAYER_COLORS, "non-finite colour (NaN/inf)"))
-    elif colors is not None and np.any(colors < 0):
-        out.append(Problem(path, T.LOOK_LAYER_COLORS, f"negative colour component {float(colors.min())}"))
-    if thr is not None and not np.all(np.isfinite(thr)):
-        out.append(Problem(path, T.LOOK_LAYER_THRESHOLDS, "non-finite threshold (NaN/inf)"))
-    elif colors is not None and thr is not None:
-        if len(colors) != len(thr) or len(thr) == 0:
-            out.append(Problem(path, T.LOOK_LAYER_THRESHOLDS,
-                               f"{len(thr)} thresholds for {len(colors)} layer colours (need the same, >= 1)"))
-        elif np.any(thr <= 0) or np.any(np.diff(thr) >= 0):
-            out.append(Problem(path, T.LOOK_LAYER_THRESHOLDS,
-                               f"value {thr.tolist()} must be > 0 and strictly decreasing (innermost first)"))
-    if not out and not r.bad & {T.LOOK_LAYER_COLORS, T.LOOK_LAYER_THRESHOLDS, T.LOOK_ISOVALUE,
-                                T.LOOK_INTENSITY, T.LOOK_EXPOSURE}:
-        from usdfire.stage.look import read_look
-        try:
-            read_look(sim, validate=True)
-        except ValueError as exc:
-            msg = str(exc).removeprefix(f"{path}: ")
-            attr = next((a for a in (T.LOOK_LAYER_COLORS, T.LOOK_LAYER_THRESHOLDS, T.LOOK_ISOVALUE,
-                                     T.LOOK_INTENSITY) if a in msg), "")
-            out.append(Problem(path, attr, msg))
-    return out
+    return [Problem(path, attr, msg) for attr, msg in look_problems(sim, order=True, with_ranges=False,
+                                                                    skip=frozenset(r.bad))]
 
 
 def check_run_bounds(stage: Usd.Stage, sim: Usd.Prim | None, surface: bool) -> list[Problem]:

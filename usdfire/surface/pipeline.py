@@ -22,7 +22,8 @@ import numpy as np
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.output_names import fronts_path
 from usdfire.surface.front import FrontSolver
-from usdfire.fields.speed import SpeedModel, SpreadParams
+from usdfire.fields.speed import SpeedModel
+from usdfire.surface.params import SurfaceParams
 from usdfire.surface.topology import MeshTopology, build_topology
 
 
@@ -49,16 +50,13 @@ class SurfaceResult:
 
 
 def vertex_fuel_term(fuel: FuelMesh) -> np.ndarray:
-    """F = rho * O per vertex (0 everywhere if not combustible); validates the primvars."""
+    """F = rho * O per vertex (0 everywhere if not combustible); one value per vertex, each
+    in range (checked when the stage was read, or by :func:`usdfire.solver_params.check`)."""
     V = fuel.vertex_count
     for name, arr in (("primvars:fire:fuelDensity", fuel.density), ("primvars:fire:oxygen", fuel.oxygen)):
         a = np.asarray(arr, dtype=np.float64)
         if a.shape != (V,):
             raise ValueError(f"{fuel.path}: {name} has {a.size} values, expected one per vertex ({V})")
-        bad = ~np.isfinite(a) | (a < 0)
-        if bad.any():
-            raise ValueError(f"{fuel.path}: {name} = {a[bad][0]!r} at vertex {int(np.argmax(bad))} "
-                             "must be finite and >= 0")
     if not fuel.combustible:
         return np.zeros(V)
     return np.asarray(fuel.density, dtype=np.float64) * np.asarray(fuel.oxygen, dtype=np.float64)
@@ -84,8 +82,6 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
         if bad.any():
             raise ValueError(f"{ig.path}: fire:points seed {int(np.argmax(bad))} projects to face "
                              f"{int(fcs[bad][0])}, not a face of {fuel.path} ({topo.n_faces} faces)")
-        if not np.isfinite(ig.time):
-            raise ValueError(f"{ig.path}: fire:time = {ig.time!r} must be finite")
         seeds += [(float(ig.time), int(f), p) for f, p in zip(fcs, pts)]
     seeds.sort(key=lambda s: s[0])
     t0 = min([frame_seconds[0]] + [s[0] for s in seeds])
@@ -134,13 +130,13 @@ def front_width(fuel) -> float:
     return FRONT_WIDTH_OF_DIAGONAL * diag if diag > 0 else 1e-3
 
 
-def simulate(inputs: SimInputs, params: SpreadParams, sink: OutputSink) -> dict[str, SurfaceResult]:
+def simulate(inputs: SimInputs, params: SurfaceParams, sink: OutputSink) -> dict[str, SurfaceResult]:
     """Run every surface fuel; write fronts per frame and ignition times. Keyed by fuel path.
 
-    ``params``: the checked ``fire:spread:*`` settings
-    (:func:`usdfire.solver_params.spread_params`).
+    ``params``: built from the checked ``fire:spread:*`` settings
+    (:meth:`usdfire.surface.params.SurfaceParams.from_settings`).
     """
-    speed = SpeedModel.from_params(params, inputs)
+    speed = SpeedModel.from_params(params.spread, inputs)
     clock = inputs.clock
     out = {}
     for fuel in inputs.fuels:

@@ -22,9 +22,7 @@ from itertools import product
 import numpy as np
 from scipy.ndimage import map_coordinates
 
-from usdfire import tokens as T
 from usdfire.model import FuelVolume, Grid
-from usdfire.ranges import RANGES
 
 #: normalised isovalue of the domain's material fields
 ISO = 0.5
@@ -38,14 +36,6 @@ def _check_volume(v: FuelVolume) -> None:
     if not np.all(np.isfinite(d)) or d.min() < 0:
         raise ValueError(f"{v.path}: fire:fuel:densityField has negative or non-finite values "
                          f"(min {np.nanmin(d)})")
-    if not RANGES[T.FUEL_ISOVALUE].contains(v.isovalue):
-        raise ValueError(f"{v.path}: {T.FUEL_ISOVALUE} = {v.isovalue!r} must be {RANGES[T.FUEL_ISOVALUE].rule}")
-    if v.combustible and not RANGES[T.FUEL_BURN_DURATION].contains(v.burn_duration):
-        raise ValueError(f"{v.path}: {T.FUEL_BURN_DURATION} = {v.burn_duration!r} must be "
-                         f"{RANGES[T.FUEL_BURN_DURATION].rule}")
-    for name, val in ((T.FUEL_DENSITY, v.fuel_density), (T.FUEL_OXYGEN, v.oxygen)):
-        if not RANGES[name].contains(val):
-            raise ValueError(f"{v.path}: {name} = {val!r} must be finite and {RANGES[name].rule}")
     m = np.asarray(v.index_to_world, float)
     if m.shape != (4, 4) or abs(np.linalg.det(m[:3, :3])) < 1e-300:
         raise ValueError(f"{v.path}: index_to_world must be an invertible 4x4, got {m}")

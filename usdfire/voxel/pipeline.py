@@ -34,46 +34,15 @@ from scipy.ndimage import map_coordinates
 
 from usdfire.fields.wind import user_wind
 from usdfire.model import OutputSink, SimInputs
-from usdfire.fields.speed import SpeedModel, SpreadParams
+from usdfire.fields.speed import SpeedModel
 from usdfire.output_names import burn_path, front_points_path
 from usdfire.voxel import consume as cons
 from usdfire.voxel import front as fr
 from usdfire.voxel import particles as pt
 from usdfire.fields.distance import compute_distance, update_distance
 from usdfire.voxel.domain import ISO, VoxelDomain, build_domain
+from usdfire.voxel.params import VoxelParams
 from usdfire.voxel.wind import LBMWind
-
-
-@dataclass(frozen=True)
-class VoxelParams:
-    """The voxel-fire solver's parameters (SI where stated; stage units otherwise).
-
-    :func:`usdfire.solver_params.voxel_params` fills the first three from the
-    ``FireSimulation`` settings (checked there against :mod:`usdfire.ranges`);
-    the rest are tunables not (yet) in the schema.
-    """
-
-    spread: SpreadParams = field(default_factory=SpreadParams)  #: ``fire:spread:*``
-    seed: int = 0                     #: ``fire:seed``
-    #: s, > 0: life of a flame particle. No schema attribute of its own yet: the
-    #: builder takes ``fire:flames:lifetime`` (what the voxel fire always used).
-    particle_lifetime: float = 1.0
-
-    padding: int = 6                  #: air voxels around the objects
-    voxel_size: float | None = None   #: None: smallest input voxel size
-    tau: float = 0.6                  #: LBM relaxation time (> 0.5)
-    u_lattice_max: float = 0.1        #: lattice speed of the largest expected speed
-    buoyant_speed: float = 1.5        #: m/s, expected plume speed (sets dt_lb with the wind)
-    buoyancy: float = 0.5             #: Boussinesq factor β
-    t_ambient: float = 293.15         #: K
-    t_flame: float = 1400.0           #: K, particles at birth and heat source
-    cooling: float = 4.0              #: 1/s, heat-field relaxation to ambient
-    particle_rate: float = 20.0       #: particles / s per emitter
-    particle_rise: float = 0.3        #: m/s, initial speed along the normal per unit fuel
-    particle_drag_time: float = 0.05  #: s
-    max_particles: int = 200_000
-    band_voxels: float = 4.0          #: distance field kept within ± this many voxels
-    max_substeps: int = 16
 
 
 @dataclass
