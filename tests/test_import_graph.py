@@ -11,6 +11,12 @@ no new dependency). Every ``import`` counts, also those inside functions.
    ``usdfire.farm``, ``usdfire.cli``, ``usdfire.sim`` and the two bridges
    ``usdfire.render_job`` / ``usdfire.render_stage``: it takes plain records.
 5. ``usdfire/model.py`` is plain data: it imports no other module of the project.
+6. No room circles: a room is a subpackage of ``usdfire`` (``stage``, ``farm``,
+   ``surface``, ..., the renderer) or a top-level module; no room imports another
+   that imports it back, even when the modules themselves form no cycle.
+7. No module over :data:`MAX_LINES` lines.
+8. The command line returns named exit codes (:mod:`usdfire.exitcodes`), never a
+   bare integer, in :data:`CLI_MODULES`.
 
 The checker itself is tested on a small made-up tree, so a rule that silently
 stops seeing imports fails too.
@@ -29,6 +35,10 @@ RENDERER = "usdfire.render"
 #: what the renderer never imports: it takes records, it does not read or schedule
 RENDERER_NEVER = ("usdfire.stage", "usdfire.farm", "usdfire.cli", "usdfire.sim",
                   "usdfire.render_job", "usdfire.render_stage")
+#: the modules whose functions return a command's exit code
+CLI_MODULES = ("usdfire.cli", "usdfire.render_job")
+#: the longest a module may be (small modules with one job each)
+MAX_LINES = 600
 SOLVERS = ("usdfire.surface", "usdfire.flames", "usdfire.fluid", "usdfire.voxel")
 FLOOR = "usdfire.fields"
 
@@ -134,10 +144,54 @@ def _in(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
 
 
+def room_of(name: str, modules: dict[str, Path]) -> str:
+    """``usdfire.<sub>`` for a module inside a subpackage (the renderer: ``usdfire.render``),
+    else the module itself."""
+    parts = name.split(".")
+    room = ".".join(parts[:2])
+    return room if len(parts) > 2 or (room in modules and modules[room].name == "__init__.py") else name
+
+
+def room_cycles(internal: dict[str, set[str]], modules: dict[str, Path]) -> list[list[str]]:
+    """Cycles between rooms (:func:`room_of`)."""
+    edges: dict[str, set[str]] = {}
+    for name, deps in internal.items():
+        a = room_of(name, modules)
+        edges.setdefault(a, set()).update(b for b in (room_of(d, modules) for d in deps) if b != a)
+    return cycles(edges)
+
+
+def bare_exit_codes(path: Path) -> list[int]:
+    """Lines of ``return <int>``, ``sys.exit(<int>)`` and ``SystemExit(<int>)`` in a module."""
+    def literal(node) -> bool:
+        return isinstance(node, ast.Constant) and type(node.value) is int
+
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Return) and node.value is not None:
+            vals = [node.value.body, node.value.orelse] if isinstance(node.value, ast.IfExp) else [node.value]
+            if any(literal(v) for v in vals):
+                out.append(node.lineno)
+        elif isinstance(node, ast.Call) and node.args and literal(node.args[0]):
+            fn = node.func
+            called = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", "")
+            if called in ("exit", "SystemExit"):
+                out.append(node.lineno)
+    return out
+
+
 def violations(root: Path, pxr_allowed=frozenset(PXR_ALLOWED)) -> list[str]:
     """Every broken rule in the tree at ``root``, one line each."""
     internal, external, modules = graph(root)
     out = [f"import cycle: {' -> '.join(c)}" for c in cycles(internal)]
+    out += [f"room circle: {' -> '.join(c)}" for c in room_cycles(internal, modules)]
+    for name, path in sorted(modules.items()):
+        n = len(path.read_text().splitlines())
+        if n > MAX_LINES:
+            out.append(f"module over {MAX_LINES} lines: {path.relative_to(root).as_posix()} ({n})")
+        if name in CLI_MODULES:
+            out += [f"bare exit code in the CLI: {path.relative_to(root).as_posix()}:{line}"
+                    for line in bare_exit_codes(path)]
     for name, deps in sorted(internal.items()):
         rel = modules[name].relative_to(root).as_posix()
         own = next((s for s in SOLVERS if _in(name, s)), None)
@@ -214,6 +268,16 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
     ({"render/g.py": "def f():\n    from usdfire.farm import cluster\n",
       "usdfire/farm/__init__.py": "", "usdfire/farm/cluster.py": ""},
      "the renderer reaches above its records: usdfire.render.g -> usdfire.farm.cluster"),
+    ({"usdfire/stage/__init__.py": "", "usdfire/stage/w.py": "from usdfire.farm.vary import split\n",
+      "usdfire/farm/__init__.py": "", "usdfire/farm/vary.py": "split = 1\n",
+      "usdfire/farm/wedge.py": "def f():\n    from usdfire.stage import w\n"},
+     "room circle: usdfire.farm -> usdfire.stage"),
+    ({"usdfire/big.py": "x = 1\n" * 601}, "module over 600 lines: usdfire/big.py (601)"),
+    ({"usdfire/cli.py": "def main():\n    return 2\n"}, "bare exit code in the CLI: usdfire/cli.py:2"),
+    ({"usdfire/cli.py": "def main(bad):\n    return 1 if bad else X.OK\n"},
+     "bare exit code in the CLI: usdfire/cli.py:2"),
+    ({"usdfire/render_job.py": "import sys\ndef main():\n    sys.exit(3)\n"},
+     "bare exit code in the CLI: usdfire/render_job.py:3"),
 ])
 def test_checker_catches_each_broken_rule(tmp_path, files, expect):
     found = violations(_tree(tmp_path, files))
@@ -224,5 +288,8 @@ def test_checker_accepts_a_clean_tree(tmp_path):
     root = _tree(tmp_path, {"usdfire/fields/__init__.py": "", "usdfire/fields/w.py": "import numpy\n",
                             "usdfire/voxel/__init__.py": "", "usdfire/voxel/p.py": "from usdfire.fields import w\n",
                             "usdfire/stage/__init__.py": "", "usdfire/stage/r.py": "from pxr import Usd\n",
-                            "render/f.py": "import mitsuba\nfrom usdfire.voxel import p\n"})
+                            "render/f.py": "import mitsuba\nfrom usdfire.voxel import p\n",
+                            "usdfire/cli.py": "from usdfire import exitcodes as X\ndef main():\n"
+                                              "    return X.OK\n",
+                            "usdfire/exitcodes.py": "OK = 0\n", "usdfire/short.py": "x = 1\n" * 600})
     assert violations(root) == []

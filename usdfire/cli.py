@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from usdfire import exitcodes as X
+
 
 def _print_problems(problems, stream=None) -> None:
     for p in problems:
@@ -26,7 +28,7 @@ def cmd_check(args) -> int:
         stage = open_stage(args.stage)
     except StageError as exc:
         _print_problems(exc.problems)
-        return 1
+        return X.STAGE_ERRORS
     if getattr(args, "deinstance", False):
         from usdfire.stage.instancing import deinstance
 
@@ -37,7 +39,7 @@ def cmd_check(args) -> int:
     _print_problems(problems, sys.stdout)
     n_err = len(errors(problems))
     print(f"{args.stage}: {n_err} error(s), {len(problems) - n_err} warning(s)")
-    return 1 if n_err else 0
+    return X.STAGE_ERRORS if n_err else X.OK
 
 
 def describe(inputs) -> list[str]:
@@ -89,9 +91,9 @@ def cmd_info(args) -> int:
         inputs, estimate = read_with_estimate(stage, args.sim, strict=args.strict, force=args.force)
     except StageError as exc:
         _print_problems(exc.problems)
-        return 1
+        return X.STAGE_ERRORS
     print("\n".join(describe(inputs) + estimate.lines()))
-    return 0
+    return X.OK
 
 
 def default_output(stage: str) -> str:
@@ -100,7 +102,6 @@ def default_output(stage: str) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from usdfire import exitcodes as X
     from usdfire.sim import simulate_to_layer
     from usdfire.stage.layers import OutputBusy
     from usdfire.stage.problems import StageError
@@ -174,7 +175,6 @@ def cmd_render(args) -> int:
     if not str(args.output).lower().endswith((".png", ".exr")):
         print(f"usdfire render: error: argument -o/--output: {args.output!r} must end in .png or .exr",
               file=sys.stderr)
-        from usdfire import exitcodes as X
         return X.USAGE
     return render_main(args.stage, args.output, args.frames, args.spp, args.resolution, args.camera,
                        force_scalar=args.force_scalar, variant=args.variant,
@@ -186,7 +186,6 @@ def cmd_render(args) -> int:
 
 def cmd_wedge(args) -> int:
     """``usdfire wedge``: simulations (and renders) with FireSimulation attributes varied."""
-    from usdfire import exitcodes as X
     from usdfire.farm.cluster import parse_scheduler
     from usdfire.farm.wedge import RenderPlan, run_wedges
     from usdfire.stage.problems import StageError
@@ -221,10 +220,10 @@ def cmd_wedge(args) -> int:
     except StageError as exc:
         _print_problems(exc.problems)
         print("usdfire wedge: nothing run; nothing written", file=sys.stderr)
-        return 2
+        return X.USAGE
     except ValueError as exc:
         print(f"usdfire wedge: {exc}", file=sys.stderr)
-        return 2
+        return X.USAGE
     out = Path(args.output)
     for r in results:
         print(f"{r.wedge.name}: {r.status}  ({r.simulate_seconds + r.render_seconds:.1f} s)")
@@ -246,7 +245,7 @@ def cmd_plugin_path(args) -> int:
     import usdfire
 
     print(usdfire.PLUGIN_PATH)
-    return 0
+    return X.OK
 
 
 def _add_asset_options(p) -> None:
@@ -340,7 +339,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from usdfire import exitcodes as X
 
     args = build_parser().parse_args(argv)        # usage errors: exit 2 (SystemExit)
     try:

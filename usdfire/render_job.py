@@ -197,7 +197,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             for tmp in stale_temps(paths[f]):
                 tmp.unlink(missing_ok=True)
         if not todo:
-            return 0
+            return X.OK
         outcomes = run_tasks(frame_tasks(job, todo), spec, desc="render", unit="frame",
                              progress=progress)
     except ValueError as e:
