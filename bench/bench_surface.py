@@ -78,8 +78,7 @@ def _seeded(topo, fuel, k: int, speed: float):
         for y in c:
             f0 = int(np.argmin(np.linalg.norm(cen[:, :2] - [x, y], axis=1)))
             solver.t = 0.0
-            solver.ignite(f0, cen[f0], 0.0)
-            solver.add_seed()
+            solver.add_seed(solver.prepare_seed(f0, cen[f0], 0.0))
     return solver
 
 

@@ -30,8 +30,7 @@ def _bumpy_seeds(n, k, jitter):
         for y in c:
             f0 = int(np.argmin(np.linalg.norm(cen[:, :2] - [x, y], axis=1)))
             solver.t = 0.0
-            solver.ignite(f0, cen[f0], 0.0)
-            solver.add_seed()
+            solver.add_seed(solver.prepare_seed(f0, cen[f0], 0.0))
     return topo, solver
 
 

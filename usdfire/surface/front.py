@@ -62,11 +62,25 @@ SEED_RADIUS = 0.25  #: initial circle radius (largest direction), times the seed
 
 
 @dataclass(frozen=True)
+class SeedWalk:
+    """What :meth:`FrontSolver.add_seed` walks to place a seed circle (stage units, seconds)."""
+
+    faces: np.ndarray        #: (K,) the seed face, once per circle vertex
+    points: np.ndarray       #: (K, 3) the seed point, once per circle vertex
+    directions: np.ndarray   #: (K, 3) unit directions in the face plane
+    distances: np.ndarray    #: (K,) how far each vertex walks: speed * tau0
+    face: int                #: the seed face (a non-degenerate neighbour of the authored one)
+    point: np.ndarray        #: (3,) the seed point projected into the face plane
+    t_ignite: float          #: when the seed ignites
+    speeds: np.ndarray       #: (K,) front speed along each direction at the seed
+
+
+@dataclass(frozen=True)
 class Seed:
     """A seed circle prepared by :meth:`FrontSolver.prepare_seed`: ``time`` (seconds)
-    is when it exists; ``parts`` are the walk inputs :meth:`FrontSolver.add_seed` uses."""
+    is when it exists; ``walk`` is what :meth:`FrontSolver.add_seed` walks."""
 
-    parts: tuple
+    walk: SeedWalk
     time: float
 
 
@@ -214,12 +228,6 @@ class FrontSolver:
         m = float(rate.max()) if rate.size else 0.0
         return CFL / m if m > 0 else np.inf
 
-    def ignite(self, face: int, point: np.ndarray, t_ignite: float) -> float:
-        """:meth:`prepare_seed`, kept for :meth:`add_seed` without argument; returns
-        the time the seed's circle exists at (inf when nothing can burn there)."""
-        self._pending = self.prepare_seed(face, point, t_ignite)
-        return self._pending.time if self._pending is not None else np.inf
-
     def prepare_seed(self, face: int, point: np.ndarray, t_ignite: float) -> "Seed | None":
         """A small circle around ``point`` on ``face``, ready to be added with
         :meth:`add_seed` at its :attr:`Seed.time`; None when the speed there is 0.
@@ -250,11 +258,15 @@ class FrontSolver:
         if not np.any(s > 0):
             return None
         tau0 = SEED_RADIUS * topo.h[f] / s.max()
-        return Seed((ff, pp.copy(), d, s * tau0, f, p, t_ignite, s), float(t_ignite + tau0))
+        walk_in = SeedWalk(faces=ff, points=pp.copy(), directions=d, distances=s * tau0, face=f, point=p,
+                           t_ignite=float(t_ignite), speeds=s)
+        return Seed(walk=walk_in, time=float(t_ignite + tau0))
 
-    def add_seed(self, seed: "Seed | None" = None) -> None:
-        """Add a prepared seed's circle (default: the one of the last :meth:`ignite`)."""
-        ff, pp, d, dist, f, p, t_ig, s = (seed if seed is not None else self._pending).parts
+    def add_seed(self, seed: Seed) -> None:
+        """Add a seed's circle prepared by :meth:`prepare_seed`."""
+        w = seed.walk
+        ff, pp, d, dist, f, p, t_ig, s = (w.faces, w.points, w.directions, w.distances, w.face, w.point,
+                                          w.t_ignite, w.speeds)
         f2, p2, d2, st, _ = walk(self.topo, ff, pp, d, dist)
         # corners of the seed face inside the circle: planar distance / speed
         corner_v = self.topo.tri[f]
