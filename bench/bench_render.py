@@ -55,6 +55,8 @@ def run(quick: bool = False) -> list[dict]:
     import drjit as dr
 
     ensure_variant()
+    from usdfire.render.integrator import StepCounts
+
     rows = []
     bw = measure_triad_gbs(16 * 1024 * 1024 if quick else 64 * 1024 * 1024)
     rows.append({"kernel": "triad", "size": "64M f32" if not quick else "16M f32",
@@ -68,10 +70,10 @@ def run(quick: bool = False) -> list[dict]:
                  "seconds": t_bake, "peak_mem_mb": _peak_mb(), "bound_fraction": None,
                  "notes": f"{baked.pairs} pairs, voxel {baked.voxel:.4f}; scene translation {t_scene:.2f}s"})
     _timed_render(scene, integ, spp)                     # warm-up
-    integ.count_steps = True
+    integ.step_counts = counts = StepCounts()
     sec = _timed_render(scene, integ, spp)
-    steps = float(dr.sum(integ.planned_steps)[0]) if integ.planned_steps is not None else 0.0
-    integ.count_steps = False
+    steps = float(dr.sum(counts.planned)[0]) if counts.planned is not None else 0.0
+    integ.step_counts = None
     rays = res[0] * res[1] * spp
     rows.append({"kernel": "ray_march", "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
                  "throughput": steps / sec, "unit": "ray-steps/s", "seconds": sec,

@@ -71,17 +71,17 @@ def _steps(scene, integ, spp):
     """(planned steps/ray of the whole-box march, evaluated samples/ray, loop iterations/ray)."""
     import drjit as dr
     from bench.bench_render import _timed_render
+    from usdfire.render.integrator import StepCounts
 
-    integ.count_steps = True
+    integ.step_counts = counts = StepCounts()
     _timed_render(scene, integ, spp)
-    rays = dr.width(integ.planned_steps)
-    planned = float(dr.sum(integ.planned_steps)[0]) / rays
+    rays = dr.width(counts.planned)
+    planned = float(dr.sum(counts.planned)[0]) / rays
     taken = iters = planned
-    if integ.taken_steps is not None and integ.skip_empty:
-        taken = float(dr.sum(integ.taken_steps)[0]) / rays
-        iters = float(dr.sum(integ.loop_iterations)[0]) / rays
-    integ.count_steps = False
-    integ.taken_steps = integ.loop_iterations = None
+    if counts.taken is not None and integ.skip_empty:
+        taken = float(dr.sum(counts.taken)[0]) / rays
+        iters = float(dr.sum(counts.iterations)[0]) / rays
+    integ.step_counts = None
     return planned, taken, iters
 
 

@@ -2,6 +2,8 @@
 composited over directly lit surfaces."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from usdfire.backend import MITSUBA_VARIANT
@@ -15,6 +17,15 @@ if not mi.variant():
 #: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
 AOV_CHANNELS = ("fire_r", "fire_g", "fire_b", "albedo_r", "albedo_g", "albedo_b",
                 "normal_x", "normal_y", "normal_z", "depth_hit", "alpha", "hit")
+
+
+@dataclass
+class StepCounts:
+    """Per-ray step counts of one render, for the benchmarks (``dr.sum`` them after it)."""
+
+    planned: object = None      #: samples each ray's march plans (mi.Float)
+    taken: object = None        #: samples the skipping march evaluated (mi.Float)
+    iterations: object = None   #: its loop iterations, evaluations and jumps (mi.Float)
 
 
 class LayeredFlamesIntegrator(mi.SamplingIntegrator):
@@ -147,10 +158,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             raise ValueError(f"layered_flames: 'occupancy_block' must be >= 1, got {self.occupancy_block}")
         self.occupancy = None        # render.occupancy.OccupancyGrid of the frame (skip_empty)
         self._occ_buffer = None
-        self.count_steps = False     # benchmarks only: keep the per-ray step counts
-        self.planned_steps = None
-        self.taken_steps = None      # benchmarks: samples evaluated by the skipping march
-        self.loop_iterations = None  # benchmarks: its loop iterations (evaluations + jumps)
+        #: the benchmarks' one seam: a :class:`StepCounts` keeps the per-ray step counts of the
+        #: next render (None, the default: nothing counted, the march compiles without it)
+        self.step_counts: StepCounts | None = None
         self.field = None
         self.volumes: list = []
         self.look = None
@@ -263,8 +273,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         n = dr.select(march, dr.maximum(n, 1.0), 0.0)
         dt = dr.select(march, (t1 - t0) / dr.maximum(n, 1.0), 0.0)
         jitter = sampler.next_1d(active)
-        if dr.hint(self.count_steps, mode="scalar"):
-            self.planned_steps = n          # benchmarks: dr.sum() after the render
+        if dr.hint(self.step_counts is not None, mode="scalar"):
+            self.step_counts.planned = n
         return march, t0, n, dt, jitter
 
     def _medium_model(self):
@@ -379,14 +389,14 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         g_max = mi.ScalarVector3f(float(nx - 1), float(ny - 1), float(nz - 1))
         occ = self._occ_buffer
         inv_d = dr.rcp(ray.d)
-        taken = mi.Float(0.0)            # benchmarks (count_steps): samples evaluated,
+        taken = mi.Float(0.0)            # step_counts only: samples evaluated,
         iters = mi.Float(0.0)            # and loop iterations (evaluations + jumps)
         while dr.hint(march & (i < n), label="layered_flames_march_skip", max_iterations=-1):
             p = ray(t0 + (i + jitter) * dt)
             c = dr.clip(dr.floor((p - g_lo) * (1.0 / cell)), 0.0, g_max)
             idx = mi.UInt32(c[0]) + nx * (mi.UInt32(c[1]) + ny * mi.UInt32(c[2]))
             live = dr.gather(mi.Float, occ, idx, march) > 0.5
-            if dr.hint(self.count_steps, mode="scalar"):
+            if dr.hint(self.step_counts is not None, mode="scalar"):
                 taken += dr.select(live, 1.0, 0.0)
                 iters += 1.0
             if live:
@@ -399,9 +409,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
                 tx = dr.select(ray.d != 0, (far - ray.o) * inv_d, dr.inf)
                 t_exit = dr.minimum(dr.minimum(tx[0], tx[1]), tx[2])
                 i = dr.maximum(i + 1.0, dr.ceil((t_exit - t0) * inv_dt - jitter))
-        if dr.hint(self.count_steps, mode="scalar"):
-            self.taken_steps = taken
-            self.loop_iterations = iters
+        if dr.hint(self.step_counts is not None, mode="scalar"):
+            self.step_counts.taken = taken
+            self.step_counts.iterations = iters
         return L, T, Lf, covered
 
     def aov_names(self):

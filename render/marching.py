@@ -4,7 +4,7 @@ As in Beaudoin et al., the search is restricted to skeleton neighbourhoods:
 the field is baked only inside each skeleton's bounding volume
 (:func:`usdfire.render.field.bake`), and ``skimage.measure.marching_cubes`` runs on
 that grid; voxels outside every bounding volume hold 0 < v and produce no
-triangles. The lead's sink writes the result per frame with
+triangles. The output sink writes the result per frame with
 ``sink.mesh("FlameSurface", time, points, faces)``.
 """
 from __future__ import annotations

@@ -64,7 +64,7 @@ def write_wind_vdb(path: Path) -> None:
     """A 6³ vec3 grid of 1 m/s along +x."""
     vel = np.zeros((6, 6, 6, 3), np.float32)
     vel[..., 0] = 1.0
-    write_vdb(path, {"vel": Grid(vel, 0.25, np.full(3, -0.6))})
+    write_vdb(path, {"vel": Grid(data=vel, voxel_size=0.25, origin=np.full(3, -0.6))})
 
 
 def sphere_scene(folder: Path) -> Path:
@@ -84,7 +84,7 @@ def write_fuel_vdb(path: Path, n: int = 10, h: float = 0.04) -> None:
     """A ball of material density (fog volume), n³ voxels of size h."""
     x = (np.indices((n, n, n)).transpose(1, 2, 3, 0) - (n - 1) / 2) * h
     ball = np.clip(0.5 + (0.12 - np.linalg.norm(x, axis=-1)) / (2 * h), 0, 1).astype(np.float32)
-    write_vdb(path, {"density": Grid(ball, h, np.full(3, -(n - 1) / 2 * h))})
+    write_vdb(path, {"density": Grid(data=ball, voxel_size=h, origin=np.full(3, -(n - 1) / 2 * h))})
 
 
 def _volume(stage):

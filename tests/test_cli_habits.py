@@ -101,7 +101,8 @@ def test_vdb_file_names_follow_the_rule(fire_stage, tmp_path):
     codes = [1000.5, 1001.5, 1002.5]
     sink = UsdSink(out, frame_codes=codes)
     for i, c in enumerate(codes):
-        sink.volume("Smoke", c, {"density": Grid(np.full((2, 2, 2), i + 1.0, np.float32), 1.0, np.zeros(3))})
+        sink.volume("Smoke", c, {"density": Grid(data=np.full((2, 2, 2), i + 1.0, np.float32), voxel_size=1.0,
+                                                 origin=np.zeros(3))})
     out.commit()
     (cache,) = tmp_path.glob("fire_vdb.*")
     assert sorted(p.name for p in cache.glob("*.vdb")) == [

@@ -117,7 +117,7 @@ def test_voxel_fuel_end_to_end(tmp_path):
     x = (np.indices((n, n, n)).transpose(1, 2, 3, 0) - (n - 1) / 2) * h
     ball = np.clip(0.5 + (0.15 - np.linalg.norm(x, axis=-1)) / (2 * h), 0, 1).astype(np.float32)
     origin = np.full(3, -(n - 1) / 2 * h)
-    write_vdb(tmp_path / "ball.vdb", {"density": Grid(ball, h, origin)})
+    write_vdb(tmp_path / "ball.vdb", {"density": Grid(data=ball, voxel_size=h, origin=origin)})
     vol = UsdVol.Volume.Define(stage, "/World/Ball")
     f = UsdVol.OpenVDBAsset.Define(stage, "/World/Ball/density")
     f.CreateFilePathAttr(Sdf.AssetPath("./ball.vdb"))

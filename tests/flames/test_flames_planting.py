@@ -105,7 +105,8 @@ def test_extend_arrival_fills_the_unreached_rim_only():
 
     pts = np.array([[0, 0, 0], [2.0, 0, 0], [0, 0.5, 0], [4.0, 0.5, 0]])
     faces = np.array([[0, 1, 2], [1, 3, 2]])
-    fuel = FuelMesh("/F", "F", pts, faces, np.ones(4), np.ones(4), 1.0)
+    fuel = FuelMesh(path="/F", name="F", points=pts, faces=faces, density=np.ones(4), oxygen=np.ones(4),
+                    burn_duration=1.0)
     arrival = np.array([0.0, np.inf, np.inf, np.inf])
     out = extend_arrival(fuel, arrival, t_end=1.0, speed=1.0)
     assert out[0] == 0.0

@@ -68,7 +68,7 @@ def test_smoke_volume_placement_absorption_and_exposure():
     T = np.full(d.shape, 293.0, np.float32)
     T[1, 2, 3] = 1500.0
     origin = np.array([1.0, 2.0, 3.0])
-    dg, tg = Grid(d, 0.5, origin), Grid(T, 0.5, origin)
+    dg, tg = Grid(data=d, voxel_size=0.5, origin=origin), Grid(data=T, voxel_size=0.5, origin=origin)
     v0 = smoke_volume(dg, tg, exposure=0.0, extinction=4.0, albedo=0.25)
     np.testing.assert_allclose(v0.bbox_min, origin - 0.25)
     np.testing.assert_allclose(v0.bbox_max, origin - 0.25 + 0.5 * np.array(d.shape))
@@ -83,4 +83,4 @@ def test_smoke_volume_placement_absorption_and_exposure():
     with pytest.raises(ValueError, match="albedo"):
         smoke_volume(dg, tg, albedo=1.5)
     with pytest.raises(ValueError, match="voxel size"):
-        smoke_volume(dg, Grid(T, 0.25, origin))
+        smoke_volume(dg, Grid(data=T, voxel_size=0.25, origin=origin))

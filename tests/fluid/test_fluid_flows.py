@@ -17,7 +17,7 @@ from usdfire.fluid.solver import FluidParams, FluidSolver
 
 def _taylor_green_rate(n, nu, scheme, T=2.0, cfl=0.5):
     h = 2 * np.pi / n
-    g = FluidGrid((n, n, 1), h, (0.0, 0.0, 0.0), "periodic")
+    g = FluidGrid(shape=(n, n, 1), h=h, lo=(0.0, 0.0, 0.0), boundary="periodic")
     s = FluidSolver(g, FluidParams(viscosity=nu, buoyancy=0.0, cooling=0.0, scheme=scheme, trace="euler"))
     fx, fy = g.face_centres(0), g.face_centres(1)
     ux = -np.cos(fx[..., 0]) * np.sin(fx[..., 1])
@@ -60,7 +60,7 @@ def _box_mass_error(n, scheme, trace):
     from usdfire.fluid import stencil as st
     from usdfire.fluid.advect import advect_scalar
     L = np.pi
-    g = FluidGrid((n, n, 2), L / n, (0.0, 0.0, 0.0), "fixed")
+    g = FluidGrid(shape=(n, n, 2), h=L / n, lo=(0.0, 0.0, 0.0), boundary="fixed")
     fx, fy = g.face_centres(0), g.face_centres(1)
     # cellular flow with zero normal velocity on every wall of [0, π]²
     ux = np.sin(fx[..., 0]) * np.cos(fx[..., 1])
@@ -94,7 +94,8 @@ def _plume(buoyancy, up_speed, frames=12):
     from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
     from usdfire.fluid.pipeline import simulate
     from usdfire.solver_params import fluid_params
-    stage = StageInfo("", "World", "Z", 0.01, 24.0, 1, frames)   # centimetres, Z up
+    stage = StageInfo(path="", default_prim="World", up_axis="Z", meters_per_unit=0.01,
+                      time_codes_per_second=24.0, start_time_code=1, end_time_code=frames)   # centimetres, Z up
     s = Settings(path="/World/Fire", start_time_code=1, end_time_code=frames, time_codes_per_second=24,
                  fluid_enabled=True, fluid_resolution=(12, 12, 20), fluid_buoyancy=buoyancy, fluid_cooling=0.5,
                  fluid_domain_min=np.array([-30.0, -30.0, 0.0]), fluid_domain_max=np.array([30.0, 30.0, 100.0]))
@@ -136,7 +137,8 @@ def test_disabled_fluid_writes_nothing_and_bad_settings_name_the_prim():
     from usdfire.model import MemorySink, Settings, SimInputs, StageInfo
     from usdfire.fluid.pipeline import simulate
     from usdfire.solver_params import fluid_params
-    stage = StageInfo("", "World", "Y", 1.0, 24.0, 1, 3)
+    stage = StageInfo(path="", default_prim="World", up_axis="Y", meters_per_unit=1.0,
+                      time_codes_per_second=24.0, start_time_code=1, end_time_code=3)
     s = Settings(path="/World/Fire", start_time_code=1, end_time_code=3, time_codes_per_second=24)
     sink = MemorySink()
     inp = SimInputs(stage=stage, settings=s)

@@ -32,7 +32,7 @@ def _np(a, g):
 def test_projection_divergence_at_tolerance(bc):
     # max|div u| h / max|u| after projection: the CG stops at ||r||/||b|| <= 1e-5, and
     # the max-norm of the residual is bounded by its 2-norm, so 1e-4 leaves float32 headroom.
-    g = FluidGrid((20, 16, 12), 0.1, (0.0, 0.0, 0.0), bc)
+    g = FluidGrid(shape=(20, 16, 12), h=0.1, lo=(0.0, 0.0, 0.0), boundary=bc)
     vel = _random_vel(g)
     d0 = np.abs(np.array(divergence(g, vel))).max() * g.h
     u, q, stats = project(g, vel, tol=1e-5)
@@ -45,7 +45,7 @@ def test_projection_divergence_at_tolerance(bc):
 
 @pytest.mark.parametrize("bc", BCS)
 def test_projection_is_idempotent(bc):
-    g = FluidGrid((16, 12, 10), 0.2, (0.0, 0.0, 0.0), bc)
+    g = FluidGrid(shape=(16, 12, 10), h=0.2, lo=(0.0, 0.0, 0.0), boundary=bc)
     u, _, _ = project(g, _random_vel(g, 1), tol=1e-6)
     u2, _, _ = project(g, u, tol=1e-6)
     scale = max(np.abs(np.array(c)).max() for c in u)
@@ -54,7 +54,7 @@ def test_projection_is_idempotent(bc):
 
 
 def test_projection_removes_a_gradient_field():
-    g = FluidGrid((16, 12, 10), 0.2, (0.0, 0.0, 0.0), "periodic")
+    g = FluidGrid(shape=(16, 12, 10), h=0.2, lo=(0.0, 0.0, 0.0), boundary="periodic")
     # a pure gradient field (of a smooth potential) projects to ~0
     rng = np.random.default_rng(3)
     phi = Float(rng.standard_normal(g.n).astype(np.float32))
@@ -69,7 +69,7 @@ def test_projection_removes_a_gradient_field():
 @pytest.mark.parametrize("scheme", ["semi-lagrangian", "maccormack"])
 @pytest.mark.parametrize("bc", BCS)
 def test_zero_dt_and_zero_velocity_are_identity(scheme, bc):
-    g = FluidGrid((12, 10, 8), 0.1, (0.0, 0.0, 0.0), bc)
+    g = FluidGrid(shape=(12, 10, 8), h=0.1, lo=(0.0, 0.0, 0.0), boundary=bc)
     rng = np.random.default_rng(2)
     q = Float(rng.uniform(0, 1, g.n).astype(np.float32))
     vel = _random_vel(g)
@@ -85,7 +85,7 @@ def test_zero_dt_and_zero_velocity_are_identity(scheme, bc):
 def test_periodic_shift_wraps(scheme):
     # uniform velocity moving 3 cells per step in +x, 2 in -y: the exact solution is np.roll,
     # and the trace lands on sample points, so interpolation is exact (float32 rounding only).
-    g = FluidGrid((16, 12, 8), 0.5, (-4.0, 0.0, 1.0), "periodic")
+    g = FluidGrid(shape=(16, 12, 8), h=0.5, lo=(-4.0, 0.0, 1.0), boundary="periodic")
     rng = np.random.default_rng(5)
     q = rng.uniform(0, 1, g.shape).astype(np.float32)
     dt = 0.25
@@ -101,7 +101,7 @@ def test_periodic_shift_wraps(scheme):
 @pytest.mark.parametrize("bc,lattice", [("fixed", None), ("periodic", None), ("periodic", 0),
                                         ("periodic", 2)])
 def test_diffusion_keeps_constant_field(bc, lattice):
-    g = FluidGrid((12, 10, 8), 0.1, (0.0, 0.0, 0.0), bc)
+    g = FluidGrid(shape=(12, 10, 8), h=0.1, lo=(0.0, 0.0, 0.0), boundary=bc)
     c = dr.full(Float, 3.25, g.n)
     out, _ = diffuse_field(g, c, lattice, nu=0.5, dt=10.0)
     np.testing.assert_allclose(np.array(out), 3.25, rtol=1e-6)
@@ -110,7 +110,7 @@ def test_diffusion_keeps_constant_field(bc, lattice):
 def test_diffusion_of_a_fourier_mode_matches_the_discrete_closed_form():
     # periodic 7-point Laplacian: sin(k x) is an eigenvector of A = h²(−∇²) with eigenvalue
     # 2 − 2cos(k h); backward Euler divides the mode by 1 + (ν dt/h²)(2 − 2cos(k h)).
-    g = FluidGrid((32, 4, 4), 2 * np.pi / 32, (0.0, 0.0, 0.0), "periodic")
+    g = FluidGrid(shape=(32, 4, 4), h=2 * np.pi / 32, lo=(0.0, 0.0, 0.0), boundary="periodic")
     x = g.cell_centres()[..., 0]
     k, nu, dt = 3.0, 0.2, 0.5
     w = np.sin(k * x).astype(np.float32)
@@ -126,7 +126,7 @@ def test_huge_dt_stays_finite():
     from usdfire.fluid.solver import FluidParams, FluidSolver
     from usdfire.fluid.sources import Emitters
     for scheme in ("semi-lagrangian", "maccormack"):
-        g = FluidGrid((12, 16, 12), 0.1, (0.0, 0.0, 0.0), "fixed")
+        g = FluidGrid(shape=(12, 16, 12), h=0.1, lo=(0.0, 0.0, 0.0), boundary="fixed")
         s = FluidSolver(g, FluidParams(viscosity=0.01, buoyancy=0.5, cooling=0.5, scheme=scheme))
         s.set_velocity(*(_np(v, g) * 5 for v in _random_vel(g, 9)))
         c = g.cell_centres()
@@ -150,7 +150,7 @@ def test_jacobi_sweeps_reduce_the_poisson_residual(bc):
     # modes: the residual must fall; after 200 sweeps on 12³ by at least 2x (slowest mode
     # contracts by cos(π/12) ≈ 0.966 per sweep for fixed walls).
     from usdfire.fluid.linsolve import jacobi_sweep, neg_laplacian
-    g = FluidGrid((12, 12, 12), 0.1, (0.0, 0.0, 0.0), bc)
+    g = FluidGrid(shape=(12, 12, 12), h=0.1, lo=(0.0, 0.0, 0.0), boundary=bc)
     rng = np.random.default_rng(4)
     b = rng.standard_normal(g.n).astype(np.float32)
     b -= b.mean()
@@ -172,7 +172,7 @@ def test_multigrid_pcg_agrees_with_plain_cg(bc):
     # may differ by cond(A)·1e-6 relative at most — 1e-3 of max|q| is a loose, safe bound.
     from usdfire.fluid.multigrid import levels
     from usdfire.fluid.project import solve_pressure
-    g = FluidGrid((16, 16, 16), 0.1, (0.0, 0.0, 0.0), bc)
+    g = FluidGrid(shape=(16, 16, 16), h=0.1, lo=(0.0, 0.0, 0.0), boundary=bc)
     assert [lv.shape for lv in levels(g)] == [(16, 16, 16), (8, 8, 8), (4, 4, 4)]
     div = divergence(g, _random_vel(g, 7))
     q1, s1 = solve_pressure(g, div, tol=1e-6, multigrid=False)
@@ -204,7 +204,7 @@ def _reference_trilinear(field: np.ndarray, lattice, X: np.ndarray) -> np.ndarra
 @pytest.mark.parametrize("shape", [(9, 7, 6), (5, 1, 4), (2, 3, 2)])
 @pytest.mark.parametrize("lattice", [None, 0, 1, 2])
 def test_trilinear_sample_matches_scipy_inside_and_outside_the_box(shape, lattice):
-    g = FluidGrid(shape, 0.1, (0.0, 0.0, 0.0), "fixed")
+    g = FluidGrid(shape=shape, h=0.1, lo=(0.0, 0.0, 0.0), boundary="fixed")
     rng = np.random.default_rng(3)
     field = rng.random(shape).astype(np.float32)
     if lattice is not None:

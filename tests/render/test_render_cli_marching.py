@@ -32,13 +32,14 @@ def test_render_main_writes_png_and_exr_and_refuses_scalar(tmp_path, capsys):
     sheet = contact_sheet([str(tmp_path / "o/f.0001.png")] * 3, str(tmp_path / "sheet.png"),
                           columns=2, thumb_width=24)
     from usdfire.render.frame import load_png
-    assert load_png(str(sheet)).shape == (4 + 2 * (18 + 4), 4 + 2 * (24 + 4), 3)   # 2×2 tiles of 24×18 with 4 px gaps, no captions
+    assert load_png(str(sheet)).shape == (4 + 2 * (18 + 4), 4 + 2 * (24 + 4),
+                                          3)   # 2×2 tiles of 24×18 with 4 px gaps, no captions
 
 
 def test_isosurface_of_straight_flame_is_closed_and_has_the_width():
     d, w, v = 0.4, 0.1, 4.0
     sk = np.stack([np.zeros(9), np.linspace(0, d, 9), np.zeros(9)], 1)
-    fl = f.FlameSkeletons(sk, [9], widths=[w])
+    fl = f.FlameSkeletons(points=sk, counts=[9], widths=[w])
     prm = f.FieldParams(isovalue=v, cutoff=0.12)
     pts, faces = flame_isosurface(fl, prm, voxel=w / 12)
     m = trimesh.Trimesh(pts, faces, process=True)

@@ -50,7 +50,7 @@ def test_reference_width_without_widths_is_the_width_the_simulation_writes():
     segments, lengths = 4, rng.uniform(0.1, 0.5, size=7)
     pts = np.concatenate([np.stack([np.zeros(segments + 1), np.zeros(segments + 1),
                                     np.linspace(0.0, L, segments + 1)], axis=1) for L in lengths])
-    flames = FlameSkeletons(pts, np.full(len(lengths), segments + 1))
+    flames = FlameSkeletons(points=pts, counts=np.full(len(lengths), segments + 1))
     fs = FrameScene(scene_dict={}, flames=flames, look=Look(), bounds=(np.zeros(3), np.ones(3)))
     root = skeleton.taper_widths(lengths, segments)[::segments + 1]       # what the sink gets
     assert reference_length(fs, None) == pytest.approx(float(np.median(root)), rel=1e-12)

@@ -67,7 +67,7 @@ def test_straight_polyline_field_matches_single_rod_formula():
     axis = np.array([0.3, 1.0, 0.2]); axis /= np.linalg.norm(axis)
     root = np.array([0.1, -0.2, 0.3])
     sk = root + np.linspace(0, d, 9)[:, None] * axis         # 8 collinear segments
-    fl = f.FlameSkeletons(sk, [9], widths=[w])
+    fl = f.FlameSkeletons(points=sk, counts=[9], widths=[w])
     prm = f.FieldParams(isovalue=v, cutoff=1e-6, max_reach=50.0)
     x = root + rng.normal(scale=0.15, size=(400, 3)) + 0.5 * d * axis
     got = f.evaluate(fl, x, prm)
@@ -97,9 +97,9 @@ def test_distant_flames_superpose_and_close_flames_blend():
     G = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), -1).reshape(-1, 3)
     for gap, n_components in [(1.0, 2), (0.13, 1)]:
         a, b = _two_flames(gap)
-        both = f.FlameSkeletons(np.concatenate([a, b]), [3, 3], widths=[w, w])
-        Ia = f.evaluate(f.FlameSkeletons(a, [3], widths=[w]), G, prm)
-        Ib = f.evaluate(f.FlameSkeletons(b, [3], widths=[w]), G, prm)
+        both = f.FlameSkeletons(points=np.concatenate([a, b]), counts=[3, 3], widths=[w, w])
+        Ia = f.evaluate(f.FlameSkeletons(points=a, counts=[3], widths=[w]), G, prm)
+        Ib = f.evaluate(f.FlameSkeletons(points=b, counts=[3], widths=[w]), G, prm)
         Iab = f.evaluate(both, G, prm)
         # superposition holds for any gap (the field is a sum); float32 sums
         np.testing.assert_allclose(Iab, Ia + Ib, rtol=1e-5, atol=1e-6)
@@ -109,7 +109,7 @@ def test_distant_flames_superpose_and_close_flames_blend():
             assert np.all((Ia == 0) | (Ib == 0))
         else:           # close: the midpoint is inside only thanks to the sum
             m = np.array([[gap / 2, 0.2, 0.0]])
-            one = f.evaluate(f.FlameSkeletons(a, [3], widths=[w]), m, prm)[0]
+            one = f.evaluate(f.FlameSkeletons(points=a, counts=[3], widths=[w]), m, prm)[0]
             assert one < prm.isovalue <= f.evaluate(both, m, prm)[0]
 
 
@@ -117,7 +117,7 @@ def test_bounding_volume_and_bake_agree_with_direct_evaluation():
     rng = np.random.default_rng(5)
     sks = [np.array([[x, 0, z], [x + 0.02, 0.1, z], [x + 0.05, 0.2, z - 0.01]])
            for x, z in rng.uniform(-0.5, 0.5, (6, 2))]
-    fl = f.FlameSkeletons(np.concatenate(sks), [3] * 6, widths=rng.uniform(0.03, 0.07, 6))
+    fl = f.FlameSkeletons(points=np.concatenate(sks), counts=[3] * 6, widths=rng.uniform(0.03, 0.07, 6))
     prm = f.FieldParams(isovalue=4.0, cutoff=0.12)
     b = f.bake(fl, prm, voxel=0.02)
     nx, ny, nz = b.shape
@@ -131,12 +131,12 @@ def test_bounding_volume_and_bake_agree_with_direct_evaluation():
     val = b.texture.eval(f.Array3f(*(float(c) for c in uvw)))
     assert np.array(val[0])[0] == pytest.approx(I[k], rel=1e-5)
     # contributions are either 0 (outside E >= E_c) or >= the cutoff
-    one = f.evaluate(f.FlameSkeletons(sks[0], [3], widths=[0.05]), centres, prm)
+    one = f.evaluate(f.FlameSkeletons(points=sks[0], counts=[3], widths=[0.05]), centres, prm)
     assert np.all((one == 0) | (one >= prm.cutoff * (1 - 1e-5)))
 
 
 def test_bad_skeleton_input_raises():
     with pytest.raises(ValueError, match="curveVertexCounts"):
-        f.FlameSkeletons(np.zeros((4, 3)), [3])
+        f.FlameSkeletons(points=np.zeros((4, 3)), counts=[3])
     with pytest.raises(ValueError, match="isovalue"):
-        f.evaluate(f.FlameSkeletons(np.zeros((2, 3)), [2]), np.zeros((1, 3)), f.FieldParams(isovalue=-1))
+        f.evaluate(f.FlameSkeletons(points=np.zeros((2, 3)), counts=[2]), np.zeros((1, 3)), f.FieldParams(isovalue=-1))

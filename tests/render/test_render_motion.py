@@ -16,7 +16,7 @@ from usdfire import cli
 
 def _fl(xs, ids):
     pts = np.concatenate([[[x, 0, 0], [x, 1, 0]] for x in xs])
-    return FlameSkeletons(pts, np.full(len(xs), 2), widths=np.full(len(xs), 0.1), ids=np.array(ids))
+    return FlameSkeletons(points=pts, counts=np.full(len(xs), 2), widths=np.full(len(xs), 0.1), ids=np.array(ids))
 
 
 def test_shutter_times_centred_and_spp_conserved():
@@ -42,8 +42,8 @@ def test_blend_flames_by_id():
     assert sorted(q.ids.tolist()) == [1, 3]
     assert np.allclose(q.points[2 * list(q.ids).index(1)], [0.75, 0, 0])
     # no ids, same topology: by index
-    na = FlameSkeletons(a.points, a.counts, widths=a.widths)
-    nb = FlameSkeletons(b.points, b.counts, widths=b.widths)
+    na = FlameSkeletons(points=a.points, counts=a.counts, widths=a.widths)
+    nb = FlameSkeletons(points=b.points, counts=b.counts, widths=b.widths)
     assert np.allclose(blend_flames(na, nb, 0.5).points[0], [0.5, 0, 0])
 
 

@@ -1,4 +1,4 @@
-"""Issue 17's reproducers through the CLI: each malformed stage gets a clear refusal.
+"""Malformed stages through the CLI: each gets a clear refusal.
 
 For every case: ``check``, ``info`` and ``simulate`` exit 1 (``main`` returns,
 never raises), the message names the prim and the attribute, nothing is

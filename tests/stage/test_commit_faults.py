@@ -47,7 +47,7 @@ def _scene(root: Path) -> Path:
     stage.SetEndTimeCode(3)
     d = np.zeros((8, 8, 8), np.float32)
     d[2:6, 2:6, 2:6] = 1.0
-    write_vdb(root / "log.vdb", {"density": Grid(d, 0.05, np.zeros(3))})
+    write_vdb(root / "log.vdb", {"density": Grid(data=d, voxel_size=0.05, origin=np.zeros(3))})
     vol = add_vdb_volume(stage, "/World/Log", "./log.vdb")
     apply_fuel(vol.GetPrim(), burn_duration=0.5)
     add_ignition(stage, "/World/Ign", target="/World/Log", points=[(0.3, 0.2, 0.2)])
@@ -190,7 +190,8 @@ def test_only_this_outputs_stale_folders_are_removed_never_one_holding_an_input(
     kept = out_dir / "fire_vdb.20200101T000000-1-abcd"
     kept.mkdir()
     (kept / RUN_MARKER).write_text("usdfire 0.1.0 run 1 for fire.usda\n")
-    write_vdb(kept / "wind.vdb", {"vel": Grid(np.zeros((2, 2, 2, 3), np.float32), 1.0, np.zeros(3))})
+    write_vdb(kept / "wind.vdb", {"vel": Grid(data=np.zeros((2, 2, 2, 3), np.float32), voxel_size=1.0,
+                                              origin=np.zeros(3))})
     gone = out_dir / "fire_vdb.20200101T000000-2-abcd"
     gone.mkdir()
     (gone / RUN_MARKER).write_text("usdfire 0.1.0 run 2 for fire.usda\n")
@@ -201,6 +202,7 @@ def test_only_this_outputs_stale_folders_are_removed_never_one_holding_an_input(
     (sibling / RUN_MARKER).write_text("usdfire 0.1.0 run 3 for fire.usd\n")
     out = OutputLayer(out_dir / "fire.usda", fire_stage, stage_info(open_stage(fire_stage)),
                       keep=[kept / "wind.vdb"])
-    UsdSink(out).volume("Smoke", 1, {"density": Grid(np.ones((2, 2, 2), np.float32), 1.0, np.zeros(3))})
+    UsdSink(out).volume("Smoke", 1, {"density": Grid(data=np.ones((2, 2, 2), np.float32), voxel_size=1.0,
+                                                     origin=np.zeros(3))})
     out.commit()
     assert kept.is_dir() and not gone.exists() and not_ours.is_dir() and sibling.is_dir()

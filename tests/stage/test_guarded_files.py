@@ -48,13 +48,13 @@ def test_sparse_grid_sized_from_metadata_without_reading_voxels(tmp_path):
 
 
 def test_same_grids_same_bytes_and_still_readable(tmp_path):
-    grid = Grid(np.arange(27, dtype=np.float32).reshape(3, 3, 3), 0.5, np.zeros(3))
+    grid = Grid(data=np.arange(27, dtype=np.float32).reshape(3, 3, 3), voxel_size=0.5, origin=np.zeros(3))
     a = vdb.write_vdb(tmp_path / "a.vdb", {"density": grid})
     b = vdb.write_vdb(tmp_path / "b.vdb", {"density": grid})
     assert a.read_bytes() == b.read_bytes()
     back = vdb.read_vdb(a)["density"]
     assert np.array_equal(back.data, grid.data)
-    other = vdb.write_vdb(tmp_path / "c.vdb", {"density": Grid(grid.data + 1, 0.5, np.zeros(3))})
+    other = vdb.write_vdb(tmp_path / "c.vdb", {"density": Grid(data=grid.data + 1, voxel_size=0.5, origin=np.zeros(3))})
     assert other.read_bytes()[21:57] != a.read_bytes()[21:57]   # another content, another UUID
     with pytest.raises(ValueError):
         (tmp_path / "x.vdb").write_bytes(b"not a vdb at all, not at all, not at all, no")
@@ -66,7 +66,8 @@ def test_finite_sink_stops_on_nan_names_solver_and_frame():
     sink = FiniteSink(mem, "voxel fire")
     sink.vertex_primvar("/World/Plane", "fire:ignitionTime", np.array([1.0, np.inf]))  # documented sentinel
     with pytest.raises(NonFiniteOutput, match="solver 'voxel fire'.*Burn/Log.*at frame 7"):
-        sink.volume("Burn/Log", 7.0, {"density": Grid(np.array([[[np.nan]]], np.float32), 1.0, np.zeros(3))})
+        sink.volume("Burn/Log", 7.0, {"density": Grid(data=np.array([[[np.nan]]], np.float32), voxel_size=1.0,
+                                                      origin=np.zeros(3))})
     with pytest.raises(NonFiniteOutput, match="-inf"):
         sink.vertex_primvar("/World/Plane", "fire:ignitionTime", np.array([-np.inf]))
     with pytest.raises(NonFiniteOutput):

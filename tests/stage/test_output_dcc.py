@@ -71,10 +71,10 @@ def build_studio_scene(root: Path, fps: float = 24.0, frames_per_second: float |
     n, h = 12, 2.0
     block = np.zeros((n, n, n), np.float32)
     block[2:-2, 2:-2, 2:-2] = 1.0
-    write_vdb(root / "wood.vdb", {"density": Grid(block, h, np.array([60.0, -12.0, 0.0]))})
+    write_vdb(root / "wood.vdb", {"density": Grid(data=block, voxel_size=h, origin=np.array([60.0, -12.0, 0.0]))})
     bar = np.zeros((n, 4, 4), np.float32)
     bar[1:-1, 1:3, 1:3] = 1.0
-    write_vdb(root / "metal.vdb", {"density": Grid(bar, h, np.array([60.0, -30.0, 0.0]))})
+    write_vdb(root / "metal.vdb", {"density": Grid(data=bar, voxel_size=h, origin=np.array([60.0, -30.0, 0.0]))})
     # the asset: cm, Z up, the prop referenced in, the two volumes
     asset = Usd.Stage.CreateNew(str(root / "asset.usda"))
     _stage_metadata(asset, fps, frames_per_second)
@@ -297,8 +297,8 @@ def test_crate_by_default_text_when_asked_and_frames_per_second_kept(run, fire_s
 
 def test_half_floats(tmp_path):
     d = np.random.default_rng(1).random((32, 32, 32)).astype(np.float32)
-    full = write_vdb(tmp_path / "full.vdb", {"density": Grid(d, 1.0, np.zeros(3))})
-    half = write_vdb(tmp_path / "half.vdb", {"density": Grid(d, 1.0, np.zeros(3))}, half=True)
+    full = write_vdb(tmp_path / "full.vdb", {"density": Grid(data=d, voxel_size=1.0, origin=np.zeros(3))})
+    half = write_vdb(tmp_path / "half.vdb", {"density": Grid(data=d, voxel_size=1.0, origin=np.zeros(3))}, half=True)
     g = pyopenvdb.read(str(half), "density")
     assert g.saveFloatAsHalf and not pyopenvdb.read(str(full), "density").saveFloatAsHalf
     assert half.stat().st_size < 0.75 * full.stat().st_size
@@ -316,7 +316,7 @@ def test_velocity_grids_one_convention_written_and_read(tmp_path):
 
     vel = np.zeros((4, 4, 4, 3), np.float32)
     vel[..., 0] = 150.0                                    # 150 cm/s = 1.5 m/s along +x
-    write_vdb(tmp_path / "wind.vdb", {"vel": Grid(vel, 10.0, np.zeros(3))})
+    write_vdb(tmp_path / "wind.vdb", {"vel": Grid(data=vel, voxel_size=10.0, origin=np.zeros(3))})
     stage = new_stage(tmp_path / "s.usda", meters_per_unit=0.01)
     mesh = make_grid_mesh(stage, "/World/Plane", size=30.0)
     apply_fuel(mesh.GetPrim())

@@ -39,8 +39,8 @@ def _write_sample_outputs(fire_stage, out_path):
     dens = rng.random((6, 5, 4)).astype(np.float32)
     vel = rng.normal(size=(6, 5, 4, 3)).astype(np.float32)
     for t in (1, 2):
-        sink.volume("Smoke", t, {"density": Grid(dens * t, 0.1, np.array([-0.25, 0.0, -0.2])),
-                                 "vel": Grid(vel, 0.1, np.array([-0.25, 0.0, -0.2]))})
+        sink.volume("Smoke", t, {"density": Grid(data=dens * t, voxel_size=0.1, origin=np.array([-0.25, 0.0, -0.2])),
+                                 "vel": Grid(data=vel, voxel_size=0.1, origin=np.array([-0.25, 0.0, -0.2]))})
     arrival = np.linspace(0, 3, 25).astype(np.float32)
     arrival[-1] = NEVER_IGNITED
     sink.vertex_primvar("/World/Plane", "fire:ignitionTime", arrival)
@@ -120,7 +120,8 @@ def test_failed_run_leaves_nothing(fire_stage, tmp_path):
     with pytest.raises(RuntimeError):
         with OutputLayer(out_path, fire_stage, info) as out:
             sink = UsdSink(out)
-            sink.volume("Smoke", 1, {"density": Grid(np.ones((2, 2, 2), np.float32), 1.0, np.zeros(3))})
+            sink.volume("Smoke", 1, {"density": Grid(data=np.ones((2, 2, 2), np.float32), voxel_size=1.0,
+                                                     origin=np.zeros(3))})
             raise RuntimeError("solver blew up")
     assert list(tmp_path.iterdir()) == [fire_stage]
 
@@ -143,7 +144,8 @@ def test_output_refuses_to_overwrite_input(fire_stage):
 
 def test_vdb_background_value_round_trips(tmp_path):
     t = np.full((5, 4, 3), 293.0, np.float32); t[2, 1, 1] = 1500.0
-    write_vdb(tmp_path / "t.vdb", {"temperature": Grid(t, 0.5, np.zeros(3), metadata={"background": 293.0})})
+    write_vdb(tmp_path / "t.vdb", {"temperature": Grid(data=t, voxel_size=0.5, origin=np.zeros(3),
+                                                       metadata={"background": 293.0})})
     g = pyopenvdb.read(str(tmp_path / "t.vdb"), "temperature")
     # stored as a field over the background value (fog volume, background 0), offset in metadata
     assert g.background == 0.0 and g.activeVoxelCount() == 1
@@ -155,6 +157,6 @@ def test_vdb_background_value_round_trips(tmp_path):
 def test_vdb_non_finite_and_bad_shape_rejected(tmp_path):
     bad = np.ones((2, 2, 2), np.float32); bad[0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
-        write_vdb(tmp_path / "a.vdb", {"density": Grid(bad, 1.0, np.zeros(3))})
+        write_vdb(tmp_path / "a.vdb", {"density": Grid(data=bad, voxel_size=1.0, origin=np.zeros(3))})
     with pytest.raises(ValueError, match="expected"):
-        write_vdb(tmp_path / "a.vdb", {"density": Grid(np.ones((2, 2)), 1.0, np.zeros(3))})
+        write_vdb(tmp_path / "a.vdb", {"density": Grid(data=np.ones((2, 2)), voxel_size=1.0, origin=np.zeros(3))})

@@ -44,7 +44,7 @@ def project(tmp_path):
     (tmp_path / "wind").mkdir()
     vel = np.zeros((4, 4, 4, 3), np.float32)
     vel[..., 0] = 0.5
-    write_vdb(tmp_path / "wind" / "breeze.vdb", {"vel": Grid(vel, 0.2, np.zeros(3))})
+    write_vdb(tmp_path / "wind" / "breeze.vdb", {"vel": Grid(data=vel, voxel_size=0.2, origin=np.zeros(3))})
     stage = new_fire_layer(tmp_path / "scene.usda", over=tmp_path / "asset.usda")
     apply_fuel(stage.GetPrimAtPath("/World/Part/Render"), density=1.0)
     add_ignition(stage, "/World/Fire/Ignite", target="/World/Part/Render", points=[(0.5, 0, 0.5)])

@@ -13,8 +13,10 @@ from usdfire.surface.topology import build_topology
 
 
 def _inputs(fuels, ignitions, fps=2.0, end=10.0):
-    st = Settings("/World/Fire", 0.0, end, fps, spread_speed=0.05)
-    stage = StageInfo("", "World", "Z", 1.0, fps, 0.0, end)
+    st = Settings(path="/World/Fire", start_time_code=0.0, end_time_code=end, time_codes_per_second=fps,
+                  spread_speed=0.05)
+    stage = StageInfo(path="", default_prim="World", up_axis="Z", meters_per_unit=1.0,
+                      time_codes_per_second=fps, start_time_code=0.0, end_time_code=end)
     return SimInputs(stage=stage, settings=st, fuels=fuels, ignitions=ignitions)
 
 
