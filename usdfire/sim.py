@@ -135,7 +135,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
                       force: bool = False) -> tuple[Path, RunReport]:
     """Read ``stage_path``, simulate, and atomically write the output layer ``output``.
 
-    Raises :class:`usdfire.stage.validate.StageError` before anything is written
+    Raises :class:`usdfire.stage.problems.StageError` before anything is written
     when the stage has errors or ``output`` is refused by :mod:`usdfire.stage.guard`.
     ``strict``: UsdValidation findings outside the fire setup are errors too.
     ``deinstance``: instance roots hiding fire opinions are made non-instanceable,

@@ -97,7 +97,7 @@ class FluidGrid:
 class GridSpec:
     """The fluid grid a ``FireSimulation`` asks for (``fire:fluid:resolution``,
     ``fire:fluid:boundary``, ``fire:fluid:domainMin/Max``), copied from the
-    settings by :func:`usdfire.solver_params.fluid_params`;
+    settings by :meth:`usdfire.fluid.params.FluidRunParams.from_settings`;
     :func:`grid_from_spec` checks it and turns it into a :class:`FluidGrid`."""
 
     where: str = "fluid"                  #: the simulation prim's path, named in errors

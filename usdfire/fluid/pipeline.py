@@ -73,7 +73,7 @@ def simulate(inputs: SimInputs, params: FluidRunParams, sink: OutputSink, emitte
              cfl: float = 2.0, max_substeps: int = 8, path: str = SMOKE_PATH) -> FluidResult | None:
     """Simulate smoke and heat over ``inputs.clock``; None when ``fire:fluid:enabled`` is false.
 
-    ``params``: :func:`usdfire.solver_params.fluid_params` (the checked
+    ``params``: :meth:`usdfire.fluid.params.FluidRunParams.from_settings` (the checked
     ``fire:fluid:*`` settings). The grid comes from ``params.grid``
     (:func:`usdfire.fluid.grid.grid_from_spec`) unless ``grid`` is given.
     """

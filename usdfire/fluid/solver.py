@@ -30,7 +30,7 @@ SMOKE_FLOOR = 1e-20
 class FluidParams:
     """Solver parameters (units: stage units, seconds, Kelvin).
 
-    :func:`usdfire.solver_params.fluid_params` fills viscosity, buoyancy,
+    :meth:`usdfire.fluid.params.FluidRunParams.from_settings` fills viscosity, buoyancy,
     cooling, ambient and gravity from the ``FireSimulation`` settings.
     """
 

@@ -105,7 +105,7 @@ def _neighbours6(mask: np.ndarray) -> np.ndarray:
 def simulate(inputs: SimInputs, params: VoxelParams, sink: OutputSink) -> VoxelResult:
     """Burn every ``inputs.volumes`` entry over ``inputs.clock``, writing to ``sink``.
 
-    ``params``: :func:`usdfire.solver_params.voxel_params` (the checked settings).
+    ``params``: :meth:`usdfire.voxel.params.VoxelParams.from_settings` (checked settings).
     """
     prm = params
     clock = inputs.clock
