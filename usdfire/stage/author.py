@@ -22,6 +22,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 import usdfire  # noqa: F401  (registers the schema before any stage is used)
 from usdfire import tokens as T
+from usdfire.stage.query import schema_definition
 
 
 _NAMESPACES = ("fuel", "wind", "spread", "flames", "fluid", "look")
@@ -40,8 +41,7 @@ def attr_name(keyword: str) -> str:
 
 
 def _set_schema_attrs(prim: Usd.Prim, schema: str, values: Mapping[str, object]) -> None:
-    definition = (Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(schema)
-                  or Usd.SchemaRegistry().FindConcretePrimDefinition(schema))
+    definition = schema_definition(schema)
     valid = set(definition.GetPropertyNames())
     for key, value in values.items():
         if value is None:

@@ -25,6 +25,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from usdfire.render_model import DEFAULT_GREY, SurfaceColor, TextureRef  # noqa: F401  (plain data, re-exported)
+from usdfire.stage.query import relationship_targets
 
 
 def display_color(prim: Usd.Prim, time, nverts: int) -> np.ndarray:
@@ -97,8 +98,7 @@ def read_surface_color(prim: Usd.Prim, time, nverts: int, face_vertex_indices=()
     out = SurfaceColor(fallback=display_color(prim, time, nverts))
     mat, _rel = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
     if not mat:
-        rel = prim.GetRelationship("material:binding")
-        targets = rel.GetTargets() if rel else []
+        targets = relationship_targets(prim, "material:binding")
         if targets:   # a binding to something that does not compose to a Material
             out.material, out.problem = str(targets[0]), "the bound material does not compose to a Material"
         return out

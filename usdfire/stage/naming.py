@@ -12,6 +12,7 @@ from pxr import Sdf, Usd
 
 from usdfire.output_names import (SOURCE_REL, burn_path, front_points_path, fronts_path,  # noqa: F401
                                   output_name, output_sources)
+from usdfire.stage.query import relationship_targets
 
 
 def link_source(prim: Usd.Prim, fuel_path: str) -> None:
@@ -21,8 +22,7 @@ def link_source(prim: Usd.Prim, fuel_path: str) -> None:
 
 def source_of(prim: Usd.Prim) -> Usd.Prim | None:
     """The fuel prim an output prim was made from (its ``fire:source`` target), or None."""
-    rel = prim.GetRelationship(SOURCE_REL)
-    targets = rel.GetTargets() if rel else []
+    targets = relationship_targets(prim, SOURCE_REL)
     if not targets:
         return None
     fuel = prim.GetStage().GetPrimAtPath(targets[0])

@@ -15,7 +15,8 @@ relationship's targets are computed one way:
 * :func:`relationship_targets` never raises (a property authored as an attribute
   where the schema has a relationship is reported by the type check instead);
 * :func:`participants` lists the fuels, ignitions and winds a simulation takes;
-* :func:`schema_fallback` reads a schema's fallback value from the registry.
+* :func:`schema_definition` / :func:`schema_fallback` read a schema's definition and
+  fallback values from the registry.
 """
 from __future__ import annotations
 
@@ -129,7 +130,8 @@ def participants(stage: Usd.Stage, sim: Usd.Prim | None):
 
 
 @functools.lru_cache(maxsize=None)
-def _definition(schema: str):
+def schema_definition(schema: str) -> Usd.PrimDefinition:
+    """The registry's definition of ``schema``: a concrete prim type or an applied API."""
     reg = Usd.SchemaRegistry()
     return reg.FindConcretePrimDefinition(schema) or reg.FindAppliedAPIPrimDefinition(schema)
 
@@ -137,4 +139,4 @@ def _definition(schema: str):
 def schema_fallback(name: str, schema: str = T.FIRE_SIMULATION):
     """The registered fallback of attribute ``name`` of ``schema`` (a concrete prim type or
     an applied API), as USD holds it; None when the schema does not declare it."""
-    return _definition(schema).GetAttributeFallbackValue(name)
+    return schema_definition(schema).GetAttributeFallbackValue(name)

@@ -11,7 +11,7 @@ from pxr import Usd, UsdValidation
 
 from usdfire import tokens as T
 from usdfire.stage.problems import Problem
-from usdfire.stage.query import participants, safe_message
+from usdfire.stage.query import participants, relationship_targets, safe_message
 from usdfire.stage.validate_metadata import missing_format_note
 
 
@@ -89,8 +89,7 @@ def fire_scope(stage: Usd.Stage, sim: Usd.Prim | None) -> set[str]:
     if sim is not None:
         scope.add(str(sim.GetPath()))
     for ig in ignitions:
-        rel = ig.GetRelationship(T.IGNITION_TARGET)
-        scope.update(str(t) for t in (rel.GetTargets() if rel else []))
+        scope.update(str(t) for t in relationship_targets(ig, T.IGNITION_TARGET))
     return scope
 
 
