@@ -80,32 +80,22 @@ def test_speed_guard_uses_the_table():
 
 
 # -- each row of the table is enforced exactly once, by ranges.violation ------------------------
-def _legal(name: str):
-    """A value inside the shipped range of ``name``."""
-    r = RANGES[name]
-    if name == T.FLUID_RESOLUTION:
-        return (16, 16, 16)
-    if name == T.FLAMES_SEGMENTS:
-        return 8
-    if name in (T.SIM_START, T.IGNITION_TIME):
-        return 1.0
-    if name == T.SIM_END:
-        return 5.0
-    if name == T.FUEL_VOXEL_SIZE:
-        return 0.0           # > 0 would ask to voxelize the plane, which is open
-    return 1.0 if math.isinf(r.lo) else min(r.lo + 1.0, r.hi, r.cap)
+#: (inside, just outside) the shipped range, where the generic choice does not fit the scene:
+#: the int settings, the frame range, and a voxel size (> 0 would voxelize the open plane)
+_SPECIAL = {T.FLUID_RESOLUTION: ((16, 16, 16), (4, 16, 16)), T.FLAMES_SEGMENTS: (8, 65),
+            T.SIM_START: (1.0, math.nan), T.IGNITION_TIME: (1.0, math.nan), T.SIM_END: (5.0, math.nan),
+            T.FUEL_VOXEL_SIZE: (0.0, -1.0)}
 
 
-def _just_outside(name: str):
-    """A value just outside the shipped range (NaN for a row that only asks for a number)."""
+def _values(name: str):
+    """(a value inside the shipped range of ``name``, one just outside it; NaN for a row
+    that only asks for a number)."""
+    if name in _SPECIAL:
+        return _SPECIAL[name]
     r = RANGES[name]
-    if name == T.FLUID_RESOLUTION:
-        return (4, 16, 16)
-    if name == T.FLAMES_SEGMENTS:
-        return 65
     if math.isinf(r.lo):
-        return math.nan
-    return r.lo if r.lo_open else r.lo - 1.0
+        return 1.0, math.nan
+    return min(r.lo + 1.0, r.hi, r.cap), (r.lo if r.lo_open else r.lo - 1.0)
 
 
 def _prim_of(name: str) -> str:
@@ -170,7 +160,7 @@ def test_each_row_is_enforced_exactly_once(monkeypatch, name):
     """A legal value passes; the same value with the row patched to exclude it is refused once
     by ``check`` and by the Python API; a value outside the shipped range with the row patched
     to allow anything passes ``check``: no second copy of the bound anywhere."""
-    value, outside = _legal(name), _just_outside(name)
+    value, outside = _values(name)
     stage = _scene(name, value)
     assert _reported(stage, name) == [], "a legal value is refused"
     inputs = read(stage)
