@@ -12,7 +12,9 @@ authored value of every property in the table that the prim's schema declares
 (fuels, ignitions, winds, the simulation; :mod:`usdfire.stage.validate_reader`),
 and the Python API for inputs built without a stage calls it for the same
 values (:func:`usdfire.solver_params.check`); nothing else compares a setting
-with a bound. ``tests/test_ranges.py`` patches the table and sees both follow.
+with its range (what bounds a whole run, e.g. frames or flame sub-steps against
+the frame rate, is :mod:`usdfire.limits`' and the validation pass's).
+``tests/test_ranges.py`` patches the table and sees both follow.
 Plain data: imports nothing from the project but the attribute names and limits.
 """
 from __future__ import annotations
@@ -117,8 +119,8 @@ RANGES: dict[str, Range] = {
 def violation(name: str, value) -> str | None:
     """The one range check: None when ``value`` (schema units) is inside ``RANGES[name]``,
     else what it must be, e.g. "must be finite and >= 0" or "must be finite and in
-    [0, 1000] (m/s)". An int setting's value is compared as an int; a vector
-    (``fire:fluid:resolution``) component by component."""
+    [0, 1000] (m/s)". A tuple (``fire:fluid:resolution``) is checked component by
+    component."""
     r = RANGES[name]
     parts = value if isinstance(value, (tuple, list)) else (value,)
     if all(r.contains(v) for v in parts):

@@ -76,9 +76,10 @@ def _prepare_process(job: RenderJob) -> None:
 
 
 def _open_stage(path: str):
-    """The stage at ``path``, opened by :mod:`usdfire.stage.render_read` (the renderer
-    itself never imports ``pxr``)."""
-    from usdfire.stage.render_read import open_stage
+    """The stage at ``path``, opened by :func:`usdfire.stage.query.open_stage` (a file USD
+    cannot open is a :class:`~usdfire.stage.problems.StageError`; the renderer itself
+    never imports ``pxr``)."""
+    from usdfire.stage.query import open_stage
 
     return open_stage(path)
 

@@ -34,7 +34,7 @@ from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightDat
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
-from usdfire.stage.query import open_stage, simulation_prims, world_matrix  # noqa: F401 (re-exported)
+from usdfire.stage.query import simulation_prims, world_matrix
 from usdfire.stage.look import read_look
 from usdfire.stage.vdb import read_vdb
 
