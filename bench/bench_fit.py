@@ -34,7 +34,7 @@ def run(quick: bool = False) -> list[dict]:
     from usdfire.render.optimise import Target, fit_look
     from usdfire.fit.frames import fit_frame
     from usdfire.render.fit_targets import load_target
-    from usdfire.stage.render_read import open_stage
+    from usdfire.stage.query import open_stage
 
     iters = 40 if quick else 120
     rows = []

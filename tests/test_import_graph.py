@@ -36,7 +36,7 @@ RENDERER = "usdfire.render"
 RENDERER_NEVER = ("usdfire.stage", "usdfire.farm", "usdfire.cli", "usdfire.sim",
                   "usdfire.render_job", "usdfire.render_stage")
 #: the modules whose functions return a command's exit code
-CLI_MODULES = ("usdfire.cli", "usdfire.render_job")
+CLI_MODULES = ("usdfire.cli", "usdfire.render_job", "usdfire.fit.command")
 #: the longest a module may be (small modules with one job each)
 MAX_LINES = 600
 SOLVERS = ("usdfire.surface", "usdfire.flames", "usdfire.fluid", "usdfire.voxel")

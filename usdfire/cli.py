@@ -191,7 +191,7 @@ def cmd_fit(args) -> int:
 
     if args.frame is not None and args.frames is not None:
         print("usdfire fit: error: give --frame or --frames, not both", file=sys.stderr)
-        return 2
+        return X.USAGE
     if args.frames is not None:
         frames = frame_codes(float(args.frames[0]), float(args.frames[1]))
     else:

@@ -18,7 +18,7 @@ from usdfire.render.fit_render import LookVars, SMOKE, constant_vars, render_fir
 from usdfire.render.integrator import LayeredFlamesIntegrator
 from usdfire.render.volumes import EmissiveVolume
 from usdfire.fit.frames import fit_frame
-from usdfire.stage.render_read import open_stage
+from usdfire.stage.query import open_stage
 
 RES = (48, 32)
 SPP = 4

@@ -50,9 +50,8 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
         from usdfire.fit.frames import fit_frame
         from usdfire.render.fit_targets import load_mask, load_target
         from usdfire.stage.look import read_look
-        from usdfire.stage.render_read import open_stage
-        from usdfire.stage.validate import StageError
-        from usdfire.stage.wedge_layer import find_simulation
+        from usdfire.stage.problems import StageError
+        from usdfire.stage.query import open_stage, require_simulation
 
         names = check_params(params or DEFAULT_PARAMS)
         out = Path(output)
@@ -71,7 +70,7 @@ def fit_main(stage_path: str, targets: list[str], output: str, frames: list[floa
         return X.USAGE
     try:
         stage = open_stage(stage_path)
-        sim_prim = find_simulation(stage, sim)
+        sim_prim = require_simulation(stage, sim, ": nothing to fit")
         look0 = read_look(sim_prim)
         pairs = [(float(f), c) for f in frames for c in (cameras or [None])]
         paths = _targets_for(targets, pairs)
