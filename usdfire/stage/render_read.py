@@ -34,7 +34,7 @@ from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightDat
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
-from usdfire.stage.query import simulation_prims, world_matrix
+from usdfire.stage.query import simulation_prims, transform_points, world_matrix
 from usdfire.stage.look import read_look
 from usdfire.stage.vdb import read_vdb
 
@@ -54,10 +54,6 @@ def up_axis(stage) -> str:
 def _mat(m) -> np.ndarray:
     """USD row-vector matrix → numpy column-vector 4×4."""
     return np.array(m, dtype=np.float64).T
-
-
-def _xf(points: np.ndarray, M: np.ndarray) -> np.ndarray:
-    return points @ M[:3, :3].T + M[:3, 3]
 
 
 def _scope(prim) -> str:
@@ -229,7 +225,7 @@ def read_flames(stage, time: float) -> tuple[FlameSkeletons, str]:
         if C.sum() != len(P):
             raise ValueError(f"{c.GetPath()}: curveVertexCounts sums to {C.sum()} but points has "
                              f"{len(P)} entries at time {tc}")
-        P = _xf(P, world_matrix(c, tc))
+        P = transform_points(world_matrix(c, tc), P)
         off = np.concatenate([[0], np.cumsum(C)[:-1]])
         w = bc.GetWidthsAttr().Get(tc)
         if w is not None and len(w):
