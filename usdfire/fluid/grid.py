@@ -28,9 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usdfire import tokens as T
 from usdfire.model import Grid
 
-BOUNDARIES = ("fixed", "periodic")
+#: the boundary tokens of ``fire:fluid:boundary`` (spelled once, in the tokens)
+BOUNDARIES = T.FLUID_BOUNDARIES
 
 #: air temperature far from the fire, Kelvin (20 °C)
 AMBIENT_K = 293.0
