@@ -20,7 +20,7 @@ from usd_helpers import add_trimesh, new_stage
 from usdfire.cli import main
 from usdfire.model import Grid
 from usdfire.stage.author import add_ignition, add_simulation, add_wind, apply_fuel
-from usdfire.stage.validate import usd_validation_problems
+from usdfire.stage.validate_usd import usd_validation_problems
 from usdfire.stage.vdb import write_vdb
 
 
@@ -117,7 +117,7 @@ def test_voxel_fuel_end_to_end(tmp_path):
     x = (np.indices((n, n, n)).transpose(1, 2, 3, 0) - (n - 1) / 2) * h
     ball = np.clip(0.5 + (0.15 - np.linalg.norm(x, axis=-1)) / (2 * h), 0, 1).astype(np.float32)
     origin = np.full(3, -(n - 1) / 2 * h)
-    write_vdb(tmp_path / "ball.vdb", {"density": Grid(ball, h, origin)})
+    write_vdb(tmp_path / "ball.vdb", {"density": Grid(data=ball, voxel_size=h, origin=origin)})
     vol = UsdVol.Volume.Define(stage, "/World/Ball")
     f = UsdVol.OpenVDBAsset.Define(stage, "/World/Ball/density")
     f.CreateFilePathAttr(Sdf.AssetPath("./ball.vdb"))

@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from usdfire import exitcodes as X
+
 
 def _print_problems(problems, stream=None) -> None:
     for p in problems:
@@ -19,13 +21,14 @@ def _print_problems(problems, stream=None) -> None:
 
 def cmd_check(args) -> int:
     from usdfire.stage.read import open_stage
-    from usdfire.stage.validate import StageError, check, errors
+    from usdfire.stage.problems import StageError, errors
+    from usdfire.stage.validate import check
 
     try:
         stage = open_stage(args.stage)
     except StageError as exc:
         _print_problems(exc.problems)
-        return 1
+        return X.STAGE_ERRORS
     if getattr(args, "deinstance", False):
         from usdfire.stage.instancing import deinstance
 
@@ -36,7 +39,7 @@ def cmd_check(args) -> int:
     _print_problems(problems, sys.stdout)
     n_err = len(errors(problems))
     print(f"{args.stage}: {n_err} error(s), {len(problems) - n_err} warning(s)")
-    return 1 if n_err else 0
+    return X.STAGE_ERRORS if n_err else X.OK
 
 
 def describe(inputs) -> list[str]:
@@ -76,7 +79,7 @@ def describe(inputs) -> list[str]:
 
 def cmd_info(args) -> int:
     from usdfire.stage.read import open_stage, read_with_estimate
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     try:
         stage = open_stage(args.stage)
@@ -89,9 +92,9 @@ def cmd_info(args) -> int:
         inputs, estimate = read_with_estimate(stage, args.sim, strict=args.strict, force=args.force)
     except StageError as exc:
         _print_problems(exc.problems)
-        return 1
+        return X.STAGE_ERRORS
     print("\n".join(describe(inputs) + estimate.lines()))
-    return 0
+    return X.OK
 
 
 def default_output(stage: str) -> str:
@@ -100,10 +103,9 @@ def default_output(stage: str) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from usdfire import exitcodes as X
     from usdfire.sim import simulate_to_layer
     from usdfire.stage.layers import OutputBusy
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     output = args.output or default_output(args.stage)
     try:
@@ -174,7 +176,6 @@ def cmd_render(args) -> int:
     if not str(args.output).lower().endswith((".png", ".exr")):
         print(f"usdfire render: error: argument -o/--output: {args.output!r} must end in .png or .exr",
               file=sys.stderr)
-        from usdfire import exitcodes as X
         return X.USAGE
     return render_main(args.stage, args.output, args.frames, args.spp, args.resolution, args.camera,
                        force_scalar=args.force_scalar, variant=args.variant,
@@ -191,7 +192,7 @@ def cmd_fit(args) -> int:
 
     if args.frame is not None and args.frames is not None:
         print("usdfire fit: error: give --frame or --frames, not both", file=sys.stderr)
-        return 2
+        return X.USAGE
     if args.frames is not None:
         frames = frame_codes(float(args.frames[0]), float(args.frames[1]))
     else:
@@ -205,10 +206,9 @@ def cmd_fit(args) -> int:
 
 def cmd_wedge(args) -> int:
     """``usdfire wedge``: simulations (and renders) with FireSimulation attributes varied."""
-    from usdfire import exitcodes as X
     from usdfire.farm.cluster import parse_scheduler
     from usdfire.farm.wedge import RenderPlan, run_wedges
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     try:
         spec = parse_scheduler(args.scheduler) if args.scheduler else None
@@ -240,10 +240,10 @@ def cmd_wedge(args) -> int:
     except StageError as exc:
         _print_problems(exc.problems)
         print("usdfire wedge: nothing run; nothing written", file=sys.stderr)
-        return 2
+        return X.USAGE
     except ValueError as exc:
         print(f"usdfire wedge: {exc}", file=sys.stderr)
-        return 2
+        return X.USAGE
     out = Path(args.output)
     for r in results:
         print(f"{r.wedge.name}: {r.status}  ({r.simulate_seconds + r.render_seconds:.1f} s)")
@@ -265,7 +265,7 @@ def cmd_plugin_path(args) -> int:
     import usdfire
 
     print(usdfire.PLUGIN_PATH)
-    return 0
+    return X.OK
 
 
 def _add_asset_options(p) -> None:
@@ -385,7 +385,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from usdfire import exitcodes as X
 
     args = build_parser().parse_args(argv)        # usage errors: exit 2 (SystemExit)
     try:

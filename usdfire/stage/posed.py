@@ -31,27 +31,12 @@ from pxr import Usd, UsdGeom, UsdSkel
 from usdfire import tokens as T
 from usdfire.model import MeshMotion
 from usdfire.stage.problems import Problem
+from usdfire.stage.query import transform_points, world_matrix
 
 #: pose samples per frame for animated transforms and skinning (>= 1)
 SUBSAMPLES = 4
 #: largest motion table kept per fuel (bytes); denser sampling falls back to one sample per frame
 MAX_MOTION_BYTES = 1 << 30
-
-
-def _matrix(m) -> np.ndarray:
-    """A Gf.Matrix4d (row vectors) as a column-vector 4x4 numpy array."""
-    return np.array(m, dtype=np.float64).T
-
-
-def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    return pts @ m[:3, :3].T + m[:3, 3]
-
-
-def world_matrix(prim: Usd.Prim, code: float | Usd.TimeCode) -> np.ndarray:
-    """Column-vector 4x4 local-to-world of ``prim`` at ``code`` (identity-safe for
-    prims that are not Xformable: their ancestors' transform)."""
-    tc = code if isinstance(code, Usd.TimeCode) else Usd.TimeCode(float(code))
-    return _matrix(UsdGeom.XformCache(tc).GetLocalToWorldTransform(prim))
 
 
 def transform_animated(prim: Usd.Prim) -> bool:
@@ -81,7 +66,7 @@ class _Skin:
         if not self.skinning_query.ComputeSkinnedPoints(xforms, pts, tc):
             raise ValueError(f"{self.skinning_query.GetPrim().GetPath()}: UsdSkel could not skin "
                              f"the points at time {code:g}")
-        return _apply(world_matrix(self.skeleton, tc), np.asarray(pts, dtype=np.float64))
+        return transform_points(world_matrix(self.skeleton, tc), np.asarray(pts, dtype=np.float64))
 
 
 def skin_of(prim: Usd.Prim) -> _Skin | None:
@@ -124,7 +109,7 @@ def posed_points(prim: Usd.Prim, code: float, skin: _Skin | None = None) -> np.n
     if skin is not None:
         pts = UsdGeom.Mesh(prim).GetPointsAttr().Get(Usd.TimeCode(float(code)))
         return skin.world_points(pts, code)
-    return _apply(world_matrix(prim, code), local_points(prim, code))
+    return transform_points(world_matrix(prim, code), local_points(prim, code))
 
 
 def sample_codes(prim: Usd.Prim, kind: str, start: float, end: float, vertices: int) -> np.ndarray:

@@ -41,7 +41,7 @@ x100 asset, an animated carrier), each output prim under it gets one
 ``xformOp:transform`` that cancels its parent's local-to-world at every written
 frame (time-sampled when that changes), so points, widths, velocities and VDB
 grids stay world-space numbers and land where the fire is
-(:func:`usdfire.stage.posed.world_matrix` of the parent, inverted). Moving the
+(:func:`usdfire.stage.query.world_matrix` of the parent, inverted). Moving the
 whole asset later, rigidly, moves the fire with it.
 
 File names: ``<prim path with _>.<frame>.vdb``, the frame formatted by
@@ -52,11 +52,11 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol, Vt
 
+from usdfire import tokens as T
 from usdfire.frames import format_frame, frame_decimals
 from usdfire.model import Grid, Look
 from usdfire.stage.layers import OutputLayer
 from usdfire.stage.naming import link_source
-from usdfire.stage.validate import DEFAULT_SIM_PATH
 from usdfire.stage.vdb import write_vdb
 
 #: display colour of fire fronts (guides): a cyan that no fire colour is
@@ -135,14 +135,14 @@ class UsdSink:
     :mod:`usdfire.frames`); ``half``: float grids stored as 16-bit halves.
     """
 
-    def __init__(self, out: OutputLayer, sim_path: str = DEFAULT_SIM_PATH, look: Look | None = None,
+    def __init__(self, out: OutputLayer, sim_path: str = T.DEFAULT_SIM_PATH, look: Look | None = None,
                  frame_codes=None, half: bool = False, sources: dict[str, str] | None = None):
         """``sources``: {output path: fuel prim path} (:func:`usdfire.stage.naming.output_sources`);
         each such output prim gets a ``fire:source`` relationship to its fuel when defined."""
         self.half = bool(half)
         self.out = out
         self.stage = out.stage
-        self.sim_path = Sdf.Path(sim_path or DEFAULT_SIM_PATH)
+        self.sim_path = Sdf.Path(sim_path or T.DEFAULT_SIM_PATH)
         self.look = look
         self.decimals = frame_decimals(frame_codes) if frame_codes is not None else None
         self._codes = [] if frame_codes is None else [float(c) for c in frame_codes]
@@ -183,7 +183,7 @@ class UsdSink:
         """{time code: Gf.Matrix4d} undoing the simulation prim's ancestors at each frame
         ({} when they are the identity at every frame); computed once."""
         if self._cancel is None:
-            from usdfire.stage.posed import world_matrix
+            from usdfire.stage.query import world_matrix
 
             anchor = self.sim_path
             while not self.stage.GetPrimAtPath(anchor) and anchor != Sdf.Path.absoluteRootPath:
