@@ -1,4 +1,4 @@
-"""``usdfire`` command line: check / info / simulate / render / wedge / plugin-path.
+"""``usdfire`` command line: check / info / simulate / render / wedge / fit / plugin-path.
 
 Thin ``main() -> int`` over library code. Bad input exits 1 with one line per
 problem naming the prim and attribute; nothing is written on failure. Exit
@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from usdfire import exitcodes as X
+
 
 def _print_problems(problems, stream=None) -> None:
     for p in problems:
@@ -20,13 +22,14 @@ def _print_problems(problems, stream=None) -> None:
 
 def cmd_check(args) -> int:
     from usdfire.stage.read import open_stage
-    from usdfire.stage.validate import StageError, check, errors
+    from usdfire.stage.problems import StageError, errors
+    from usdfire.stage.validate import check
 
     try:
         stage = open_stage(args.stage)
     except StageError as exc:
         _print_problems(exc.problems)
-        return 1
+        return X.STAGE_ERRORS
     if getattr(args, "deinstance", False):
         from usdfire.stage.instancing import deinstance
 
@@ -37,7 +40,7 @@ def cmd_check(args) -> int:
     _print_problems(problems, sys.stdout)
     n_err = len(errors(problems))
     print(f"{args.stage}: {n_err} error(s), {len(problems) - n_err} warning(s)")
-    return 1 if n_err else 0
+    return X.STAGE_ERRORS if n_err else X.OK
 
 
 def describe(inputs) -> list[str]:
@@ -59,7 +62,8 @@ def describe(inputs) -> list[str]:
         lo, hi = f.points.min(0), f.points.max(0)
         lines.append(f"surface fuel {f.path}: {f.vertex_count} vertices, {len(f.faces)} triangles, "
                      f"density {f.density.min():g}..{f.density.max():g}, burn {f.burn_duration:g} s, "
-                     f"{'combustible' if f.combustible else 'NON-combustible'}, bounds "
+                     f"{'combustible' if f.combustible else 'NON-combustible'}, "
+                     f"{f.motion_kind}, bounds "
                      f"{lo.round(3).tolist()}..{hi.round(3).tolist()}")
     for v in inputs.volumes:
         lines.append(f"volume fuel {v.path}: grid {v.density.shape}, voxel {v.voxel_size.round(4).tolist()}, "
@@ -76,7 +80,7 @@ def describe(inputs) -> list[str]:
 
 def cmd_info(args) -> int:
     from usdfire.stage.read import open_stage, read_with_estimate
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     try:
         stage = open_stage(args.stage)
@@ -89,9 +93,9 @@ def cmd_info(args) -> int:
         inputs, estimate = read_with_estimate(stage, args.sim, strict=args.strict, force=args.force)
     except StageError as exc:
         _print_problems(exc.problems)
-        return 1
+        return X.STAGE_ERRORS
     print("\n".join(describe(inputs) + estimate.lines()))
-    return 0
+    return X.OK
 
 
 def default_output(stage: str) -> str:
@@ -100,10 +104,9 @@ def default_output(stage: str) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from usdfire import exitcodes as X
     from usdfire.sim import simulate_to_layer
     from usdfire.stage.layers import OutputBusy
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     output = args.output or default_output(args.stage)
     try:
@@ -174,7 +177,6 @@ def cmd_render(args) -> int:
     if not str(args.output).lower().endswith((".png", ".exr")):
         print(f"usdfire render: error: argument -o/--output: {args.output!r} must end in .png or .exr",
               file=sys.stderr)
-        from usdfire import exitcodes as X
         return X.USAGE
     return render_main(args.stage, args.output, args.frames, args.spp, args.resolution, args.camera,
                        force_scalar=args.force_scalar, variant=args.variant,
@@ -184,12 +186,30 @@ def cmd_render(args) -> int:
                        motion_blur=args.motion_blur)
 
 
+def cmd_fit(args) -> int:
+    """``usdfire fit``: fit fire:look:* to target images (:mod:`usdfire.fit.command`)."""
+    from usdfire.fit.command import fit_main
+    from usdfire.frames import frame_codes
+
+    if args.frame is not None and args.frames is not None:
+        print("usdfire fit: error: give --frame or --frames, not both", file=sys.stderr)
+        return X.USAGE
+    if args.frames is not None:
+        frames = frame_codes(float(args.frames[0]), float(args.frames[1]))
+    else:
+        frames = [args.frame] if args.frame is not None else []
+    params = [x.strip() for a in (args.params or []) for x in a.split(",") if x.strip()] or None
+    return fit_main(args.stage, args.target, args.output, frames, cameras=args.camera, params=params,
+                    resolution=args.resolution, spp=args.spp, iterations=args.iterations,
+                    mask=args.mask, target_layer=args.target_layer, sim=args.sim, lr=args.lr,
+                    progress=not args.quiet)
+
+
 def cmd_wedge(args) -> int:
     """``usdfire wedge``: simulations (and renders) with FireSimulation attributes varied."""
-    from usdfire import exitcodes as X
     from usdfire.farm.cluster import parse_scheduler
     from usdfire.farm.wedge import RenderPlan, run_wedges
-    from usdfire.stage.validate import StageError
+    from usdfire.stage.problems import StageError
 
     try:
         spec = parse_scheduler(args.scheduler) if args.scheduler else None
@@ -221,10 +241,10 @@ def cmd_wedge(args) -> int:
     except StageError as exc:
         _print_problems(exc.problems)
         print("usdfire wedge: nothing run; nothing written", file=sys.stderr)
-        return 2
+        return X.USAGE
     except ValueError as exc:
         print(f"usdfire wedge: {exc}", file=sys.stderr)
-        return 2
+        return X.USAGE
     out = Path(args.output)
     for r in results:
         print(f"{r.wedge.name}: {r.status}  ({r.simulate_seconds + r.render_seconds:.1f} s)")
@@ -270,7 +290,7 @@ def cmd_plugin_path(args) -> int:
     import usdfire
 
     print(usdfire.PLUGIN_PATH)
-    return 0
+    return X.OK
 
 
 def _add_asset_options(p) -> None:
@@ -359,13 +379,38 @@ def build_parser() -> argparse.ArgumentParser:
     _add_farm_options(p)
     p.set_defaults(func=cmd_wedge)
 
+    p = sub.add_parser("fit", help="fit fire:look:* to target images (differentiable rendering); "
+                                   "writes a layer over the stage")
+    p.add_argument("stage")
+    p.add_argument("--target", action="append", required=True, metavar="IMAGE",
+                   help="linear EXR (its fire layer, else its beauty) or sRGB PNG; repeat for several "
+                        "frames/cameras, or one path with #### for the frame")
+    p.add_argument("--frame", type=float, help="time code of the target")
+    p.add_argument("--frames", type=_parse_frames, help="A:B: fit several frames at once (one target each)")
+    p.add_argument("-o", "--output", required=True, metavar="LOOK.usda", help="the fitted layer to write")
+    p.add_argument("--params", action="append", metavar="NAME[,NAME...]",
+                   help="look attributes to fit (default: fire:look:intensity,fire:look:layerColors; "
+                        "also fire:look:exposure, and fire:look:layerThresholds through smoothed layers, "
+                        "several times slower)")
+    p.add_argument("--camera", action="append", help="UsdGeom.Camera prim path (repeatable; default: the first camera)")
+    p.add_argument("--resolution", type=_parse_resolution, default=None,
+                   help="WxH of the fit's renders (default: the target's size; the target is resampled)")
+    p.add_argument("--spp", type=_positive_int, default=8, help="samples per pixel per iteration")
+    p.add_argument("--iterations", type=_positive_int, default=100)
+    p.add_argument("--lr", type=float, default=0.08, help="Adam learning rate of the log-parameters")
+    p.add_argument("--mask", metavar="IMAGE", help="weights in [0, 1] (first channel): fit only there")
+    p.add_argument("--target-layer", choices=("fire", "beauty"),
+                   help="what the targets hold (default: an EXR's fire layer when present, else beauty)")
+    p.add_argument("--sim", help="FireSimulation prim path (default: the first one)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_fit)
+
     p = sub.add_parser("plugin-path", help="print the folder to put on PXR_PLUGINPATH_NAME")
     p.set_defaults(func=cmd_plugin_path)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    from usdfire import exitcodes as X
 
     from usdfire.farm.secure import SchedulerRefused
 

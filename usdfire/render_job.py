@@ -76,9 +76,10 @@ def _prepare_process(job: RenderJob) -> None:
 
 
 def _open_stage(path: str):
-    """The stage at ``path``, opened by :mod:`usdfire.stage.render_read` (the renderer
-    itself never imports ``pxr``)."""
-    from usdfire.stage.render_read import open_stage
+    """The stage at ``path``, opened by :func:`usdfire.stage.query.open_stage` (a file USD
+    cannot open is a :class:`~usdfire.stage.problems.StageError`; the renderer itself
+    never imports ``pxr``)."""
+    from usdfire.stage.query import open_stage
 
     return open_stage(path)
 
@@ -199,7 +200,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             for tmp in stale_temps(paths[f]):
                 tmp.unlink(missing_ok=True)
         if not todo:
-            return 0
+            return X.OK
         outcomes = run_tasks(frame_tasks(job, todo), spec, desc="render", unit="frame",
                              progress=progress)
     except ValueError as e:

@@ -28,9 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usdfire import tokens as T
 from usdfire.model import Grid
 
-BOUNDARIES = ("fixed", "periodic")
+#: the boundary tokens of ``fire:fluid:boundary`` (spelled once, in the tokens)
+BOUNDARIES = T.FLUID_BOUNDARIES
 
 #: air temperature far from the fire, Kelvin (20 °C)
 AMBIENT_K = 293.0
@@ -97,7 +99,7 @@ class FluidGrid:
 class GridSpec:
     """The fluid grid a ``FireSimulation`` asks for (``fire:fluid:resolution``,
     ``fire:fluid:boundary``, ``fire:fluid:domainMin/Max``), copied from the
-    settings by :func:`usdfire.solver_params.fluid_params`;
+    settings by :meth:`usdfire.fluid.params.FluidRunParams.from_settings`;
     :func:`grid_from_spec` checks it and turns it into a :class:`FluidGrid`."""
 
     where: str = "fluid"                  #: the simulation prim's path, named in errors

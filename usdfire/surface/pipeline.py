@@ -12,6 +12,11 @@ over ``inputs.clock`` and writes, per docs/outputs.md:
 
 Sub-steps inside a frame keep every front vertex moving at most CFL * h per step
 (h = local mean edge length); ignitions are step boundaries.
+
+A moving fuel (``fuel.motion``: transformed, deforming or skinned) is walked on
+its start pose as (face, barycentric) points and measured and written on its
+pose at each sub-step and frame (:mod:`usdfire.surface.posed`); the arrival
+field is per mesh vertex, so ``fire:ignitionTime`` rides the posed surface too.
 """
 from __future__ import annotations
 
@@ -22,7 +27,9 @@ import numpy as np
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.output_names import fronts_path
 from usdfire.surface.front import FrontSolver
-from usdfire.fields.speed import SpeedModel, SpreadParams
+from usdfire.fields.speed import SpeedModel
+from usdfire.surface.params import SurfaceParams
+from usdfire.surface.posed import PosedSurface
 from usdfire.surface.topology import MeshTopology, build_topology
 
 
@@ -49,16 +56,13 @@ class SurfaceResult:
 
 
 def vertex_fuel_term(fuel: FuelMesh) -> np.ndarray:
-    """F = rho * O per vertex (0 everywhere if not combustible); validates the primvars."""
+    """F = rho * O per vertex (0 everywhere if not combustible); one value per vertex, each
+    in range (checked when the stage was read, or by :func:`usdfire.solver_params.check`)."""
     V = fuel.vertex_count
     for name, arr in (("primvars:fire:fuelDensity", fuel.density), ("primvars:fire:oxygen", fuel.oxygen)):
         a = np.asarray(arr, dtype=np.float64)
         if a.shape != (V,):
             raise ValueError(f"{fuel.path}: {name} has {a.size} values, expected one per vertex ({V})")
-        bad = ~np.isfinite(a) | (a < 0)
-        if bad.any():
-            raise ValueError(f"{fuel.path}: {name} = {a[bad][0]!r} at vertex {int(np.argmax(bad))} "
-                             "must be finite and >= 0")
     if not fuel.combustible:
         return np.zeros(V)
     return np.asarray(fuel.density, dtype=np.float64) * np.asarray(fuel.oxygen, dtype=np.float64)
@@ -84,12 +88,11 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
         if bad.any():
             raise ValueError(f"{ig.path}: fire:points seed {int(np.argmax(bad))} projects to face "
                              f"{int(fcs[bad][0])}, not a face of {fuel.path} ({topo.n_faces} faces)")
-        if not np.isfinite(ig.time):
-            raise ValueError(f"{ig.path}: fire:time = {ig.time!r} must be finite")
         seeds += [(float(ig.time), int(f), p) for f, p in zip(fcs, pts)]
     seeds.sort(key=lambda s: s[0])
     t0 = min([frame_seconds[0]] + [s[0] for s in seeds])
-    solver = FrontSolver(topo, fuel_v, speed, t0=t0)
+    pose = PosedSurface(topo, fuel.motion) if fuel.motion is not None else None
+    solver = FrontSolver(topo, fuel_v, speed, t0=t0, pose=pose)
     # each seed's circle appears at t_ignite + tau0 (pending events, sorted)
     events = []
     for t_ig, f, p in seeds:
@@ -113,7 +116,7 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
             t_next = min(t_next, solver.t + solver.max_dt())
             solver.step(t_next - solver.t)
             result.substeps += 1
-        pts, counts = solver.curves()
+        pts, counts = solver.curves(float(tf))
         result.fronts.append(FrontFrame(time_code=float(code), seconds=float(tf),
                                         points=pts, counts=counts))
     result.arrival_time = solver.arrival
@@ -131,16 +134,20 @@ def front_width(fuel) -> float:
     the same line; > 0 for any mesh with extent."""
     pts = np.asarray(fuel.points, dtype=np.float64).reshape(-1, 3)
     diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.0
+    motion = getattr(fuel, "motion", None)
+    if motion is not None:            # the largest pose (a growing mesh), not its travel
+        ext = motion.points.max(axis=1) - motion.points.min(axis=1)
+        diag = float(np.linalg.norm(ext, axis=1).max())
     return FRONT_WIDTH_OF_DIAGONAL * diag if diag > 0 else 1e-3
 
 
-def simulate(inputs: SimInputs, params: SpreadParams, sink: OutputSink) -> dict[str, SurfaceResult]:
+def simulate(inputs: SimInputs, params: SurfaceParams, sink: OutputSink) -> dict[str, SurfaceResult]:
     """Run every surface fuel; write fronts per frame and ignition times. Keyed by fuel path.
 
-    ``params``: the checked ``fire:spread:*`` settings
-    (:func:`usdfire.solver_params.spread_params`).
+    ``params``: built from the checked ``fire:spread:*`` settings
+    (:meth:`usdfire.surface.params.SurfaceParams.from_settings`).
     """
-    speed = SpeedModel.from_params(params, inputs)
+    speed = SpeedModel.from_params(params.spread, inputs)
     clock = inputs.clock
     out = {}
     for fuel in inputs.fuels:
