@@ -411,7 +411,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-
     from usdfire.farm.secure import SchedulerRefused
 
     args = build_parser().parse_args(argv)        # usage errors: exit 2 (SystemExit)
