@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
 
@@ -57,6 +58,9 @@ def write_png(layers: FrameLayers, path: str, alpha: bool = False) -> None:
     """8-bit sRGB PNG of the beauty; RGBA with ``alpha`` (alpha stays linear)."""
     import mitsuba as mi
 
+    # clamp first: Bitmap's float -> 8-bit sRGB conversion wraps values above ~4000
+    # to 0 (a hot pixel turns blue or cyan instead of white)
+    layers = replace(layers, rgb=np.clip(np.nan_to_num(layers.rgb, nan=0.0), 0.0, 1.0))
     if alpha:
         if layers.alpha is None:
             raise ValueError(f"{path}: --alpha needs the alpha layer (render with AOVs)")

@@ -202,7 +202,11 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     flame), intensity ∝ its length d: I = scale · look.intensity · d · c_mid
     (W/sr, c_mid the middle layer colour). Lights closer than two flame
     lengths are merged (power summed) until at most ``max_lights`` remain, which
-    keeps the variance of emitter sampling low.
+    keeps the variance of emitter sampling low. A merged light sits at the member
+    light nearest the cell's power-weighted centre: the centre itself of flames
+    standing round a convex fuel lies inside or just on its surface, where a
+    point light's 1/r² fall-off makes a pixel-sized spot thousands of times too
+    bright.
     """
     n = len(flames)
     if n == 0 or scale <= 0 or look.intensity <= 0:
@@ -234,8 +238,14 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
         cell *= 1.5
     m = inv.max() + 1
     pw = np.bincount(inv, weights=power, minlength=m)
-    pos = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
-    pos = pos / np.maximum(pw, 1e-30)[:, None]
+    mean = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
+    mean = mean / np.maximum(pw, 1e-30)[:, None]
+    gap = np.einsum("ij,ij->i", pos - mean[inv], pos - mean[inv])
+    order = np.lexsort((gap, inv))                  # by cell, nearest to its centre first
+    first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
+    member = np.empty((m, 3))
+    member[inv[first]] = pos[first]
+    pos = member
     power = pw
     mid = look.layer_colors[min(1, len(look.layer_colors) - 1)]
     return [{"type": "point", "position": p.tolist(), "intensity": _rgb(mid * w)}

@@ -69,6 +69,10 @@ class FiniteSink:
         self._check(mesh_path, time, f"primvar {name}", values, allow_pos_inf=sentinel)
         self._sink.vertex_primvar(mesh_path, name, values, time)
 
+    def arrival_lattice(self, mesh_path, level, values):
+        self._check(mesh_path, None, T.PRIMVAR_IGNITION_LATTICE, values, allow_pos_inf=True)
+        self._sink.arrival_lattice(mesh_path, level, values)
+
     def volume(self, path, time, grids):
         for name, g in grids.items():
             self._check(path, time, f"grid {name!r}", g.data)

@@ -283,6 +283,11 @@ class OutputSink(Protocol):
                        time: float | None = None) -> None:
         """A per-vertex float primvar on an ``over`` of an input mesh."""
 
+    def arrival_lattice(self, mesh_path: str, level: int, values: np.ndarray) -> None:
+        """Arrival times (time codes, +inf = never) on the level-``level`` lattice of
+        every fan triangle of an input mesh, (T, K) (:mod:`usdfire.fields.arrival`),
+        on an ``over`` of that mesh."""
+
     def volume(self, path: str, time: float, grids: dict[str, "Grid"]) -> None:
         """One frame of a UsdVol Volume; each grid becomes a field and a .vdb file."""
 
@@ -333,6 +338,9 @@ class MemorySink:
 
     def vertex_primvar(self, mesh_path, name, values, time=None):
         self._add("primvar", f"{mesh_path}.{name}", time, dict(values=np.asarray(values)))
+
+    def arrival_lattice(self, mesh_path, level, values):
+        self._add("lattice", mesh_path, None, dict(level=int(level), values=np.asarray(values)))
 
     def volume(self, path, time, grids):
         self._add("volume", path, time, dict(grids=grids))

@@ -54,6 +54,9 @@ class _FrameProgress:
     def vertex_primvar(self, *args, **kw):
         self._sink.vertex_primvar(*args, **kw)
 
+    def arrival_lattice(self, *args, **kw):
+        self._sink.arrival_lattice(*args, **kw)
+
     def close(self) -> None:
         self._bar.close()
 

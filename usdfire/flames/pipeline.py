@@ -141,6 +141,10 @@ def _split(inputs: SimInputs, params: FlamesParams,
         res = None if surface_results is None else surface_results.get(fuel.path)
         if res is not None and params.spread_speed > 0:
             fuel = getattr(res, "fuel", fuel) or fuel
+            lattice = getattr(res, "lattice", None)
+            if lattice is not None and lattice.level > 1:
+                spread.append((i, fuel, lattice))      # arrival inside the faces
+                continue
             arrival = planting.extend_arrival(fuel, np.asarray(res.arrival_time, dtype=np.float64),
                                               float(inputs.clock.seconds[-1]),
                                               params.spread_speed)
@@ -172,7 +176,7 @@ def _births(pop: Population, s: FlamesParams, spread, t0: float, t1: float,
         if n == 0:
             continue
         life, peak = lifecycle.vary(rng, n, s.lifetime, s.peak_length)
-        remaining = (planting.interpolate(arrival, fuel, roots.face, roots.bary)
+        remaining = (planting.arrival_at(arrival, fuel, roots.face, roots.bary)
                      + fuel.burn_duration - roots.birth)
         life = np.minimum(life, remaining)           # die (length 0) when the root burns out
         detach = lifecycle.detach_ages(rng, n, s.detach_rate)

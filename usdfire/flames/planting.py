@@ -5,7 +5,12 @@ A point p of a :class:`~usdfire.model.FuelMesh` is *burning* at time t
 ``arrival`` is the per-vertex arrival time of the front (seconds, ``inf`` =
 never) interpolated barycentrically inside each face. A face with a vertex
 that is never reached has ``arrival = inf`` inside (conservative: no flame is
-ever planted where the front may not have been).
+ever planted where the front may not have been). On meshes whose faces are
+larger than the front's detail, ``arrival`` is the surface solver's
+:class:`~usdfire.fields.arrival.ArrivalLattice` instead: arrival times on a
+lattice inside every face, so flames grow with the front inside faces that no
+vertex of the front has reached yet (a floor of two triangles burns from its
+first sub-step).
 
 Flames are born by a Poisson process in space and time: births per stage
 unit² per second = ``rate · d(p) · [p burning at τ]``, with d the fuel density
@@ -34,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from usdfire.fields.arrival import ArrivalLattice
 from usdfire.model import FuelMesh, Ignition
 
 
@@ -69,6 +75,14 @@ def interpolate(values: np.ndarray, fuel: FuelMesh, face: np.ndarray, bary: np.n
     out = np.sum(np.where(np.isinf(v), 0.0, v) * bary, axis=1)
     out[anyinf] = np.inf
     return out
+
+
+def arrival_at(arrival, fuel: FuelMesh, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """Arrival (seconds) at (face, bary) points of a per-vertex record (:func:`interpolate`)
+    or of an :class:`ArrivalLattice`."""
+    if isinstance(arrival, ArrivalLattice):
+        return arrival.at(face, bary)
+    return interpolate(arrival, fuel, face, bary)
 
 
 def surface_points(fuel: FuelMesh, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
@@ -138,21 +152,34 @@ def plant_births(fuel: FuelMesh, arrival: np.ndarray, t0: float, t1: float, rate
                  rng: np.random.Generator) -> Roots:
     """Flames born on ``fuel`` in the window (t0, t1] (seconds).
 
-    ``arrival`` (V,) per-vertex arrival time, seconds (inf = never);
+    ``arrival`` (V,) per-vertex arrival time, seconds (inf = never), or an
+    :class:`ArrivalLattice` (seconds) of ``fuel.faces``;
     ``rate`` births per stage unit² per second at fuel density 1 (≥ 0).
     Returns the accepted roots with their birth times, sorted by birth time.
     Non-combustible fuels and zero-density parts get none.
     """
-    arrival = _check(fuel, arrival)
+    lattice = isinstance(arrival, ArrivalLattice)
+    if lattice:
+        _check(fuel, np.zeros(fuel.vertex_count))
+        if arrival.n_faces != fuel.faces.shape[0]:
+            raise ValueError(f"{fuel.path}: arrival lattice has {arrival.n_faces} faces, "
+                             f"expected {fuel.faces.shape[0]}")
+    else:
+        arrival = _check(fuel, arrival)
     if not fuel.combustible or rate <= 0.0 or t1 <= t0 or fuel.faces.shape[0] == 0:
         return Roots.empty()
-    fa = arrival[fuel.faces]                                           # (F, 3)
     fd = fuel.density[fuel.faces]
     dmax = fd.max(axis=1)
     # a point of the face burns at some τ in (t0, t1] only if its arrival lies in
     # (t0 − burn, t1]; the interpolated arrival lies in [min, max] of the face
-    can = (np.all(np.isfinite(fa), axis=1) & (fa.min(axis=1) <= t1)
-           & (fa.max(axis=1) > t0 - fuel.burn_duration) & (dmax > 0.0))
+    if lattice:
+        lo, hi = arrival.face_range()          # a lattice face burns in part (inf nodes: not yet)
+        ok = np.isfinite(lo)
+    else:
+        fa = arrival[fuel.faces]                                       # (F, 3)
+        lo, hi = fa.min(axis=1), fa.max(axis=1)
+        ok = np.all(np.isfinite(fa), axis=1)
+    can = ok & (lo <= t1) & (hi > t0 - fuel.burn_duration) & (dmax > 0.0)
     cand = np.flatnonzero(can)
     if cand.size == 0:
         return Roots.empty()
@@ -167,7 +194,7 @@ def plant_births(fuel: FuelMesh, arrival: np.ndarray, t0: float, t1: float, rate
     bary = uniform_face_points(rng, n)
     tau = rng.uniform(t0, t1, size=n)
     u = rng.random(n)
-    a = interpolate(arrival, fuel, face, bary)
+    a = arrival_at(arrival, fuel, face, bary)
     d = np.sum(fuel.density[fuel.faces[face]] * bary, axis=1)
     keep = is_burning(a, tau, fuel.burn_duration) & (u * dmax[face] < d)
     order = np.argsort(tau[keep], kind="stable")

@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol, Vt
 
+from usdfire import tokens as T
 from usdfire.frames import format_frame, frame_decimals
 from usdfire.model import Grid, Look
 from usdfire.stage.layers import OutputLayer
@@ -271,6 +272,14 @@ class UsdSink:
         type_name, value = _primvar_value(np.asarray(values, dtype=np.float32))
         pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(name, type_name, UsdGeom.Tokens.vertex)
         pv.Set(value, Usd.TimeCode.Default() if time is None else Usd.TimeCode(float(time)))
+
+    def arrival_lattice(self, mesh_path, level, values):
+        prim = self.stage.OverridePrim(self._path(mesh_path))
+        type_name, value = _primvar_value(np.asarray(values, dtype=np.float32).ravel())
+        name = T.PRIMVAR_IGNITION_LATTICE.removeprefix("primvars:")
+        pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar(name, type_name, UsdGeom.Tokens.constant)
+        pv.Set(value)
+        prim.CreateAttribute(T.IGNITION_LATTICE_LEVEL, Sdf.ValueTypeNames.Int, custom=False).Set(int(level))
 
     def _frame_tag(self, time: float) -> str:
         d = self.decimals if self.decimals is not None else frame_decimals([time])

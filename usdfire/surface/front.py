@@ -103,6 +103,10 @@ class FrontSolver:
         self.dirv = np.zeros((0, 3))
         self.pinned = np.zeros(0, dtype=bool)
         self.loop = np.zeros(0, dtype=np.int64)
+        #: (F,) the length the front's vertex spacing, sub-step and seed size follow
+        #: (stage units): the face's h, capped by the pipeline on coarse meshes so a
+        #: front smaller than a face is still resolved
+        self.spacing_h = topo.h
         self.vertex_steps = 0
         self.repairs = 0
         self.full_repairs = 0         #: repairs that fell back to the whole-mesh isoline
@@ -210,7 +214,7 @@ class FrontSolver:
         if self.n == 0:
             return np.inf
         _, s = self._normals_speeds()
-        rate = s / self.topo.h[self.face]
+        rate = s / self.spacing_h[self.face]
         m = float(rate.max()) if rate.size else 0.0
         return CFL / m if m > 0 else np.inf
 
@@ -249,7 +253,7 @@ class FrontSolver:
         s = self.speed_model.speed(fuel, pp, d, t_ignite)
         if not np.any(s > 0):
             return None
-        tau0 = SEED_RADIUS * topo.h[f] / s.max()
+        tau0 = SEED_RADIUS * self.spacing_h[f] / s.max()
         return Seed((ff, pp.copy(), d, s * tau0, f, p, t_ignite, s), float(t_ignite + tau0))
 
     def add_seed(self, seed: "Seed | None" = None) -> None:
@@ -497,7 +501,7 @@ class FrontSolver:
             prv, nxt = self._links()
             if ln is None:
                 ln = _seg_lengths(self.pos, nxt)
-                hf = np.take(topo.h, self.face)
+                hf = np.take(self.spacing_h, self.face)
             long = ln > SPACING_MAX * hf
             if not long.any():
                 break
@@ -525,7 +529,7 @@ class FrontSolver:
                 return out
             loop_i = self.loop[i]
             ln = merged(ln, ln_new)
-            hf = merged(hf, np.take(topo.h, f2))
+            hf = merged(hf, np.take(self.spacing_h, f2))
             self.pos = merged(self.pos, p2)
             self.face = merged(self.face, f2)
             self.dirv = merged(self.dirv, d2)
@@ -537,7 +541,7 @@ class FrontSolver:
             prv, nxt = self._links()
             if ln is None:
                 ln_prev = _seg_lengths(self.pos, prv)
-                hf = np.take(topo.h, self.face)
+                hf = np.take(self.spacing_h, self.face)
             else:
                 ln_prev = np.take(ln, prv)       # |pos[i] - pos[prv[i]]| from the last pass
             ln = None

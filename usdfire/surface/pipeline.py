@@ -8,7 +8,16 @@ over ``inputs.clock`` and writes, per docs/outputs.md:
   every closed boundary polyline of the burning region (the name comes from the
   fuel's full path, :mod:`usdfire.output_names`);
 * ``sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)`` once at the end:
-  the arrival time of every mesh vertex in time codes (+inf = never reached).
+  the arrival time of every mesh vertex in time codes (+inf = never reached);
+* ``sink.arrival_lattice(fuel.path, level, codes)`` once at the end, for meshes
+  whose faces are larger than the front's detail length
+  (:func:`usdfire.fields.arrival.choose_level` > 1): the arrival time on a lattice
+  inside every triangle (:mod:`usdfire.surface.burnt_region`), so the burnt
+  region is exact inside faces that no vertex of the front has reached.
+
+On such coarse meshes the front's vertex spacing, sub-step and seed circle follow
+the detail length instead of the (large) face size, so a fire smaller than a face
+has a front from its first sub-step.
 
 Sub-steps inside a frame keep every front vertex moving at most CFL * h per step
 (h = local mean edge length); ignitions are step boundaries.
@@ -19,8 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usdfire.fields.arrival import DETAIL_OF_DIAGONAL, ArrivalLattice, choose_level
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.output_names import fronts_path
+from usdfire.surface.burnt_region import LatticeStamper
 from usdfire.surface.front import FrontSolver
 from usdfire.fields.speed import SpeedModel, SpreadParams
 from usdfire.surface.topology import MeshTopology, build_topology
@@ -44,6 +55,8 @@ class SurfaceResult:
     arrival_time: np.ndarray       #: (V,) seconds, +inf where never reached
     fronts: list[FrontFrame] = field(default_factory=list)
     topology: MeshTopology | None = None
+    #: arrival times (seconds) inside every triangle of ``fuel.faces`` (input order)
+    lattice: ArrivalLattice | None = None
     vertex_steps: int = 0
     substeps: int = 0
 
@@ -66,9 +79,16 @@ def vertex_fuel_term(fuel: FuelMesh) -> np.ndarray:
 
 def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: np.ndarray,
                   frame_codes: np.ndarray | None = None,
-                  max_substeps_per_frame: int = 100000) -> SurfaceResult:
-    """Spread fire over one mesh; ``ignitions`` are :class:`usdfire.model.Ignition` s."""
+                  max_substeps_per_frame: int = 100000,
+                  lattice_level: int | None = None) -> SurfaceResult:
+    """Spread fire over one mesh; ``ignitions`` are :class:`usdfire.model.Ignition` s.
+
+    ``lattice_level``: the arrival lattice's level (default: chosen from the mesh,
+    :func:`usdfire.fields.arrival.choose_level`)."""
     topo = build_topology(fuel.points, fuel.faces, fuel.path)
+    detail = DETAIL_OF_DIAGONAL * _diagonal(fuel.points)
+    level = choose_level(fuel.points, fuel.faces, detail) if lattice_level is None else int(lattice_level)
+    stamper = LatticeStamper(topo.tri, topo.points, topo.adj, level)
     fuel_v = vertex_fuel_term(fuel)
     frame_seconds = np.asarray(frame_seconds, dtype=np.float64)
     if frame_codes is None:
@@ -90,6 +110,8 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
     seeds.sort(key=lambda s: s[0])
     t0 = min([frame_seconds[0]] + [s[0] for s in seeds])
     solver = FrontSolver(topo, fuel_v, speed, t0=t0)
+    if detail > 0:
+        solver.spacing_h = np.minimum(topo.h, detail)
     # each seed's circle appears at t_ignite + tau0 (pending events, sorted)
     events = []
     for t_ig, f, p in seeds:
@@ -103,7 +125,10 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
     for code, tf in zip(frame_codes, frame_seconds):
         for _ in range(max_substeps_per_frame):
             while ev < len(events) and events[ev][0] <= solver.t + eps:
-                solver.add_seed(events[ev][1])
+                seed = events[ev][1]
+                solver.add_seed(seed)
+                _, _, _, dist, f_seed, p_seed, t_seed, s_seed = seed.parts
+                stamper.seed(f_seed, p_seed, float(dist.min()), t_seed, float(s_seed.max()))
                 ev += 1
             if solver.t >= tf - eps:
                 break
@@ -113,16 +138,26 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
             t_next = min(t_next, solver.t + solver.max_dt())
             solver.step(t_next - solver.t)
             result.substeps += 1
+            if stamper.active and solver.n:
+                nrm, s = solver._normals_speeds()     # cached: the next max_dt reuses them
+                stamper.stamp(solver.t, solver.pos, solver.face, nrm, s)
         pts, counts = solver.curves()
         result.fronts.append(FrontFrame(time_code=float(code), seconds=float(tf),
                                         points=pts, counts=counts))
     result.arrival_time = solver.arrival
+    result.lattice = stamper.finish(solver.arrival, topo.flipped)
     result.vertex_steps = solver.vertex_steps
     return result
 
 
 #: width of a drawn front, as a fraction of its mesh's bounding-box diagonal
 FRONT_WIDTH_OF_DIAGONAL = 0.004
+
+
+def _diagonal(points) -> float:
+    """Bounding-box diagonal of a point set (stage units; 0 when empty)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.0
 
 
 def front_width(fuel) -> float:
@@ -151,5 +186,8 @@ def simulate(inputs: SimInputs, params: SpreadParams, sink: OutputSink) -> dict[
                         wrap="periodic", widths=width)
         codes = np.where(np.isfinite(res.arrival_time), clock.to_code(res.arrival_time), np.inf)
         sink.vertex_primvar(fuel.path, "fire:ignitionTime", codes)
+        if res.lattice is not None and res.lattice.level > 1:
+            lat = res.lattice.converted(clock.to_code)
+            sink.arrival_lattice(fuel.path, lat.level, lat.values)
         out[fuel.path] = res
     return out
