@@ -49,11 +49,10 @@ import mitsuba as mi
 
 from render.field import FlameSkeletons
 from render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
-from render.subdivision import refine_cage
 from usdfire.model import Look
 from usdfire.render_model import CameraData, LightData, MeshData, RenderFrame, ShapeData
 
-CHAR_COLOR = np.array([0.025, 0.02, 0.018])
+from render.picture_mesh import CHAR_COLOR, picture_mesh  # noqa: F401  (CHAR_COLOR re-exported)
 
 
 def ensure_variant(variant: str | None = None) -> str:
@@ -129,30 +128,41 @@ def sensor_dict(cam: CameraData | None, res, bounds, up_axis: str = "Y") -> tupl
             "to_world": _to_world(M), "film": film}, cam.path
 
 
-def mesh_shape(mesh: MeshData, time: float, fps: float) -> tuple[object, np.ndarray]:
-    """(mi.Mesh, (V, 3) world points) of a mesh record: subdivided, coloured, charred."""
-    P, tris, M = mesh.points, mesh.tris, mesh.to_world
-    color = colors_of(mesh.color, mesh.color_scope)
-    attrs = {"color": color} if not isinstance(color, tuple) else {"st": color[1]}
-    if mesh.ignition is not None:
-        attrs["char"] = char_fraction(mesh.ignition, float(time), mesh.burn_duration, fps)
-    # subdivision surfaces: refine the cage (positions and the per-vertex values) for the picture
-    P, tris, attrs = refine_cage(mesh.path, P, tris, mesh.scheme, attrs)
-    Pw = _xf(P, M)
-    color = color[0].sample(attrs["st"]) if isinstance(color, tuple) else attrs["color"]
-    if "char" in attrs:
-        b = np.clip(attrs["char"], 0.0, 1.0)[:, None]
-        color = color * (1.0 - b) + CHAR_COLOR * b
+def mesh_shape(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
+               exposure: float = 0.0) -> tuple[object, np.ndarray]:
+    """(mi.Mesh, (V, 3) world points) of a mesh record: subdivided, smooth-shaded,
+    charred along the front to within ``detail`` stage units, embers emitting
+    (:mod:`render.picture_mesh`)."""
+    pm = picture_mesh(mesh, time, fps, detail, exposure)
+    Pw, tris = pm.points, pm.tris
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "twosided", "bsdf": {
         "type": "diffuse", "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}}})
-    m = mi.Mesh(mesh.path, len(Pw), len(tris), props, False, False)
+    if pm.ember is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+            "type": "mesh_attribute", "name": "vertex_ember"}})
+    m = mi.Mesh(mesh.path, len(Pw), len(tris), props, True, False)
     params = mi.traverse(m)
     params["vertex_positions"] = mi.Float(Pw.astype(np.float32).ravel())
+    params["vertex_normals"] = mi.Float(pm.normals.astype(np.float32).ravel())
     params["faces"] = mi.UInt32(tris.astype(np.uint32).ravel())
     params.update()
-    m.add_attribute("vertex_color", 3, mi.Float(np.clip(color, 0, 1).astype(np.float32).ravel()))
+    m.add_attribute("vertex_color", 3, mi.Float(pm.color.astype(np.float32).ravel()))
+    if pm.ember is not None:
+        m.add_attribute("vertex_ember", 3, mi.Float(pm.ember.astype(np.float32).ravel()))
     return m, Pw
+
+
+def pixel_footprint(cam: CameraData | None, resolution, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The size of one pixel (stage units) at the nearest point of the box [lo, hi]
+    seen from ``cam`` (no camera: the box diagonal / 1000); the char refinement's detail."""
+    diag = float(np.linalg.norm(hi - lo))
+    if cam is None or not np.all(np.isfinite(lo)):
+        return diag / 1000.0
+    eye = cam.to_world[:3, 3]
+    near = np.clip(eye, lo, hi)
+    dist = max(float(np.linalg.norm(near - eye)), cam.near, 1e-6)
+    return 2.0 * dist * np.tan(np.radians(cam.fov_x) / 2.0) / max(int(resolution[0]), 1)
 
 
 def shape_dict(shape: ShapeData) -> tuple[dict, np.ndarray]:
@@ -267,7 +277,9 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
         key = f"s{n:04d}"
         keys[path] = key
         if isinstance(item, MeshData):
-            m, Pw = mesh_shape(item, frame.time, frame.fps)
+            Pl = _xf(item.points, item.to_world)
+            detail = pixel_footprint(frame.camera, resolution, Pl.min(0), Pl.max(0))
+            m, Pw = mesh_shape(item, frame.time, frame.fps, detail, frame.look.exposure)
             d[key] = m
             lo = np.minimum(lo, Pw.min(0)); hi = np.maximum(hi, Pw.max(0))
             n += 1

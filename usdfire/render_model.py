@@ -69,7 +69,10 @@ class MeshData:
     its material gives; color_scope: the root layer it came
     from (one material warning per scope); ignition: (V,) ``fire:ignitionTime``
     time codes (+inf = never) or None; burn_duration: seconds, > 0;
-    scheme: the subdivision scheme (``catmullClark``, ``loop``, ``bilinear``, ``none``)."""
+    scheme: the subdivision scheme (``catmullClark``, ``loop``, ``bilinear``, ``none``);
+    corner_normals: (T, 3, 3) authored normals per triangle corner (local space) or
+    None; ignition_lattice: (level, (T, K) time codes) arrival times inside every
+    triangle (:mod:`usdfire.fields.arrival`) or None."""
 
     path: str
     points: np.ndarray
@@ -80,6 +83,8 @@ class MeshData:
     ignition: np.ndarray | None = None
     burn_duration: float = 4.0
     scheme: str = "catmullClark"
+    corner_normals: np.ndarray | None = None
+    ignition_lattice: tuple | None = None
 
 
 @dataclass

@@ -34,6 +34,7 @@ from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightDat
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
+from usdfire.stage.normals import read_arrival_lattice, read_corner_normals
 from usdfire.stage.look import read_look
 from usdfire.stage.vdb import read_vdb
 
@@ -124,7 +125,8 @@ def read_mesh(prim, tc) -> MeshData | None:
     tris = triangulate(np.array(counts), np.array(idx))
     if tris.size == 0:
         return None
-    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+    left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+    if left:
         tris = tris[:, [0, 2, 1]]
     M = _world(prim, tc)
     color = read_surface_color(prim, tc, len(P), np.asarray(idx))
@@ -141,6 +143,8 @@ def read_mesh(prim, tc) -> MeshData | None:
         if not dur > 0:
             raise ValueError(f"{prim.GetPath()}: {T.FUEL_BURN_DURATION} must be > 0, got {dur}")
         out.ignition, out.burn_duration = vals, dur
+    out.corner_normals = read_corner_normals(prim, tc, np.array(counts), np.array(idx), left)
+    out.ignition_lattice = read_arrival_lattice(prim, tc, len(tris))
     return out
 
 

@@ -75,11 +75,14 @@ class LatticeStamper:
         self.values[faces] = sub
 
     def stamp(self, t: float, pos: np.ndarray, face: np.ndarray, normal: np.ndarray,
-              speed: np.ndarray) -> None:
+              speed: np.ndarray, ahead: bool = False) -> None:
         """Stamp the unreached nodes behind the front at time ``t`` (seconds).
 
         pos (n, 3) front vertices, face (n,) their faces, normal (n, 3) outward unit
-        normals in the surface, speed (n,) stage units/s (0 = pinned)."""
+        normals in the surface, speed (n,) stage units/s (0 = pinned).
+        ``ahead`` (the last front of a run): also the nodes ahead of it in those faces,
+        at the time the front would reach them (> t), so that the sub-triangles the
+        last front cuts interpolate across it instead of counting as unreached."""
         if not self.active or len(face) == 0:
             return
         f0 = np.unique(face)
@@ -94,12 +97,12 @@ class LatticeStamper:
         _, near = cKDTree(pos).query(x)
         d = np.einsum("nd,nd->n", x - pos[near], normal[near])
         s = speed[near]
-        behind = (d < 0) & (s > 0)
+        behind = ((d < 0) | ahead) & (s > 0)
         if not behind.any():
             return
         T = t + d[behind] / s[behind]
         lo = self.t_floor if np.isfinite(self.t_floor) else -np.inf
-        sub[fi[behind], ki[behind]] = np.clip(T, lo, t)
+        sub[fi[behind], ki[behind]] = np.clip(T, lo, np.inf if ahead else t)
         self.values[faces] = sub
         self.stamped += int(behind.sum())
 

@@ -145,6 +145,9 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
         result.fronts.append(FrontFrame(time_code=float(code), seconds=float(tf),
                                         points=pts, counts=counts))
     result.arrival_time = solver.arrival
+    if stamper.active and solver.n:
+        nrm, s = solver._normals_speeds()
+        stamper.stamp(solver.t, solver.pos, solver.face, nrm, s, ahead=True)
     result.lattice = stamper.finish(solver.arrival, topo.flipped)
     result.vertex_steps = solver.vertex_steps
     return result
