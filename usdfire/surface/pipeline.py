@@ -141,7 +141,7 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
             if stamper.active and solver.n:
                 nrm, s = solver._normals_speeds()     # cached: the next max_dt reuses them
                 stamper.stamp(solver.t, solver.pos, solver.face, nrm, s)
-        pts, counts = solver.curves()
+        pts, counts = _with_growing_seeds(solver.curves(), events[ev:], tf)
         result.fronts.append(FrontFrame(time_code=float(code), seconds=float(tf),
                                         points=pts, counts=counts))
     result.arrival_time = solver.arrival
@@ -155,6 +155,23 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
 
 #: width of a drawn front, as a fraction of its mesh's bounding-box diagonal
 FRONT_WIDTH_OF_DIAGONAL = 0.004
+
+
+def _with_growing_seeds(curves, pending, t: float):
+    """The front curves plus the circle of every seed ignited by ``t`` whose solver
+    circle does not exist yet (it appears at ``Seed.time``): its radius grows at the
+    seed's speed per direction, r_k = s_k (t - t_ignite), so a frame between the
+    ignition and the seed's first sub-step still shows the fire."""
+    pts, counts = curves
+    extra_p, extra_c = [pts], [counts]
+    for _, seed in pending:
+        _, _, d, _, _, p, t_ig, s = seed.parts
+        if t_ig < t < seed.time:
+            extra_p.append(p + d * (s * (t - t_ig))[:, None])
+            extra_c.append(np.array([len(d)], dtype=np.int64))
+    if len(extra_p) == 1:
+        return pts, counts
+    return np.vstack(extra_p), np.concatenate(extra_c).astype(np.int64)
 
 
 def _diagonal(points) -> float:
