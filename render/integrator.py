@@ -8,6 +8,8 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 import drjit as dr
 
+from render.terminator import occluded
+
 if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
@@ -214,7 +216,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         on = active & si.is_valid()
         inv_n = 1.0 / self.emitter_samples
         for _ in range(self.emitter_samples):       # unrolled shadow rays
-            ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), True, on)
+            # visibility from the smooth surface over a smooth-shaded mesh (render.terminator)
+            ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), False, on)
+            em_w = dr.select(occluded(scene, si, ds, on & (ds.pdf > 0)), 0.0, em_w)
             wo = si.to_local(ds.d)
             f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
             L += dr.select(on, f * em_w * inv_n, 0.0)

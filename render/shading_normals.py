@@ -9,9 +9,10 @@ shows its facets, and the flames' light on it falls in facet-shaped blocks.
   normal share a picture vertex; different normals (a cube's faceVarying
   normals) split it, so hard edges stay hard.
 * **No normals, no subdivision**: smooth vertex normals split at a crease angle
-  (CREASE_ANGLE_DEG, 30°): each corner averages the area-weighted normals of
-  the faces round its vertex that turn less than the crease angle from its own
-  face, so a cube keeps its edges and a sphere is round.
+  (CREASE_ANGLE_DEG, 30°): the faces round a vertex fall into smoothing groups,
+  joined across every edge whose two faces turn less than the crease angle, and
+  each group gets the area-weighted mean normal of its faces, so a cube keeps
+  its edges and a coarse sphere is round.
 * **Subdivision surfaces**: the refined mesh's smooth vertex normals (no crease).
 
 :func:`split_by_corner_normals` returns the picture vertices as indices into the
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import sparse
+from scipy.sparse import csgraph
 
 #: faces meeting at a smaller angle than this share a smooth normal, degrees
 CREASE_ANGLE_DEG = 30.0
@@ -52,23 +54,34 @@ def smooth_corner_normals(P: np.ndarray, tris: np.ndarray,
         for k in range(3):
             np.add.at(vn, tris[:, k], fn)
         return _unit(vn)[tris]
-    # vertex -> incident faces (CSR), then every (corner, incident face) pair
-    V = len(P)
-    inc = sparse.csr_matrix((np.ones(3 * T), (tris.reshape(-1), np.repeat(np.arange(T), 3))),
-                            shape=(V, T))
+    # smoothing groups: the corners of one vertex are joined across every edge whose
+    # two faces turn less than the crease angle; a group's normal is the area-weighted
+    # sum of its faces' normals
     corner_v = tris.reshape(-1)
     corner_f = np.repeat(np.arange(T), 3)
-    deg = np.diff(inc.indptr)
-    cnt = deg[corner_v]
-    pair_c = np.repeat(np.arange(3 * T), cnt)
-    start = inc.indptr[corner_v]
-    off = np.arange(pair_c.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    pair_g = inc.indices[np.repeat(start, cnt) + off]
-    cosang = np.einsum("ij,ij->i", fu[corner_f[pair_c]], fu[pair_g])
-    ok = cosang >= np.cos(np.radians(crease_deg)) - 1e-9
-    out = np.zeros((3 * T, 3))
-    np.add.at(out, pair_c[ok], fn[pair_g[ok]])
-    out = _unit(out)
+    j = np.tile(np.arange(3), T)
+    a_v = corner_v
+    b_v = tris[corner_f, (j + 1) % 3]
+    key = np.sort(np.stack([a_v, b_v], 1), axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    ks = key[order]
+    same = np.all(ks[1:] == ks[:-1], axis=1)
+    i0, i1 = order[:-1][same], order[1:][same]          # two half-edges of one edge
+    f0, f1 = corner_f[i0], corner_f[i1]
+    smooth = np.einsum("ij,ij->i", fu[f0], fu[f1]) >= np.cos(np.radians(crease_deg)) - 1e-9
+    i0, i1, f0, f1 = i0[smooth], i1[smooth], f0[smooth], f1[smooth]
+    # corner ids: 3 f + local index of the vertex in f
+    def corner_of(f, v):
+        k = np.argmax(tris[f] == v[:, None], axis=1)
+        return 3 * f + k
+    ea, eb = a_v[i0], b_v[i0]
+    src = np.r_[corner_of(f0, ea), corner_of(f0, eb)]
+    dst = np.r_[corner_of(f1, ea), corner_of(f1, eb)]
+    g = sparse.coo_matrix((np.ones(src.size), (src, dst)), shape=(3 * T, 3 * T))
+    _, comp = csgraph.connected_components(g, directed=False)
+    gn = np.zeros((comp.max() + 1, 3))
+    np.add.at(gn, comp, fn[corner_f])
+    out = _unit(gn[comp])
     bad = np.linalg.norm(out, axis=1) < 0.5
     out[bad] = fu[corner_f[bad]]
     return out.reshape(T, 3, 3)
