@@ -21,12 +21,11 @@ from usdfire.fields.arrival import node_count
 from usdfire.fields.triangulate import triangulate_with_source
 
 
-def _corners(counts: np.ndarray) -> np.ndarray:
-    """(T, 3) face-vertex (flat) index of every corner of the fan triangles."""
+def _corners(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((T, 3) face-vertex (flat) index of every corner of the fan triangles,
+    (T,) the polygon of each triangle)."""
     counts = np.asarray(counts, dtype=np.int64)
-    fv = np.arange(int(counts.sum()))
-    tris, poly = triangulate_with_source(counts, fv)
-    return tris
+    return triangulate_with_source(counts, np.arange(int(counts.sum())))
 
 
 def read_corner_normals(prim, tc, counts, indices, left_handed: bool) -> np.ndarray | None:
@@ -50,8 +49,7 @@ def read_corner_normals(prim, tc, counts, indices, left_handed: bool) -> np.ndar
     N = np.array(vals, dtype=np.float64).reshape(-1, 3)
     counts = np.asarray(counts, dtype=np.int64)
     indices = np.asarray(indices, dtype=np.int64)
-    fv = _corners(counts)                                       # (T, 3) face-vertex ids
-    _, poly = triangulate_with_source(counts, np.arange(int(counts.sum())))
+    fv, poly = _corners(counts)                                 # (T, 3) face-vertex ids
     want = {"constant": 1, "uniform": len(counts), "vertex": int(indices.max()) + 1 if indices.size else 0,
             "varying": int(indices.max()) + 1 if indices.size else 0,
             "faceVarying": int(counts.sum())}.get(str(interp))
