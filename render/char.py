@@ -134,7 +134,7 @@ def refine_front(W, tris: np.ndarray, T: np.ndarray, P: np.ndarray, time: float,
 
 def burn_look(T: np.ndarray, time: float, fps: float, burn_duration: float, exposure: float = 0.0):
     """(char weight (N,) in {0, 1}, ember radiance (N, 3)) at arrival times T (time codes)."""
-    from render.smoke import blackbody_rgb, blackbody_xyz
+    from usdfire.render.smoke import blackbody_rgb, blackbody_xyz
 
     age = (float(time) - np.asarray(T, dtype=np.float64)) / max(float(fps), 1e-9)
     burnt = age >= 0.0

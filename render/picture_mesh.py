@@ -18,11 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.char import NEVER, burn_look, burn_mesh
-from render.materials import colors_of
-from render.shading_normals import (CREASE_ANGLE_DEG, smooth_corner_normals, split_by_corner_normals,
+from usdfire.render.char import NEVER, burn_look, burn_mesh
+from usdfire.render.materials import colors_of
+from usdfire.render.shading_normals import (CREASE_ANGLE_DEG, smooth_corner_normals, split_by_corner_normals,
                                     transform_normals)
-from render.subdivision import SMOOTH_SCHEMES, refine_cage
+from usdfire.render.subdivision import SMOOTH_SCHEMES, refine_cage
 from usdfire.fields.arrival import ArrivalLattice
 from usdfire.render_model import MeshData
 

@@ -6,11 +6,11 @@ such values to 0 in the brightest channel, which showed as a blue/cyan dot.
 """
 import numpy as np
 
-from render.aov import FrameLayers
-from render.exr import write_png
-from render.frame import load_png
-from render.scene import flame_lights
-from render.field import FlameSkeletons
+from usdfire.render.aov import FrameLayers
+from usdfire.render.exr import write_png
+from usdfire.render.frame import load_png
+from usdfire.render.scene import flame_lights
+from usdfire.render.field import FlameSkeletons
 from usdfire.model import Look
 
 

@@ -34,8 +34,8 @@ def _uv_sphere(n_lon: int, n_lat: int, r: float = 1.0):
 def _render(mesh: MeshData, res=(160, 120), spp=16):
     import mitsuba as mi
 
-    import render.integrator  # noqa: F401
-    from render.scene import scene_from_frame
+    import usdfire.render.integrator  # noqa: F401
+    from usdfire.render.scene import scene_from_frame
 
     cam = np.eye(4)
     cam[:3, 3] = [0.0, 0.0, 3.2]
@@ -80,7 +80,7 @@ def test_cube_with_facevarying_normals_keeps_hard_edges():
     """Authored faceVarying normals (one per face corner, the face's own) are used as
     given: every picture vertex normal equals its face normal, so the cube's faces
     stay flat; without them the 30° crease angle keeps them flat too."""
-    from render.picture_mesh import picture_mesh
+    from usdfire.render.picture_mesh import picture_mesh
 
     box = trimesh.creation.box()
     P, tris = np.asarray(box.vertices), np.asarray(box.faces, dtype=np.int64)

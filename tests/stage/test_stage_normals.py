@@ -44,7 +44,7 @@ def test_cube_normals_per_corner(how):
     want = np.repeat(np.array(FACE_N, float)[np.repeat(np.arange(6), 2)][:, None, :], 3, axis=1)
     assert np.allclose(rec.corner_normals, want)
 
-    from render.picture_mesh import picture_mesh
+    from usdfire.render.picture_mesh import picture_mesh
     pm = picture_mesh(rec, 0.0, 24.0)
     assert len(pm.points) == 24                    # every corner of a vertex split: hard edges
     c = pm.points[pm.tris]

@@ -84,8 +84,8 @@ def test_quad_top_view_char_disc_is_the_front(quad):
     (radius std / mean ≤ 5 %)."""
     import mitsuba as mi
 
-    import render.integrator  # noqa: F401  (registers layered_flames)
-    from render.scene import scene_from_frame
+    import usdfire.render.integrator  # noqa: F401  (registers layered_flames)
+    from usdfire.render.scene import scene_from_frame
     from usdfire.stage.render_read import read_frame
 
     res = 200
