@@ -20,8 +20,9 @@ import numpy as np
 
 from usdfire.render.char import NEVER, burn_look, burn_mesh
 from usdfire.render.materials import colors_of
-from usdfire.render.shading_normals import (CREASE_ANGLE_DEG, smooth_corner_normals, split_by_corner_normals,
-                                    transform_normals)
+from usdfire.render.shading_normals import (CREASE_ANGLE_DEG, smooth_corner_normals,
+                                            smooth_vertex_normals, split_by_corner_normals,
+                                            transform_normals)
 from usdfire.render.subdivision import SMOOTH_SCHEMES, refine_cage
 from usdfire.fields.arrival import ArrivalLattice
 from usdfire.render_model import MeshData
@@ -61,11 +62,12 @@ def picture_mesh(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
         arrival = attrs.pop("arrival")
     base = color[0].sample(attrs["st"]) if textured else attrs["color"]
     # shading normals, in the mesh's local space
-    if mesh.corner_normals is not None and not refined:
-        cn = mesh.corner_normals
+    if refined:                      # a smooth limit surface: one normal per vertex
+        src, N = np.arange(len(P)), smooth_vertex_normals(P, tris)
     else:
-        cn = smooth_corner_normals(P, tris, 180.0 if refined else CREASE_ANGLE_DEG)
-    src, tris, N = split_by_corner_normals(tris, cn)
+        cn = (mesh.corner_normals if mesh.corner_normals is not None
+              else smooth_corner_normals(P, tris, CREASE_ANGLE_DEG))
+        src, tris, N = split_by_corner_normals(tris, cn)
     P, base = P[src], base[src]
     if arrival is not None:
         arrival = arrival[src]

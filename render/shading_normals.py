@@ -39,6 +39,15 @@ def face_normals(P: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
 
 
+def smooth_vertex_normals(P: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """(V, 3) unit vertex normals: the area-weighted mean of the faces round each vertex."""
+    fn = face_normals(np.asarray(P, dtype=np.float64), np.asarray(tris, dtype=np.int64))
+    vn = np.zeros((len(P), 3))
+    for k in range(3):
+        np.add.at(vn, tris[:, k], fn)
+    return _unit(vn)
+
+
 def smooth_corner_normals(P: np.ndarray, tris: np.ndarray,
                           crease_deg: float = CREASE_ANGLE_DEG) -> np.ndarray:
     """(T, 3, 3) unit normal per triangle corner: the area-weighted mean of the faces
@@ -50,10 +59,7 @@ def smooth_corner_normals(P: np.ndarray, tris: np.ndarray,
     fu = _unit(fn)
     T = len(tris)
     if crease_deg >= 180.0:
-        vn = np.zeros_like(P)
-        for k in range(3):
-            np.add.at(vn, tris[:, k], fn)
-        return _unit(vn)[tris]
+        return smooth_vertex_normals(P, tris)[tris]
     # smoothing groups: the corners of one vertex are joined across every edge whose
     # two faces turn less than the crease angle; a group's normal is the area-weighted
     # sum of its faces' normals
