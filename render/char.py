@@ -4,9 +4,10 @@ Colouring mesh vertices by their own arrival time draws the char line along
 mesh edges (a sawtooth on fine meshes, nothing at all on a floor of two
 triangles). Here the picture mesh is refined where the front is:
 
-1. a mesh with an arrival lattice (``primvars:fire:ignitionTimeLattice``,
-   :mod:`usdfire.fields.arrival`) is split into its L² lattice sub-triangles,
-   whose corners carry the lattice's arrival times (welded along shared edges);
+1. on a mesh with an arrival lattice (``primvars:fire:ignitionTimeLattice``,
+   :mod:`usdfire.fields.arrival`) every face the front crosses at the frame's
+   time is split into its L² lattice sub-triangles, whose corners carry the
+   lattice's arrival times (welded along shared edges);
 2. every triangle that the front at the frame's time crosses (arrival below
    and above ``time`` at its corners) is split 1 → 4 at its edge midpoints,
    repeatedly, until its longest edge is at most ``detail`` (stage units,
@@ -59,36 +60,40 @@ def _sub_triangles(level: int) -> np.ndarray:
     return np.array(out, dtype=np.int64)
 
 
-def expand_lattice(n_vertices: int, tris: np.ndarray, lattice: ArrivalLattice):
+def expand_lattice(n_vertices: int, tris: np.ndarray, lattice: ArrivalLattice,
+                   expand: np.ndarray | None = None):
     """(W (N, V) sparse weights of the new vertices over the input ones, tris (T', 3),
-    arrival (N,)) of the lattice sub-triangles of every face; nodes on shared edges
-    and corners are welded (same weights → one vertex)."""
+    arrival (N,)) where every face with ``expand`` (default: all) is replaced by its
+    L² lattice sub-triangles and the others keep their corners; nodes on shared
+    edges and corners are welded (same weights → one vertex)."""
     tris = np.asarray(tris, dtype=np.int64)
     L = lattice.level
     B = lattice_bary(L)                                          # (K, 3)
     K = len(B)
     F = len(tris)
-    # key of a node: its weights on the sorted global vertex ids (exact rationals i/L)
-    num = np.rint(B * L).astype(np.int64)                       # (K, 3) integer weights
-    w = np.broadcast_to(num, (F, K, 3))
-    vid = np.where(w == 0, -1, np.repeat(tris[:, None, :], K, axis=1))   # (F, K, 3)
-    order = np.argsort(vid, axis=2, kind="stable")
-    vs = np.take_along_axis(vid, order, axis=2)
-    ws = np.take_along_axis(w, order, axis=2)
-    key = np.concatenate([vs, ws], axis=2).reshape(F * K, 6)
+    expand = np.ones(F, dtype=bool) if expand is None else np.asarray(expand, dtype=bool)
+    ex, keep = np.flatnonzero(expand), np.flatnonzero(~expand)
+    corner_nodes = np.array([0, K - 1, L])                       # corners 0, 1, 2
+    f = np.r_[np.repeat(ex, K), np.repeat(keep, 3)]
+    k = np.r_[np.tile(np.arange(K), ex.size), np.tile(corner_nodes, keep.size)]
+    # key of a node: its integer weights (i/L) on the sorted global vertex ids
+    w = np.rint(B[k] * L).astype(np.int64)                      # (n, 3)
+    vid = np.where(w == 0, -1, tris[f])
+    order = np.argsort(vid, axis=1, kind="stable")
+    key = np.concatenate([np.take_along_axis(vid, order, axis=1),
+                          np.take_along_axis(w, order, axis=1)], axis=1)
     uniq, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     T = np.full(len(uniq), NEVER)
-    vals = np.where(np.isfinite(lattice.values), lattice.values, NEVER).reshape(-1)
-    np.minimum.at(T, inv, vals)
+    vals = lattice.values[f, k]
+    np.minimum.at(T, inv, np.where(np.isfinite(vals), vals, NEVER))
     rows = np.repeat(np.arange(len(uniq)), 3)
-    fk = first                                                   # a representative (face, node)
-    f, k = fk // K, fk % K
-    cols = tris[f].reshape(-1)
-    data = B[k].reshape(-1)
-    W = sparse.csr_matrix((data, (rows, cols)), shape=(len(uniq), n_vertices))
+    cols = tris[f[first]].reshape(-1)
+    W = sparse.csr_matrix((B[k[first]].reshape(-1), (rows, cols)), shape=(len(uniq), n_vertices))
     sub = _sub_triangles(L)                                       # (L², 3)
-    new_tris = inv.reshape(F, K)[:, sub].reshape(-1, 3)
+    n_ex = ex.size * K
+    new_tris = np.concatenate([inv[:n_ex].reshape(ex.size, K)[:, sub].reshape(-1, 3),
+                               inv[n_ex:].reshape(keep.size, 3)])
     return W, new_tris, T
 
 
@@ -155,7 +160,9 @@ def burn_mesh(P: np.ndarray, tris: np.ndarray, arrival: np.ndarray | None,
     P = np.asarray(P, dtype=np.float64)
     V = len(P)
     if lattice is not None and lattice.level > 1 and lattice.n_faces == len(tris):
-        W, tris2, T = expand_lattice(V, tris, lattice)
+        # only the faces the front crosses at ``time`` need the lattice's detail
+        lo, hi = lattice.face_range()
+        W, tris2, T = expand_lattice(V, tris, lattice, (lo <= time) & (hi > time))
     elif arrival is not None:
         W = sparse.identity(V, format="csr")
         tris2 = np.asarray(tris, dtype=np.int64)
