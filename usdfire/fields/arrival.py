@@ -161,8 +161,12 @@ class ArrivalLattice:
 
     def face_range(self) -> tuple[np.ndarray, np.ndarray]:
         """((T,) min, (T,) max) of each face's nodes: every point of a face with
-        finite max arrives between the two."""
-        return self.values.min(axis=1), self.values.max(axis=1)
+        finite max arrives between the two (computed once per values array)."""
+        c = self.__dict__.get("_range")
+        if c is None or c[0] is not self.values:
+            c = (self.values, self.values.min(axis=1), self.values.max(axis=1))
+            self.__dict__["_range"] = c
+        return c[1], c[2]
 
     def converted(self, fn) -> "ArrivalLattice":
         """The same lattice with ``fn`` applied to the finite values (e.g. seconds → codes)."""

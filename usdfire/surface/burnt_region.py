@@ -4,10 +4,10 @@ The front solver stamps arrival times on the mesh VERTICES; on a coarse mesh
 (a floor of two triangles, a van roof of a few quads) the fire burns for
 seconds before any vertex is reached. :class:`LatticeStamper` fills an
 :class:`usdfire.fields.arrival.ArrivalLattice` from the front polylines
-themselves, after every sub-step: every unreached lattice node of the faces the
-front lies on (and their edge neighbours) that is behind the front — its signed
-distance ``d = (x - p) . n`` to the nearest front vertex p (outward normal n,
-in the surface) is negative — gets the arrival
+themselves, after every sub-step: every unreached lattice node of a face the
+front lies on that is behind the front — its signed distance ``d = (x - p) . n``
+to the nearest front vertex p in that face (outward normal n, in the surface)
+is negative — gets the arrival
 
     T = t + d / s      (s: that front vertex's speed, clipped to [t_ignite, t]),
 
@@ -27,8 +27,6 @@ the front solver stores its vertices. At level 1 (fine meshes,
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
-
 from usdfire.fields.arrival import ArrivalLattice, lattice_bary, node_count, node_index
 
 
@@ -85,26 +83,34 @@ class LatticeStamper:
         last front cuts interpolate across it instead of counting as unreached."""
         if not self.active or len(face) == 0:
             return
-        f0 = np.unique(face)
-        nb = self.adj[f0].ravel()
-        faces = np.unique(np.r_[f0, nb[nb >= 0]])
-        sub = self.values[faces]
-        open_ = np.isinf(sub)
-        if not open_.any():
+        face = np.asarray(face, dtype=np.int64)
+        K = self.values.shape[1]
+        open_ = np.isinf(self.values[face])                          # (n, K)
+        vi, ki = np.nonzero(open_)
+        if vi.size == 0:
             return
-        fi, ki = np.nonzero(open_)
-        x = np.einsum("nc,ncd->nd", self._bary[ki], self.points[self.tris[faces[fi]]])
-        _, near = cKDTree(pos).query(x)
-        d = np.einsum("nd,nd->n", x - pos[near], normal[near])
-        s = speed[near]
-        behind = ((d < 0) | ahead) & (s > 0)
+        f = face[vi]
+        # node positions of every front vertex's face at once (one matmul), then the open ones
+        X = np.matmul(self._bary, np.take(self.points, self.tris[face], axis=0))   # (n, K, 3)
+        X -= pos[:, None, :]
+        r2 = np.einsum("nkd,nkd->nk", X, X)[vi, ki]
+        # each open node takes the nearest front vertex lying in its face (one sort,
+        # not a tree: the front is denser than the lattice, so every face it crosses
+        # holds front vertices); key = node id + r2 scaled into [0, 0.5)
+        g = f * K + ki
+        order = np.argsort(g + 0.5 * r2 / (r2.max() + 1e-300))
+        gs = g[order]
+        first = order[np.r_[True, gs[1:] != gs[:-1]]]
+        d = np.einsum("nkd,nd->nk", X, normal)[vi[first], ki[first]]
+        sp = speed[vi[first]]
+        behind = ((d < 0) | ahead) & (sp > 0)
         if not behind.any():
             return
-        T = t + d[behind] / s[behind]
+        T = t + d[behind] / sp[behind]
         lo = self.t_floor if np.isfinite(self.t_floor) else -np.inf
-        sub[fi[behind], ki[behind]] = np.clip(T, lo, np.inf if ahead else t)
-        self.values[faces] = sub
-        self.stamped += int(behind.sum())
+        sel = first[behind]
+        self.values[f[sel], ki[sel]] = np.clip(T, lo, np.inf if ahead else t)
+        self.stamped += int(sel.size)
 
     def finish(self, vertex_arrival: np.ndarray, flipped: np.ndarray | None = None) -> ArrivalLattice:
         """The lattice (seconds) in the INPUT triangle order: corner nodes = the
