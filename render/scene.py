@@ -50,11 +50,10 @@ import mitsuba as mi
 
 from usdfire.render.field import FlameSkeletons
 from usdfire.render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
-from usdfire.render.subdivision import refine_cage
 from usdfire.model import Look
 from usdfire.render_model import CameraData, LightData, MeshData, RenderFrame, ShapeData
 
-CHAR_COLOR = np.array([0.025, 0.02, 0.018])
+from usdfire.render.picture_mesh import CHAR_COLOR, picture_mesh  # noqa: F401  (CHAR_COLOR re-exported)
 
 
 def pick_variant(variant: str | None, force_scalar: bool) -> str:
@@ -144,30 +143,41 @@ def sensor_dict(cam: CameraData | None, res, bounds, up_axis: str = "Y") -> tupl
             "to_world": _to_world(M), "film": film}, cam.path
 
 
-def mesh_shape(mesh: MeshData, time: float, fps: float) -> tuple[object, np.ndarray]:
-    """(mi.Mesh, (V, 3) world points) of a mesh record: subdivided, coloured, charred."""
-    P, tris, M = mesh.points, mesh.tris, mesh.to_world
-    color = colors_of(mesh.color, mesh.color_scope)
-    attrs = {"color": color} if not isinstance(color, tuple) else {"st": color[1]}
-    if mesh.ignition is not None:
-        attrs["char"] = char_fraction(mesh.ignition, float(time), mesh.burn_duration, fps)
-    # subdivision surfaces: refine the cage (positions and the per-vertex values) for the picture
-    P, tris, attrs = refine_cage(mesh.path, P, tris, mesh.scheme, attrs)
-    Pw = _xf(P, M)
-    color = color[0].sample(attrs["st"]) if isinstance(color, tuple) else attrs["color"]
-    if "char" in attrs:
-        b = np.clip(attrs["char"], 0.0, 1.0)[:, None]
-        color = color * (1.0 - b) + CHAR_COLOR * b
+def mesh_shape(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
+               exposure: float = 0.0) -> tuple[object, np.ndarray]:
+    """(mi.Mesh, (V, 3) world points) of a mesh record: subdivided, smooth-shaded,
+    charred along the front to within ``detail`` stage units, embers emitting
+    (:mod:`render.picture_mesh`)."""
+    pm = picture_mesh(mesh, time, fps, detail, exposure)
+    Pw, tris = pm.points, pm.tris
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "twosided", "bsdf": {
         "type": "diffuse", "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}}})
-    m = mi.Mesh(mesh.path, len(Pw), len(tris), props, False, False)
+    if pm.ember is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+            "type": "mesh_attribute", "name": "vertex_ember"}})
+    m = mi.Mesh(mesh.path, len(Pw), len(tris), props, True, False)
     params = mi.traverse(m)
     params["vertex_positions"] = mi.Float(Pw.astype(np.float32).ravel())
+    params["vertex_normals"] = mi.Float(pm.normals.astype(np.float32).ravel())
     params["faces"] = mi.UInt32(tris.astype(np.uint32).ravel())
     params.update()
-    m.add_attribute("vertex_color", 3, mi.Float(np.clip(color, 0, 1).astype(np.float32).ravel()))
+    m.add_attribute("vertex_color", 3, mi.Float(pm.color.astype(np.float32).ravel()))
+    if pm.ember is not None:
+        m.add_attribute("vertex_ember", 3, mi.Float(pm.ember.astype(np.float32).ravel()))
     return m, Pw
+
+
+def pixel_footprint(cam: CameraData | None, resolution, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The size of one pixel (stage units) at the nearest point of the box [lo, hi]
+    seen from ``cam`` (no camera: the box diagonal / 1000); the char refinement's detail."""
+    diag = float(np.linalg.norm(hi - lo))
+    if cam is None or not np.all(np.isfinite(lo)):
+        return diag / 1000.0
+    eye = cam.to_world[:3, 3]
+    near = np.clip(eye, lo, hi)
+    dist = max(float(np.linalg.norm(near - eye)), cam.near, 1e-6)
+    return 2.0 * dist * np.tan(np.radians(cam.fov_x) / 2.0) / max(int(resolution[0]), 1)
 
 
 def shape_dict(shape: ShapeData) -> tuple[dict, np.ndarray]:
@@ -208,7 +218,11 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     flame), intensity ∝ its length d: I = scale · look.intensity · d · c_mid
     (W/sr, c_mid the middle layer colour). Lights closer than two flame
     lengths are merged (power summed) until at most ``max_lights`` remain, which
-    keeps the variance of emitter sampling low.
+    keeps the variance of emitter sampling low. A merged light sits at the member
+    light nearest the cell's power-weighted centre: the centre itself of flames
+    standing round a convex fuel lies inside or just on its surface, where a
+    point light's 1/r² fall-off makes a pixel-sized spot thousands of times too
+    bright.
     """
     n = len(flames)
     if n == 0 or scale <= 0 or look.intensity <= 0:
@@ -240,8 +254,14 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
         cell *= 1.5
     m = inv.max() + 1
     pw = np.bincount(inv, weights=power, minlength=m)
-    pos = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
-    pos = pos / np.maximum(pw, 1e-30)[:, None]
+    mean = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
+    mean = mean / np.maximum(pw, 1e-30)[:, None]
+    gap = np.einsum("ij,ij->i", pos - mean[inv], pos - mean[inv])
+    order = np.lexsort((gap, inv))                  # by cell, nearest to its centre first
+    first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
+    member = np.empty((m, 3))
+    member[inv[first]] = pos[first]
+    pos = member
     power = pw
     mid = look.layer_colors[min(1, len(look.layer_colors) - 1)]
     return [{"type": "point", "position": p.tolist(), "intensity": _rgb(mid * w)}
@@ -263,7 +283,9 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
         key = f"s{n:04d}"
         keys[path] = key
         if isinstance(item, MeshData):
-            m, Pw = mesh_shape(item, frame.time, frame.fps)
+            Pl = _xf(item.points, item.to_world)
+            detail = pixel_footprint(frame.camera, resolution, Pl.min(0), Pl.max(0))
+            m, Pw = mesh_shape(item, frame.time, frame.fps, detail, frame.look.exposure)
             d[key] = m
             lo = np.minimum(lo, Pw.min(0)); hi = np.maximum(hi, Pw.max(0))
             n += 1
