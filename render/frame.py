@@ -95,6 +95,10 @@ def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props
     vols = volumes(time) if callable(volumes) else volumes
     integ.set_frame(baked, fs.look, vols, reference_length(fs, baked))
     img = np.array(mi.render(scene, integrator=integ, spp=int(spp), seed=seed), dtype=np.float32)
+    if fs.exposure_scale != 1.0:          # the camera's exposure scales what it records: beauty and fire
+        img[..., :3] *= fs.exposure_scale
+        if aovs:
+            img[..., 3:6] *= fs.exposure_scale
     return img if aovs else img[..., :3]
 
 

@@ -28,11 +28,13 @@ What is translated (world transforms applied, at ``time``):
   never) and ``fire:fuel:burnDuration`` (seconds, default 4), the burnt
   fraction b = clamp((t − t_ign) / (burnDuration · fps), 0, 1) blends the
   vertex colour from its base colour to ``CHAR_COLOR``.
-* **Lights** (``UsdLux``, radiance = intensity · 2^exposure · color):
-  DistantLight → ``directional`` (irradiance, along the prim's −Z);
-  SphereLight → ``sphere`` area light of that radius (``point`` with that
-  intensity if radius 0 or ``treatAsPoint``); RectLight → ``rectangle`` area
-  light emitting along −Z; DomeLight → ``constant`` environment.
+* **Lights** (``UsdLux`` as the schema defines them, radiance in nits):
+  :mod:`render.lights` (DistantLight as a far disc of its angle, Sphere, Disk,
+  Rect, Cylinder area lights, DomeLight as a constant or latlong environment);
+  one warning per light for what the renderer cannot do, and one for a stage
+  without lights.
+* **Instances**: native instances and PointInstancers as one Mitsuba
+  ``shapegroup`` per prototype and one ``instance`` per copy (:mod:`render.instances`).
 * **Flames**: the ``Flames`` BasisCurves of each ``FireSimulation`` prim
   (fallback: any BasisCurves whose path ends in ``/Flames``), with the sim
   prim's ``fire:look:*`` attributes, read by
@@ -49,7 +51,9 @@ import mitsuba as mi
 
 from render.field import FlameSkeletons
 from render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
+from render.lights import light_dict, no_light_warning
 from render.subdivision import refine_cage
+from render.units import RenderUnits, flame_radiance
 from usdfire.model import Look
 from usdfire.render_model import CameraData, LightData, MeshData, RenderFrame, ShapeData
 
@@ -105,6 +109,8 @@ class FrameScene:
     bounds: tuple[np.ndarray, np.ndarray]          #: world bbox of the geometry
     camera_path: str = ""
     prim_keys: dict = field(default_factory=dict)  #: prim path -> key in scene_dict
+    units: RenderUnits = field(default_factory=RenderUnits)
+    exposure_scale: float = 1.0                    #: the camera's linear exposure, applied to the film
 
 
 def sensor_dict(cam: CameraData | None, res, bounds, up_axis: str = "Y") -> tuple[dict, str]:
@@ -164,27 +170,6 @@ def shape_dict(shape: ShapeData) -> tuple[dict, np.ndarray]:
     return d, _xf(np.array([[-1, -1, -1], [1, 1, 1.0]]), shape.to_world)
 
 
-def light_dict(light: LightData) -> dict:
-    """The Mitsuba emitter (or emitting shape) of a light record."""
-    M, L = light.to_world, light.radiance
-    if light.kind == "distant":
-        dirn = M[:3, :3] @ np.array([0, 0, -1.0])
-        return {"type": "directional", "direction": (dirn / np.linalg.norm(dirn)).tolist(),
-                "irradiance": _rgb(L)}
-    if light.kind == "sphere":
-        if light.treat_as_point or light.radius <= 0:
-            return {"type": "point", "position": M[:3, 3].tolist(), "intensity": _rgb(L)}
-        return {"type": "sphere", "center": M[:3, 3].tolist(), "radius": light.radius,
-                "emitter": {"type": "area", "radiance": _rgb(L)}}
-    if light.kind == "rect":
-        S = np.diag([0.5 * light.width, -0.5 * light.height, -1.0, 1.0])   # rotate 180° about X: normal → −Z
-        return {"type": "rectangle", "to_world": _to_world(M @ S),
-                "emitter": {"type": "area", "radiance": _rgb(L)}}
-    if light.kind == "dome":
-        return {"type": "constant", "radiance": _rgb(L)}
-    raise ValueError(f"{light.path}: unknown light kind {light.kind!r}")
-
-
 def read_flames(stage, time) -> tuple[FlameSkeletons, str]:
     """All flame skeletons (world space) at time code ``time`` and the path of the
     sim prim they belong to (read by :mod:`usdfire.stage.render_read`)."""
@@ -199,10 +184,13 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     """Point emitters that let flames light the scene.
 
     Each skeleton gets light at 40 % of its arc length (the bright body of a
-    flame), intensity ∝ its length d: I = scale · look.intensity · d · c_mid
-    (W/sr, c_mid the middle layer colour). Lights closer than two flame
-    lengths are merged (power summed) until at most ``max_lights`` remain, which
-    keeps the variance of emitter sampling low.
+    flame), of the intensity its emission as rendered gives
+    (:meth:`render.units.RenderUnits.flame_intensity`): I = scale · L · w · d,
+    L the flame body's radiance (:func:`render.units.flame_radiance`), w its
+    width (the curve's, else d · the simulation's root width ratio) and d its
+    length, both stage units, so the irradiance I / r² is the same in any
+    unit. Lights closer than two flame lengths are merged (power summed) until
+    at most ``max_lights`` remain, which keeps the variance of emitter sampling low.
     """
     n = len(flames)
     if n == 0 or scale <= 0 or look.intensity <= 0:
@@ -221,7 +209,11 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     j = np.clip(j, off[ok], off[ok] + flames.counts[ok] - 2)
     t = np.clip((target - cs[j]) / np.maximum(cs[j + 1] - cs[j], 1e-12), 0, 1)
     pos = P[j] + t[:, None] * (P[j + 1] - P[j])
-    power = scale * look.intensity * d[ok]
+    from usdfire.flames.skeleton import WIDTH_RATIO
+
+    w = flames.widths[ok] if flames.widths is not None else np.zeros(ok.size)
+    w = np.where(w > 0, w, d[ok] * WIDTH_RATIO)
+    power = scale * RenderUnits.flame_intensity(np.ones((ok.size, 1)), w, d[ok])[:, 0]
     # merge lights on a coarse grid (cell = 2 median flame lengths, grown until
     # at most max_lights cells): power summed, position power-weighted
     cell = 2.0 * float(np.median(d[ok]))
@@ -237,8 +229,8 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     pos = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
     pos = pos / np.maximum(pw, 1e-30)[:, None]
     power = pw
-    mid = look.layer_colors[min(1, len(look.layer_colors) - 1)]
-    return [{"type": "point", "position": p.tolist(), "intensity": _rgb(mid * w)}
+    body = flame_radiance(look)
+    return [{"type": "point", "position": p.tolist(), "intensity": _rgb(body * w)}
             for p, w in zip(pos, power)]
 
 
@@ -253,6 +245,7 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
     hi = np.full(3, -np.inf)
     n = 0
     keys: dict = {}
+    lights = []
     for path, item in frame.prims:
         key = f"s{n:04d}"
         keys[path] = key
@@ -266,21 +259,35 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
             lo = np.minimum(lo, c.min(0)); hi = np.maximum(hi, c.max(0))
             n += 1
         elif isinstance(item, LightData):
-            d[key] = light_dict(item)
+            lights.append((key, item))
             n += 1
+    if frame.instances:
+        from render.instances import instance_entries
+
+        entries, ilo, ihi = instance_entries(frame.instances, frame.time, frame.fps)
+        d.update(entries)
+        lo, hi = np.minimum(lo, ilo), np.maximum(hi, ihi)
     fl = flames if flames is not None else skeletons(frame.flames)
     look = frame.look
     if len(fl):
         lo = np.minimum(lo, fl.points.min(0)); hi = np.maximum(hi, fl.points.max(0))
     if not np.all(np.isfinite(lo)):
         lo, hi = -np.ones(3), np.ones(3)
+    center, radius = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+    for key, item in lights:
+        emitter = light_dict(item, center, radius)
+        if emitter is not None:
+            d[key] = emitter
+    if not any(item.kind != "unsupported" for _, item in lights):
+        no_light_warning(len(fl) > 0)
     for i, L in enumerate(flame_lights(fl, look, flame_light_scale, max_flame_lights)):
         d[f"flame_light_{i:04d}"] = L
     sensor, cam_path = sensor_dict(frame.camera, resolution, (lo, hi), frame.up_axis)
     sensor["sampler"] = {"type": "independent", "sample_count": 4}
     d["sensor"] = sensor
     return FrameScene(d, fl, look, (lo, hi), cam_path,
-                      {p: k for p, k in keys.items() if k in d})
+                      {p: k for p, k in keys.items() if k in d},
+                      RenderUnits(frame.meters_per_unit), frame.exposure_scale)
 
 
 def build_scene(stage, time: float, resolution: tuple[int, int] = (640, 360),

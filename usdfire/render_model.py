@@ -96,9 +96,22 @@ class ShapeData:
 
 @dataclass
 class LightData:
-    """A ``UsdLux`` light. kind: ``distant``, ``sphere``, ``rect`` or ``dome``;
-    radiance: (3,) intensity · 2^exposure · color (≥ 0); radius for sphere
-    lights (0 or treat_as_point: a point light); width, height for rect lights."""
+    """A ``UsdLux`` light as the schema defines it (:mod:`usdfire.stage.lights`).
+
+    kind: ``distant``, ``sphere``, ``disk``, ``rect``, ``cylinder``, ``dome``, or
+    ``unsupported`` (a light type the renderer does not draw: portal, geometry,
+    plugin); radiance: (3,) emitted radiance in nits (linear RGB), intensity ·
+    2^exposure · color (· blackbody(colorTemperature) when enabled) / sizeFactor
+    when ``normalize`` is on (the world-space area of an area light, π sin²θmax
+    of a distant light); point_intensity: (3,) radiant intensity of a
+    ``treatAsPoint`` sphere (the sphere's radiance × its projected area π r²),
+    stage units²; radius (sphere, disk, cylinder), width and height (rect),
+    length (cylinder): local stage units, before ``to_world``; angle: a distant
+    light's angular diameter, degrees in [0, 180); texture: resolved file of
+    ``inputs:texture:file`` ("" when none) with texture_format (``latlong``) and
+    pole ("Y" or "Z": the dome's top pole in its local frame); unsupported:
+    what the light asks for that the renderer does not do (warned once, by name).
+    """
 
     path: str
     kind: str
@@ -108,6 +121,26 @@ class LightData:
     treat_as_point: bool = False
     width: float = 0.0
     height: float = 0.0
+    length: float = 0.0
+    angle: float = 0.0
+    point_intensity: np.ndarray | None = None
+    texture: str = ""
+    texture_format: str = "latlong"
+    pole: str = "Y"
+    unsupported: tuple = ()
+
+
+@dataclass
+class InstanceGroup:
+    """One prototype drawn many times (a native instance prototype or a
+    PointInstancer prototype): its prims once, in the prototype's own space
+    (MeshData/ShapeData, to_world relative to the prototype root), and one
+    (4, 4) prototype → world matrix per copy in ``transforms`` (K, 4, 4)."""
+
+    key: str                                       #: prototype path (shared by its copies)
+    prims: list = field(default_factory=list)      #: [(path, MeshData | ShapeData)]
+    transforms: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
+    instances: list = field(default_factory=list)  #: path of each copy (instance root or instancer[i])
 
 
 @dataclass
@@ -165,9 +198,11 @@ class RenderFrame:
 
     prims: every visible, non-guide ``Imageable`` in traversal order (instance
     proxies included), each with its record (MeshData, ShapeData, LightData) or
-    None when it draws nothing; camera: None = frame the bounds; up_axis: "Y"
-    or "Z"; fps: time codes per second; sim_path: the FireSimulation prim the
-    flames belong to ("" when none)."""
+    None when it draws nothing (native instances are not expanded here: their
+    prototypes are in ``instances``, except a de-instanced copy, which is a
+    plain prim); camera: None = frame the bounds; up_axis: "Y" or "Z"; fps:
+    time codes per second; sim_path: the FireSimulation prim the flames
+    belong to ("" when none)."""
 
     time: float
     fps: float
@@ -177,6 +212,9 @@ class RenderFrame:
     look: Look = field(default_factory=Look)
     camera: CameraData | None = None
     sim_path: str = ""
+    meters_per_unit: float = 0.01                  #: the stage's metersPerUnit
+    instances: list = field(default_factory=list)  #: InstanceGroup per prototype
+    exposure_scale: float = 1.0                    #: the camera's linear exposure (ComputeLinearExposureScale)
 
 
 @dataclass

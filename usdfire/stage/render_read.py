@@ -7,8 +7,10 @@ What is read (world transforms at the time code, column-vector 4×4 matrices):
 * every visible, non-guide/proxy ``Imageable`` (instance proxies included):
   ``Mesh`` (fan-triangulated, ``leftHanded`` flipped, base colour of its
   material, ``primvars:fire:ignitionTime`` and ``fire:fuel:burnDuration``,
-  subdivision scheme), ``Sphere``/``Cube``, and the UsdLux Distant, Sphere,
-  Rect and Dome lights (radiance = intensity · 2^exposure · color);
+  subdivision scheme), ``Sphere``/``Cube``, and the UsdLux lights as the schema
+  defines them (:mod:`usdfire.stage.lights`); native instances and
+  PointInstancers as one group per prototype (:mod:`usdfire.stage.instances`);
+* the stage's ``metersPerUnit`` and the camera's linear exposure;
 * the camera (named, else the first on the stage; none: the renderer frames
   the bounds) with fov_x = 2 atan(H / 2f), H = horizontalAperture and f =
   focalLength in mm;
@@ -32,6 +34,8 @@ from usdfire import tokens as T
 from usdfire.fields.triangulate import triangulate
 from usdfire.render_model import (BurnData, CameraData, FlameSkeletons, LightData, MeshData, ParticleData,
                                   RenderFrame, ShapeData, SmokeData, VolumeFrame)
+from usdfire.stage.instances import InstanceReader
+from usdfire.stage.lights import read_light as read_usd_light
 from usdfire.stage.materials import read_surface_color
 from usdfire.stage.naming import source_of
 from usdfire.stage.look import read_look
@@ -73,19 +77,6 @@ def _world(prim, tc) -> np.ndarray:
 
 def _scope(prim) -> str:
     return prim.GetStage().GetRootLayer().identifier
-
-
-def _light_radiance(prim, time) -> np.ndarray:
-    L = UsdLux.LightAPI(prim)
-    inten = L.GetIntensityAttr().Get(time)
-    expo = L.GetExposureAttr().Get(time)
-    col = L.GetColorAttr().Get(time)
-    inten = 1.0 if inten is None else float(inten)
-    expo = 0.0 if expo is None else float(expo)
-    col = np.ones(3) if col is None else np.array(col, dtype=np.float64)
-    if inten < 0 or not np.isfinite(inten):
-        raise ValueError(f"{prim.GetPath()}: inputs:intensity must be >= 0, got {inten}")
-    return inten * 2.0 ** expo * col
 
 
 # --------------------------------------------------------------------------- camera
@@ -157,46 +148,47 @@ def read_shape(prim, tc) -> ShapeData:
 
 
 def read_light(prim, tc) -> LightData | None:
-    """A Distant, Sphere, Rect or Dome light; None for other prims."""
-    path = str(prim.GetPath())
-    if prim.IsA(UsdLux.DistantLight):
-        return LightData(path, "distant", _world(prim, tc), _light_radiance(prim, tc))
-    if prim.IsA(UsdLux.SphereLight):
-        M = _world(prim, tc)
-        L = _light_radiance(prim, tc)
-        sl = UsdLux.SphereLight(prim)
-        return LightData(path, "sphere", M, L, radius=float(sl.GetRadiusAttr().Get(tc) or 0.0),
-                         treat_as_point=bool(sl.GetTreatAsPointAttr().Get(tc)))
-    if prim.IsA(UsdLux.RectLight):
-        M = _world(prim, tc)
-        rl = UsdLux.RectLight(prim)
-        w = float(rl.GetWidthAttr().Get(tc)); h = float(rl.GetHeightAttr().Get(tc))
-        return LightData(path, "rect", M, _light_radiance(prim, tc), width=w, height=h)
-    if prim.IsA(UsdLux.DomeLight):
-        return LightData(path, "dome", np.eye(4), _light_radiance(prim, tc))
-    return None
+    """A UsdLux light as the schema defines it (:func:`usdfire.stage.lights.read_light`);
+    None for other prims."""
+    return read_usd_light(prim, tc, up_axis(prim.GetStage()))
 
 
-def read_prims(stage, time: float) -> list:
+def _read_item(prim, tc):
+    if prim.IsA(UsdGeom.Mesh):
+        return read_mesh(prim, tc)
+    if prim.IsA(UsdGeom.Sphere) or prim.IsA(UsdGeom.Cube):
+        return read_shape(prim, tc)
+    return read_light(prim, tc)
+
+
+def read_prims(stage, time: float, instances: InstanceReader | None = None) -> list:
     """[(path, MeshData | ShapeData | LightData | None)] of every visible, non-guide
-    Imageable in traversal order (instance proxies included)."""
+    Imageable in traversal order. Native instances and PointInstancers go into
+    ``instances`` (:mod:`usdfire.stage.instances`: one group per prototype);
+    without one they are expanded (instance proxies read as plain prims)."""
     tc = Usd.TimeCode(time)
     out = []
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):   # instanced components drawn too
+    pred = Usd.TraverseInstanceProxies() if instances is None else Usd.PrimDefaultPredicate
+    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), pred))
+    for prim in it:
         if not prim.IsA(UsdGeom.Imageable):
             continue
         img = UsdGeom.Imageable(prim)
-        if img.ComputeVisibility(tc) == UsdGeom.Tokens.invisible:
+        if img.ComputeVisibility(tc) == UsdGeom.Tokens.invisible or \
+                img.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+            it.PruneChildren()
             continue
-        if img.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+        if instances is not None and prim.IsInstance():
+            instances.native(prim)
             continue
-        if prim.IsA(UsdGeom.Mesh):
-            item = read_mesh(prim, tc)
-        elif prim.IsA(UsdGeom.Sphere) or prim.IsA(UsdGeom.Cube):
-            item = read_shape(prim, tc)
-        else:
-            item = read_light(prim, tc)
-        out.append((str(prim.GetPath()), item))
+        if prim.IsA(UsdGeom.PointInstancer):
+            it.PruneChildren()          # below an instancer: its prototypes only
+            if instances is not None:
+                instances.point_instancer(prim)
+                continue
+        out.append((str(prim.GetPath()), _read_item(prim, tc)))
+    if instances is not None:
+        out.extend(instances.lights)
     return out
 
 
@@ -300,14 +292,30 @@ def read_frame(stage, time: float, camera: str | None = None, with_flames: bool 
     ``flames`` None for a caller that reads them itself (motion blur blends two
     samples). Errors name the prim and attribute (``ValueError``)."""
     fps = float(stage.GetTimeCodesPerSecond() or 24.0)
-    prims = read_prims(stage, time)
+    inst = InstanceReader(Usd.TimeCode(float(time)), _read_item, read_light)
+    prims = read_prims(stage, time, inst)
     if with_flames:
         flames, path = read_flames(stage, time)
     else:
         flames, path = None, sim_path(stage)
     look = read_look(stage.GetPrimAtPath(path) if path else None)
-    return RenderFrame(float(time), fps, up_axis(stage), prims, flames, look,
-                       read_camera(stage, time, camera), path)
+    cam = read_camera(stage, time, camera)
+    return RenderFrame(float(time), fps, up_axis(stage), prims, flames, look, cam, path,
+                       meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+                       instances=inst.groups, exposure_scale=camera_exposure(stage, cam, time))
+
+
+def camera_exposure(stage, cam: CameraData | None, time: float) -> float:
+    """The camera's linear exposure scale (``UsdGeom.Camera.ComputeLinearExposureScale``:
+    2^exposure · exposure:time · ISO/100 / fStop² · responsivity, 1 with the fallbacks);
+    1 without a camera."""
+    if cam is None:
+        return 1.0
+    scale = float(UsdGeom.Camera(stage.GetPrimAtPath(cam.path)).ComputeLinearExposureScale(Usd.TimeCode(time)))
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"{cam.path}: the camera's exposure attributes give a linear exposure of {scale} "
+                         "(exposure, exposure:time, exposure:iso, exposure:fStop, exposure:responsivity)")
+    return scale
 
 
 # --------------------------------------------------------------------------- volumes
