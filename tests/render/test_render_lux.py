@@ -187,7 +187,7 @@ def test_unsupported_features_warn_naming_the_light():
     st = _plane_stage()
     lt = UsdLux.SphereLight.Define(st, "/World/Spot")
     UsdLux.ShapingAPI.Apply(lt.GetPrim()).CreateShapingConeAngleAttr(30.0)
-    col = lt.GetLightLinkCollectionAPI()
+    col = UsdLux.LightAPI(lt).GetLightLinkCollectionAPI()
     col.CreateIncludeRootAttr(False)
     col.CreateIncludesRel().AddTarget("/World/Plane")
     with pytest.warns(LightWarning) as rec:
