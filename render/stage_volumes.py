@@ -22,16 +22,25 @@ from __future__ import annotations
 import numpy as np
 
 from usdfire.render_model import BurnData, ParticleData, SmokeData, VolumeFrame
+from render.units import RenderUnits
 from render.volumes import EmissiveVolume
 
+#: extinction per metre: smoke per unit density, remaining material per unit
+#: density, flame-particle splats per unit splat weight (converted to per stage
+#: unit by :class:`render.units.RenderUnits`, so a cm stage looks like a metre one)
+SMOKE_EXTINCTION_PER_M = 10.0
+MATERIAL_EXTINCTION_PER_M = 200.0
+SPLAT_EXTINCTION_PER_M = 0.5
 
-def smoke_from(data: list[SmokeData]) -> list[EmissiveVolume]:
+
+def smoke_from(data: list[SmokeData], units: RenderUnits = RenderUnits()) -> list[EmissiveVolume]:
     """Smoke records -> absorbing, scattering, glowing volumes (:func:`render.smoke.smoke_volume`)."""
     from render.smoke import smoke_volume
 
     out = []
     for sd in data:
-        ev = smoke_volume(sd.density, sd.temperature, sd.exposure)
+        ev = smoke_volume(sd.density, sd.temperature, sd.exposure,
+                          extinction=units.per_stage_unit(SMOKE_EXTINCTION_PER_M))
         ev.name = sd.path
         out.append(ev)
     return out
@@ -39,9 +48,9 @@ def smoke_from(data: list[SmokeData]) -> list[EmissiveVolume]:
 
 def smoke_volumes(stage, time: float) -> list[EmissiveVolume]:
     """The ``<sim>/Smoke`` volumes of ``stage`` at ``time``."""
-    from usdfire.stage.render_read import read_smoke
+    from usdfire.stage.render_read import read_smoke, stage_units
 
-    return smoke_from(read_smoke(stage, time))
+    return smoke_from(read_smoke(stage, time), RenderUnits(stage_units(stage)))
 
 
 #: material look: albedo of combustible (wood) and non-combustible (metal) voxel fuels
@@ -69,7 +78,7 @@ def lit_material(vol: EmissiveVolume, up: np.ndarray) -> EmissiveVolume:
     return vol
 
 
-def voxel_from(data: list, up_axis: str = "Y") -> list[EmissiveVolume]:
+def voxel_from(data: list, up_axis: str = "Y", units: RenderUnits = RenderUnits()) -> list[EmissiveVolume]:
     """BurnData -> lit material volumes, ParticleData -> splatted particles, in order."""
     from render.splat import material_volume, splat_particles
 
@@ -79,8 +88,9 @@ def voxel_from(data: list, up_axis: str = "Y") -> list[EmissiveVolume]:
         if isinstance(item, BurnData):
             g = item.density
             albedo = WOOD_ALBEDO if item.combustible else METAL_ALBEDO
-            out.append(lit_material(material_volume(g.data, g.origin, g.voxel_size, albedo=albedo,
-                                                    name=item.path), up))
+            out.append(lit_material(material_volume(
+                g.data, g.origin, g.voxel_size, albedo=albedo, name=item.path,
+                density_scale=units.per_stage_unit(MATERIAL_EXTINCTION_PER_M)), up))
             continue
         assert isinstance(item, ParticleData), type(item)
         pts, widths, temp = item.points, item.widths, item.temperature
@@ -91,20 +101,22 @@ def voxel_from(data: list, up_axis: str = "Y") -> list[EmissiveVolume]:
         # path (~ its width) carries radiance ~PARTICLE_GLOW × fire:look:intensity
         # (0 is allowed by the schema and turns the particles' glow off, as for flames)
         gain = PARTICLE_GLOW * item.intensity / float(np.median(widths))
-        out.append(splat_particles(pts, widths, temp, lo, voxel, shape, intensity=gain, name=item.path))
+        out.append(splat_particles(pts, widths, temp, lo, voxel, shape, intensity=gain, name=item.path,
+                                   extinction=units.per_stage_unit(SPLAT_EXTINCTION_PER_M)))
     return out
 
 
 def voxel_volumes(stage, time: float) -> list[EmissiveVolume]:
     """The ``<sim>/Burn/<fuel>`` and ``<sim>/Particles`` volumes of ``stage`` at ``time``."""
-    from usdfire.stage.render_read import read_voxel, up_axis
+    from usdfire.stage.render_read import read_voxel, stage_units, up_axis
 
-    return voxel_from(read_voxel(stage, time), up_axis(stage))
+    return voxel_from(read_voxel(stage, time), up_axis(stage), RenderUnits(stage_units(stage)))
 
 
 def volumes_from(frame: VolumeFrame) -> list[EmissiveVolume]:
     """Every volume of a :class:`VolumeFrame`: smoke first, then the voxel fire's."""
-    return smoke_from(frame.smoke) + voxel_from(frame.voxel, frame.up_axis)
+    units = RenderUnits(frame.meters_per_unit)
+    return smoke_from(frame.smoke, units) + voxel_from(frame.voxel, frame.up_axis, units)
 
 
 def volumes_at(stage, time: float) -> list[EmissiveVolume]:

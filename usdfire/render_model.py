@@ -212,7 +212,7 @@ class RenderFrame:
     look: Look = field(default_factory=Look)
     camera: CameraData | None = None
     sim_path: str = ""
-    meters_per_unit: float = 0.01                  #: the stage's metersPerUnit
+    meters_per_unit: float = 1.0                   #: the stage's metersPerUnit (records made by hand: metres)
     instances: list = field(default_factory=list)  #: InstanceGroup per prototype
     exposure_scale: float = 1.0                    #: the camera's linear exposure (ComputeLinearExposureScale)
 
@@ -255,3 +255,4 @@ class VolumeFrame:
     up_axis: str
     smoke: list = field(default_factory=list)
     voxel: list = field(default_factory=list)      #: BurnData and ParticleData, per sim in order
+    meters_per_unit: float = 1.0                   #: the stage's metersPerUnit

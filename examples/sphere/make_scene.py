@@ -64,6 +64,7 @@ def make_asset(path: Path) -> None:
 
     sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
     sun.CreateIntensityAttr(0.6)
+    sun.CreateNormalizeAttr(True)      # UsdLux: the sun disc gives irradiance = intensity
     sun.CreateColorAttr(Gf.Vec3f(0.8, 0.85, 1.0))
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 30, 0))
     sky = UsdLux.DomeLight.Define(stage, "/World/Sky")

@@ -59,6 +59,7 @@ def make_asset(path: Path) -> None:
                30.0, 36.0, 24.0, clip=(0.05, 50))
     sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
     sun.CreateIntensityAttr(0.5)
+    sun.CreateNormalizeAttr(True)      # UsdLux: the sun disc gives irradiance = intensity
     sun.AddRotateXYZOp().Set(Gf.Vec3f(40, 0, 30))
     sky = UsdLux.DomeLight.Define(stage, "/World/Sky")
     sky.CreateIntensityAttr(0.05)

@@ -65,6 +65,7 @@ def make_fire_layer(path: Path, *, frames: int = 36, pawn: bool = False, with_me
     UsdGeom.Xformable(cam).AddTransformOp().Set(look.GetInverse())
     key = UsdLux.DistantLight.Define(stage, "/Set/Key")
     key.CreateIntensityAttr(1.2)
+    key.CreateNormalizeAttr(True)      # UsdLux: irradiance = intensity
     UsdGeom.Xformable(key).AddRotateXYZOp().Set(Gf.Vec3f(50, 0, 30))
     UsdLux.DomeLight.Define(stage, "/Set/Sky").CreateIntensityAttr(0.08)
     stage.GetRootLayer().Save()

@@ -61,6 +61,11 @@ def up_axis(stage) -> str:
     return str(UsdGeom.GetStageUpAxis(stage))
 
 
+def stage_units(stage) -> float:
+    """The stage's metersPerUnit (USD's fallback 0.01 when unauthored)."""
+    return float(UsdGeom.GetStageMetersPerUnit(stage))
+
+
 # --------------------------------------------------------------------------- helpers
 def _mat(m) -> np.ndarray:
     """USD row-vector matrix → numpy column-vector 4×4."""
@@ -301,7 +306,7 @@ def read_frame(stage, time: float, camera: str | None = None, with_flames: bool 
     look = read_look(stage.GetPrimAtPath(path) if path else None)
     cam = read_camera(stage, time, camera)
     return RenderFrame(float(time), fps, up_axis(stage), prims, flames, look, cam, path,
-                       meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+                       meters_per_unit=stage_units(stage),
                        instances=inst.groups, exposure_scale=camera_exposure(stage, cam, time))
 
 
@@ -394,7 +399,7 @@ def read_voxel(stage, time: float) -> list:
 
 def read_volumes(stage, time: float) -> VolumeFrame:
     """The simulated volumes of the frame at ``time``."""
-    return VolumeFrame(up_axis(stage), read_smoke(stage, time), read_voxel(stage, time))
+    return VolumeFrame(up_axis(stage), read_smoke(stage, time), read_voxel(stage, time), stage_units(stage))
 
 
 def missing_vdb_files(stage, first: float, last: float) -> list[str]:
