@@ -150,11 +150,13 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
                 variant: str | None = None, scheduler: str | None = None,
                 overwrite: bool = False, progress: bool = True, alpha: bool = False,
                 half: bool = False, denoise: bool = False, aov: tuple = (),
-                motion_blur: float = 0.0) -> int:
+                motion_blur: float = 0.0, force: bool = False) -> int:
     """Render frames ``A..B`` (inclusive time codes; None = the stage's range) of
     ``stage_path`` to ``output`` (PNG or EXR by extension, ``####`` = frame).
     ``alpha``/``half``/``denoise``/``aov``/``motion_blur``: see
-    :meth:`render.frame.FrameOptions.for_output`.
+    :meth:`render.frame.FrameOptions.for_output`. The memory of a frame is
+    estimated first (:mod:`usdfire.render_preflight`); a job over the available
+    memory is refused with the numbers (exit 1) unless ``force``.
 
     Each frame is a task (:func:`render_frame_task`), run in this process or, with
     ``scheduler`` (``local:N`` or ``tcp://host:port``), on a Dask cluster. Frames
@@ -204,6 +206,7 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
                 raise ValueError(f"{stage_path}: {len(missing)} .vdb file(s) of frames {a:g}:{b:g} are "
                                  "missing:\n  " + "\n  ".join(missing[:20])
                                  + ("\n  ..." if len(missing) > 20 else ""))
+        _preflight(job, codes, options, force)
         paths = {f: job.frame_file(f) for f in codes}
         todo = frames_to_render(paths, overwrite)
         if len(todo) < len(paths):
@@ -226,6 +229,17 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             print(f"  {line}", file=sys.stderr)
         return X.FAILED
     return X.OK
+
+
+def _preflight(job: RenderJob, codes: list[float], options, force: bool) -> None:
+    """Estimate a frame's memory (:func:`usdfire.stage.render_counts.render_estimate`): refused
+    (``ValueError`` with the numbers) over the available memory unless ``force``."""
+    from usdfire.render_preflight import check_render
+    from usdfire.stage.render_counts import render_estimate
+
+    est = render_estimate(_open_stage(job.stage_path), codes, job.resolution, job.spp,
+                          aovs=bool(options and options.aovs))
+    check_render(est, force)
 
 
 def contact_sheet(pngs: list[str], out_png: str, columns: int = 4, thumb_width: int = 240) -> str:

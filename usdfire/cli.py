@@ -89,8 +89,18 @@ def cmd_info(args) -> int:
     except StageError as exc:
         _print_problems(exc.problems)
         return 1
-    print("\n".join(describe(inputs) + estimate.lines()))
+    print("\n".join(describe(inputs) + estimate.lines() + _render_lines(stage)))
     return 0
+
+
+def _render_lines(stage) -> list[str]:
+    """The render preflight of the stage's frame range at ``render``'s default resolution and spp."""
+    from usdfire.frames import frame_codes
+    from usdfire.stage.render_counts import render_estimate
+
+    codes = frame_codes(float(stage.GetStartTimeCode()), float(stage.GetEndTimeCode()))
+    return [line.replace("render preflight:", "render preflight (640x360, 16 spp):", 1)
+            for line in render_estimate(stage, codes, (640, 360), 16).lines()]
 
 
 def default_output(stage: str) -> str:
@@ -180,7 +190,7 @@ def cmd_render(args) -> int:
                        scheduler=args.scheduler, overwrite=args.overwrite,
                        alpha=args.alpha, half=args.half, denoise=args.denoise,
                        aov=tuple(x for a in (args.aov or []) for x in a.split(",") if x),
-                       motion_blur=args.motion_blur)
+                       motion_blur=args.motion_blur, force=args.force)
 
 
 def cmd_wedge(args) -> int:
@@ -313,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="extra EXR layer: raw (the beauty before --denoise); repeatable")
     p.add_argument("--motion-blur", type=float, default=0.0, metavar="FRAMES",
                    help="shutter interval in frames, centred on each frame (default 0: off)")
+    p.add_argument("--force", action="store_true",
+                   help="render even when the memory estimate of a frame exceeds what the machine has available")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("wedge", help="simulate (and render) the stage with FireSimulation attributes varied")

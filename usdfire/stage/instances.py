@@ -28,7 +28,7 @@ copies) without building it, for the render preflight.
 from __future__ import annotations
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Usd, UsdGeom
 
 from usdfire.render_model import InstanceGroup
 from usdfire.stage.lights import is_light
@@ -152,33 +152,36 @@ class InstanceReader:
             self._add(g, world[sel], [f"{prim.GetPath()}[{i}]" for i in sel])
 
 
+def _mesh_triangles(prim, tc) -> tuple[int, bool] | None:
+    """(cage triangles, subdivided) of a mesh prim; None when it has no faces."""
+    mesh = UsdGeom.Mesh(prim)
+    c = mesh.GetFaceVertexCountsAttr().Get(tc)
+    if c is None or len(c) == 0:
+        return None
+    smooth = str(mesh.GetSubdivisionSchemeAttr().Get() or "catmullClark") in ("catmullClark", "loop")
+    return int(np.maximum(np.asarray(c) - 2, 0).sum()), smooth
+
+
 def geometry_counts(stage, time: float) -> dict:
     """What a frame's geometry would hold, counted without building it:
-    ``{"triangles": unique cage triangles, "meshes": unique meshes, "copies":
-    instance copies, "expanded_triangles": triangles if every copy were expanded,
-    "mesh_sizes": [cage triangles of each unique mesh]}``."""
+    ``{"meshes": [(cage triangles, subdivided)] of each unique mesh, "copies":
+    instance copies, "expanded_triangles": cage triangles were every copy expanded}``."""
     tc = Usd.TimeCode(float(time))
-    sizes, copies, expanded = [], 0, 0
+    meshes, copies, expanded = [], 0, 0
     proto_tris: dict[str, int] = {}
 
-    def tris_below(root) -> list[int]:
-        out = []
-        for p in Usd.PrimRange(root, Usd.TraverseInstanceProxies()):
-            if p.IsA(UsdGeom.Mesh):
-                c = UsdGeom.Mesh(p).GetFaceVertexCountsAttr().Get(tc)
-                if c is not None and len(c):
-                    c = np.asarray(c)
-                    out.append(int(np.maximum(c - 2, 0).sum()))
-        return out
+    def below(root) -> int:
+        found = [m for m in (_mesh_triangles(p, tc) for p in Usd.PrimRange(root, Usd.TraverseInstanceProxies())
+                             if p.IsA(UsdGeom.Mesh)) if m]
+        meshes.extend(found)
+        return sum(t for t, _ in found)
 
     it = iter(Usd.PrimRange(stage.GetPseudoRoot()))
     for prim in it:
         if prim.IsInstance():
             key = str(prim.GetPrototype().GetPath())
             if key not in proto_tris:
-                t = tris_below(prim.GetPrototype())
-                sizes += t
-                proto_tris[key] = sum(t)
+                proto_tris[key] = below(prim.GetPrototype())
             copies += 1
             expanded += proto_tris[key]
             it.PruneChildren()
@@ -187,20 +190,16 @@ def geometry_counts(stage, time: float) -> dict:
             idx = np.asarray(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
             for j, target in enumerate(pi.GetPrototypesRel().GetTargets()):
                 root = stage.GetPrimAtPath(target)
-                key = str(Sdf.Path(target))
+                key = str(target)
                 if key not in proto_tris and root:
-                    t = tris_below(root)
-                    sizes += t
-                    proto_tris[key] = sum(t)
+                    proto_tris[key] = below(root)
                 n = int((idx == j).sum())
                 copies += n
                 expanded += n * proto_tris.get(key, 0)
             it.PruneChildren()
         elif prim.IsA(UsdGeom.Mesh):
-            c = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get(tc)
-            if c is not None and len(c):
-                t = int(np.maximum(np.asarray(c) - 2, 0).sum())
-                sizes.append(t)
-                expanded += t
-    return {"triangles": int(sum(sizes)), "meshes": len(sizes), "copies": copies,
-            "expanded_triangles": int(expanded), "mesh_sizes": sizes}
+            m = _mesh_triangles(prim, tc)
+            if m:
+                meshes.append(m)
+                expanded += m[0]
+    return {"meshes": meshes, "copies": copies, "expanded_triangles": int(expanded)}
