@@ -292,13 +292,15 @@ def flame_bracket(stage, time: float) -> tuple[float, float] | None:
     return float(lo), float(hi)
 
 
-def read_frame(stage, time: float, camera: str | None = None, with_flames: bool = True) -> RenderFrame:
+def read_frame(stage, time: float, camera: str | None = None, with_flames: bool = True,
+               expand_instances: bool = False) -> RenderFrame:
     """The :class:`RenderFrame` at time code ``time``; ``with_flames=False`` leaves
     ``flames`` None for a caller that reads them itself (motion blur blends two
-    samples). Errors name the prim and attribute (``ValueError``)."""
+    samples); ``expand_instances``: every instance copy as plain prims (a
+    benchmark's baseline). Errors name the prim and attribute (``ValueError``)."""
     fps = float(stage.GetTimeCodesPerSecond() or 24.0)
     inst = InstanceReader(Usd.TimeCode(float(time)), _read_item, read_light)
-    prims = read_prims(stage, time, inst)
+    prims = read_prims(stage, time, None if expand_instances else inst)
     if with_flames:
         flames, path = read_flames(stage, time)
     else:
