@@ -21,23 +21,19 @@ def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
 
-def instance_entries(groups: list[InstanceGroup], time: float, fps: float, prefix: str = "g"):
-    """({key: shapegroup or instance}, world lo, world hi) of ``groups``; lo > hi when empty."""
-    from render.scene import mesh_shape, shape_dict
-
+def instance_entries(groups: list[InstanceGroup], build, prefix: str = "g"):
+    """({key: shapegroup or instance}, world lo, world hi) of ``groups``; lo > hi when
+    empty. ``build(record)`` → (Mitsuba shape or dict, (N, 3) points in the
+    prototype's space) for a MeshData or ShapeData (:func:`render.scene.shape_of`)."""
     out: dict = {}
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for gi, g in enumerate(groups):
         group = {"type": "shapegroup"}
         plo, phi = np.full(3, np.inf), np.full(3, -np.inf)
         for j, (_, item) in enumerate(g.prims):
-            if isinstance(item, MeshData):
-                m, P = mesh_shape(item, time, fps)
-                group[f"m{j:04d}"] = m
-            elif isinstance(item, ShapeData):
-                group[f"m{j:04d}"], P = shape_dict(item)
-            else:
+            if not isinstance(item, (MeshData, ShapeData)):
                 continue
+            group[f"m{j:04d}"], P = build(item)
             plo, phi = np.minimum(plo, P.min(0)), np.maximum(phi, P.max(0))
         if len(group) == 1:
             continue

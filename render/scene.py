@@ -179,6 +179,11 @@ def read_flames(stage, time) -> tuple[FlameSkeletons, str]:
     return skeletons(curves), sim
 
 
+def shape_of(item, time: float, fps: float):
+    """(Mitsuba mesh or shape dict, (N, 3) points) of a MeshData or ShapeData record."""
+    return mesh_shape(item, time, fps) if isinstance(item, MeshData) else shape_dict(item)
+
+
 def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
                  max_lights: int = 24) -> list[dict]:
     """Point emitters that let flames light the scene.
@@ -264,7 +269,7 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
     if frame.instances:
         from render.instances import instance_entries
 
-        entries, ilo, ihi = instance_entries(frame.instances, frame.time, frame.fps)
+        entries, ilo, ihi = instance_entries(frame.instances, lambda item: shape_of(item, frame.time, frame.fps))
         d.update(entries)
         lo, hi = np.minimum(lo, ilo), np.maximum(hi, ihi)
     fl = flames if flames is not None else skeletons(frame.flames)
