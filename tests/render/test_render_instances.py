@@ -165,3 +165,11 @@ def test_render_estimate_counts_unique_geometry(tmp_path):
     assert "49 instance copies" in geo.detail
     assert any(p.name == "flame field" for p in est.parts)
     assert "render preflight" in est.lines()[0]
+
+
+def test_info_prints_the_render_preflight(fire_stage, capsys):
+    from usdfire import cli
+
+    assert cli.main(["info", str(fire_stage)]) == 0
+    out = capsys.readouterr().out
+    assert "render preflight (640x360, 16 spp)" in out and "geometry:" in out and "film:" in out
