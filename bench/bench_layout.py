@@ -16,7 +16,7 @@
 * ``sequence_12_vs_1``: ``usdfire render`` of 12 tiny frames against 1 frame
   of the same stage, each in a fresh process; the ratio and the per-frame
   cost (t12 − t1) / 11 show that the fixed cost (imports, JIT, stage open,
-  preflight) is paid once.
+  preflight) is paid once (two interleaved rounds, the faster of each).
 """
 from __future__ import annotations
 
@@ -120,8 +120,11 @@ def run(quick: bool = False) -> list[dict]:
                               f"build {r['build_s']:.2f}s"})
         stage = _sequence_stage(tmp / "seq.usda", 12)
         out = tmp / "frames"
-        t1 = _render_cli(stage, out, "1:1")
-        t12 = _render_cli(stage, out, "1:12")
+        t1s, t12s = [], []
+        for _ in range(2):                 # interleaved rounds, the faster of each: a shared machine
+            t1s.append(_render_cli(stage, out, "1:1"))
+            t12s.append(_render_cli(stage, out, "1:12"))
+        t1, t12 = min(t1s), min(t12s)
         rows.append({"kernel": "sequence_12_vs_1", "size": "candle, 32x18x1spp",
                      "throughput": t12 / t1, "unit": "t12/t1", "seconds": t12, "peak_mem_mb": None,
                      "bound_fraction": None,

@@ -15,8 +15,9 @@ as the schema defines it) → Mitsuba 3 emitters.
   transform's mean scale); ``treatAsPoint``: a ``point`` light of the same
   power (intensity L π r²).
 * **DiskLight**, **RectLight**: ``disk`` / ``rectangle`` area lights emitting
-  along the prim's −Z; a RectLight's ``texture:file`` multiplies its radiance
-  (image top at +Y, left at −X seen from the lit side).
+  along the prim's −Z; a RectLight's ``texture:file`` multiplies its radiance,
+  u along the light's +X (the image's left edge at −X) and the image's top
+  row at +Y.
 * **CylinderLight**: a ``cylinder`` area light along the prim's X axis, no caps.
 * **DomeLight**: ``constant`` environment, or ``envmap`` of its latlong
   ``texture:file`` times its radiance, oriented as the schema's OpenEXR

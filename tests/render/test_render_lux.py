@@ -219,3 +219,35 @@ def test_fallbacks_come_from_the_schema():
     assert ld.radiance[0] == pytest.approx(want_i) and ld.angle == pytest.approx(
         reg("DistantLight").GetAttributeFallbackValue("inputs:angle"))
     assert read_light(s, tc).radius == pytest.approx(reg("SphereLight").GetAttributeFallbackValue("inputs:radius"))
+
+
+def test_rect_light_texture_orientation(tmp_path):
+    """A RectLight's texture: u along the light's +X, the image's top row at +Y.
+    The texture is red on its left half and green on its top half's right; the
+    light faces a camera on its lit (−Z) side."""
+    import mitsuba as mi
+
+    img = np.zeros((16, 16, 3), np.float32)
+    img[:, :8, 0] = 1.0                    # left half (u < 0.5): red
+    img[:8, 8:, 1] = 1.0                   # top right quarter: green
+    mi.Bitmap(img).write(str(tmp_path / "rect.exr"))
+    st = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(st, "Y")
+    lt = UsdLux.RectLight.Define(st, "/World/Panel")
+    lt.GetWidthAttr().Set(2.0)
+    lt.GetHeightAttr().Set(2.0)
+    lt.GetTextureFileAttr().Set(Sdf.AssetPath(str(tmp_path / "rect.exr")))
+    cam = UsdGeom.Camera.Define(st, "/World/Camera")
+    cam.GetFocalLengthAttr().Set(18.0)
+    cam.GetHorizontalApertureAttr().Set(36.0)
+    cam.GetVerticalApertureAttr().Set(36.0)
+    m = Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 0, -2.0), Gf.Vec3d(0, 0, 0), Gf.Vec3d(0, 1, 0)).GetInverse()
+    UsdGeom.Xformable(cam).MakeMatrixXform().Set(m)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = render_frame(st, 0.0, resolution=(16, 16), spp=4)
+    # the camera looks along +Z: world −X is on the image's right, +Y at its top (the panel spans pixels 4-12)
+    right_bottom, left_top, right_top = out[10, 10], out[6, 6], out[6, 10]
+    assert right_bottom[0] > 0.8 and right_bottom[1] < 0.05, right_bottom        # x < 0, y < 0: red
+    assert left_top[1] > 0.8 and left_top[0] < 0.05, left_top                   # x > 0, y > 0: green
+    assert right_top[0] > 0.8 and right_top[1] < 0.05, right_top                # x < 0, y > 0: red
