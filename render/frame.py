@@ -77,6 +77,24 @@ def reference_length(fs: FrameScene, baked) -> float | None:
     return None
 
 
+def set_flame_light_power(fs: FrameScene, baked, integ, ref_length: float | None, scale: float = 1.0) -> None:
+    """Give the flame lights of ``fs`` (:func:`render.scene.flame_lights`: placed and
+    weighted per flame) the flames' intensity as the integrator renders them
+    (:func:`render.units.flame_field_intensity` of the baked field, × ``scale``),
+    shared in their weights' proportion."""
+    keys = [k for k in fs.scene_dict if k.startswith("flame_light_")]
+    if baked is None or baked.empty or not keys or not ref_length:
+        return
+    from render.units import flame_field_intensity
+
+    total = scale * flame_field_intensity(baked, fs.look, ref_length, integ.layer_emission,
+                                          integ.layer_opacity, integ.cooling, integ.tip_color)
+    w = np.array([np.mean(fs.scene_dict[k]["intensity"]["value"]) for k in keys])
+    share = w / max(float(w.sum()), 1e-30)
+    for k, f in zip(keys, share):
+        fs.scene_dict[k]["intensity"] = {"type": "rgb", "value": [float(c) for c in total * f]}
+
+
 def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props, seed,
                  max_voxels, flame_light_scale, aovs, rfilter, flame_reader=None) -> np.ndarray:
     """One ``mi.render`` at ``time``: (H, W, 3) beauty, or (H, W, 15) with AOVs."""
@@ -85,7 +103,6 @@ def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props
     fs.scene_dict["sensor"]["sampler"]["sample_count"] = int(spp)
     if rfilter:
         fs.scene_dict["sensor"]["film"]["rfilter"] = {"type": rfilter}
-    scene = mi.load_dict(fs.scene_dict)
     baked = bake(fs.flames, field_params(fs.look), max_voxels=max_voxels) if len(fs.flames) else None
     props = {"type": "layered_flames"}
     props.update(integrator_props or {})
@@ -93,7 +110,10 @@ def _render_film(stage, time, resolution, spp, camera, volumes, integrator_props
         props["aovs"] = True
     integ = mi.load_dict(props)
     vols = volumes(time) if callable(volumes) else volumes
-    integ.set_frame(baked, fs.look, vols, reference_length(fs, baked))
+    ref = reference_length(fs, baked)
+    set_flame_light_power(fs, baked, integ, ref, flame_light_scale)
+    scene = mi.load_dict(fs.scene_dict)
+    integ.set_frame(baked, fs.look, vols, ref)
     img = np.array(mi.render(scene, integrator=integ, spp=int(spp), seed=seed), dtype=np.float32)
     if fs.exposure_scale != 1.0:          # the camera's exposure scales what it records: beauty and fire
         img[..., :3] *= fs.exposure_scale

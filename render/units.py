@@ -74,3 +74,38 @@ def flame_radiance(look, layer_emission=(1.6, 1.0, 0.6), layer_opacity=(0.5, 0.3
     o = layer_opacity[min(k, len(layer_opacity) - 1)]
     thick = (1.0 - np.exp(-o)) / o if o > 0 else 1.0
     return float(look.intensity) * g * thick * cols[k]
+
+
+def flame_field_intensity(baked, look, ref_length: float, layer_emission=(1.6, 1.0, 0.6),
+                          layer_opacity=(0.5, 0.3, 0.15), cooling: float = 0.8,
+                          tip_color=(1.0, 0.28, 0.06)) -> np.ndarray:
+    """(3,) radiant intensity of the baked flames as the integrator renders them
+    (stage units² · nits): the emission per unit length ε of every voxel of
+    :class:`render.field.BakedField` (the integrator's layer model: ε = A g_k C_k
+    cool(u) / ℓ in the innermost layer k with I ≥ θ_k) integrated over the
+    volume, ∫ ε dV, which is the intensity of an optically thin emitter, times the
+    escape fraction (1 − e^{−o})/o of the middle layer's optical depth o (the
+    flame absorbs some of its own light). Units: ∝ voxel³ / ℓ, a length², so the
+    irradiance I / r² it gives is the same in any unit."""
+    data = np.asarray(baked.data)
+    I = data[..., 0]
+    th = np.asarray(look.layer_thresholds, dtype=np.float64).reshape(-1)
+    cols = np.asarray(look.layer_colors, dtype=np.float64).reshape(-1, 3)
+    if th.size == 0 or not ref_length > 0:
+        return np.zeros(3)
+    live = np.nonzero(I >= th.min())
+    Iv = I[live].astype(np.float64)
+    sv = data[..., 1][live].astype(np.float64)
+    e = np.zeros((Iv.size, 3))
+    done = np.zeros(Iv.size, bool)
+    for k in range(th.size):                     # innermost first, as the integrator
+        here = ~done & (Iv >= th[k])
+        g = layer_emission[min(k, len(layer_emission) - 1)]
+        e[here] = float(look.intensity) * g * cols[min(k, len(cols) - 1)] / ref_length
+        done |= here
+    u = np.clip(sv / np.maximum(Iv, 1e-12), 0.0, 1.0)
+    tip = np.asarray(tip_color, dtype=np.float64)
+    cool = 1.0 + (tip - 1.0) * (cooling * u * np.sqrt(u))[:, None]
+    o = layer_opacity[min(1, len(layer_opacity) - 1)]
+    escape = (1.0 - np.exp(-o)) / o if o > 0 else 1.0
+    return (e * cool).sum(axis=0) * float(baked.voxel) ** 3 * escape

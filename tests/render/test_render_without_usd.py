@@ -64,9 +64,11 @@ def test_a_hand_built_frame_renders_without_usd(tmp_path):
     fire = img[20:27, 18:30]
     sky = lum[:12].mean()
     assert fire[..., 0].mean() > 1.5 * fire[..., 2].mean() and lum[20:27, 18:30].mean() > sky + 0.3
-    # the front half of the floor (not charred) is lit by the flames beside them; the
-    # charred back half just behind the flames' feet is darker than the lit front
-    assert lum[30:, 18:30].mean() > sky + 0.05
+    # the front half of the floor (not charred) is lit by the flames beside them: brighter
+    # than the dome alone makes it (albedo 0.5 × radiance 0.05 = 0.025; the flames, 5 bodies
+    # of ~0.4 nits and 0.06 units² each about 1 unit away, add ~0.015); the charred back
+    # half just behind the flames' feet is darker than the lit front
+    assert lum[30:, 18:30].mean() > 0.025 + 0.008
     assert lum[27:29, 4:12].mean() < lum[31:, 18:30].mean()
 
 
