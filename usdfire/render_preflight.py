@@ -20,12 +20,11 @@ No ``pxr`` here: the counts come in from :func:`usdfire.stage.render_counts.rend
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-from usdfire.preflight import BASE_BYTES, SolverEstimate, _size, available_memory
+from usdfire.preflight import BASE_BYTES, Estimate, SolverEstimate, _size
 
 #: one refined triangle in Mitsuba (float32 positions/colour, uint32 faces, BVH) plus the
-#: trimesh/numpy refinement temporaries (float64); measured ~330 B at 6e6 expanded triangles
+#: trimesh/numpy refinement temporaries (float64); measured ~250 B (24 expanded copies of a
+#: 20480-triangle prop peaked 117 MB above the same layout instanced), kept conservative
 BYTES_PER_TRIANGLE = 400
 #: one instance record (Mitsuba instance + transform + dictionary entry)
 BYTES_PER_INSTANCE = 4096
@@ -36,8 +35,8 @@ FIELD_BYTES_PER_VOXEL = 48
 VOLUME_BYTES_PER_VOXEL = 120
 #: one film channel value (float32, with the developed copy and the numpy copy)
 FILM_BYTES_PER_CHANNEL = 16
-#: one sample of the wavefront (ray, sampler and march-loop state); measured below 8 B
-#: per sample at 0.9e6 samples, kept conservative
+#: one sample of the wavefront (ray, sampler and march-loop state); 320×180 at 4 and 16 spp
+#: (0.23e6 and 0.92e6 samples) peaked within 1 MB of each other, so < 2 B; kept conservative
 BYTES_PER_SAMPLE = 32
 #: subdivision levels of a smooth cage and the triangle cap per mesh (render.subdivision)
 SUBDIV_LEVELS = 2
@@ -56,21 +55,12 @@ def refined_triangles(cage_triangles: int, smooth: bool = True) -> int:
     return t
 
 
-@dataclass
-class RenderEstimate:
-    """Memory of the largest frame of a render job, per part."""
-
-    frames: int
-    parts: list[SolverEstimate] = field(default_factory=list)
-    available_bytes: int | None = None
+class RenderEstimate(Estimate):
+    """Memory of the largest frame of a render job, per part (``solvers`` holds the parts)."""
 
     @property
-    def memory_bytes(self) -> float:
-        return sum(p.memory_bytes for p in self.parts)
-
-    @property
-    def over_memory(self) -> bool:
-        return self.available_bytes is not None and self.memory_bytes > self.available_bytes
+    def parts(self) -> list[SolverEstimate]:
+        return self.solvers
 
     def lines(self) -> list[str]:
         avail = "unknown" if self.available_bytes is None else _size(self.available_bytes)

@@ -78,15 +78,21 @@ def test_distant_light_closed_form(intensity, exposure, color, angle, normalize)
     np.testing.assert_allclose(got, want, rtol=TOL)
 
 
-@pytest.mark.parametrize("normalize", [False, True])
-def test_sphere_light_closed_form(normalize):
+def _sphere_stage(r, h, intensity, normalize=False, treatAsPoint=False):
     st = _plane_stage()
-    r, h, inten = 0.25, 1.0, 20.0
     lt = UsdLux.SphereLight.Define(st, "/World/Bulb")
     lt.GetRadiusAttr().Set(r)
-    lt.GetIntensityAttr().Set(inten)
+    lt.GetIntensityAttr().Set(intensity)
     lt.GetNormalizeAttr().Set(normalize)
+    lt.GetTreatAsPointAttr().Set(treatAsPoint)
     UsdGeom.Xformable(lt).AddTranslateOp().Set(Gf.Vec3d(0, h, 0))
+    return st
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_sphere_light_closed_form(normalize):
+    r, h, inten = 0.25, 1.0, 20.0
+    st = _sphere_stage(r, h, inten, normalize=normalize)
     L = inten / (4 * math.pi * r * r) if normalize else inten
     want = RHO * L * r * r / (h * h)
     got = _spot(st)
@@ -95,13 +101,8 @@ def test_sphere_light_closed_form(normalize):
 
 def test_treat_as_point_keeps_the_spheres_power():
     """A treatAsPoint sphere is a point light of intensity L π r²: E = L π r² / h²."""
-    st = _plane_stage()
     r, h = 0.25, 1.0
-    lt = UsdLux.SphereLight.Define(st, "/World/Bulb")
-    lt.GetRadiusAttr().Set(r)
-    lt.GetIntensityAttr().Set(20.0)
-    lt.GetTreatAsPointAttr().Set(True)
-    UsdGeom.Xformable(lt).AddTranslateOp().Set(Gf.Vec3d(0, h, 0))
+    st = _sphere_stage(r, h, 20.0, treatAsPoint=True)
     np.testing.assert_allclose(_spot(st), RHO * 20.0 * r * r / h ** 2, rtol=TOL)
 
 
