@@ -55,9 +55,12 @@ def make_asset(path: Path) -> None:
     wick = _mesh(stage, "/World/Wick", *cylinder(0.0015, 0.012, 8), translate=(0, 0.12, 0))
     bind(wick.GetPrim(), material(stage, "/World/Looks/Wick", (0.05, 0.04, 0.03)))
     add_floor(stage, "/World/Table", 0.5, 0.0, "Y", (0.3, 0.2, 0.12))
-    add_camera(stage, (0, 0.16, 0.42), (0, 0.14, 0), (0, 1, 0), 50.0, 24.0, 24.0, clip=(0.01, 10))
+    cam = add_camera(stage, (0, 0.16, 0.42), (0, 0.14, 0), (0, 1, 0), 50.0, 24.0, 24.0, clip=(0.01, 10))
+    # a candle lights its surroundings with a small, bright flame: photographed 3 stops up
+    # (UsdGeom.Camera exposure), the room's dome 3 stops down to keep the same background
+    cam.CreateExposureAttr(3.0)
     sky = UsdLux.DomeLight.Define(stage, "/World/Sky")
-    sky.CreateIntensityAttr(0.02)
+    sky.CreateIntensityAttr(0.0025)
     stage.GetRootLayer().Save()
 
 
