@@ -119,10 +119,13 @@ def layout_peak(path: Path, w: int, h: int, spp: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.heavy
 def test_layout_renders_within_a_memory_budget(tmp_path):
     """300 copies of a 20 k-triangle subdivided prop (1280-triangle cage, 2 levels), one
     burning: the render process peaks under 1.5 GB (measured ~0.55 GB; expanded,
-    the same layout is 6 M triangles and passed 6 GB)."""
+    the same layout is 6 M triangles and passed 12 GB). Heavy: ~1 min, mostly a fresh
+    process compiling the integrator; the default suite checks the structure
+    (one group per prototype) and the picture against the expanded scene."""
     r = layout_peak(ls.write_layout(tmp_path, n=300, subdiv=3), 96, 54, 1)
     assert r["mean"] > 0.01
     assert r["peak_mb"] < 1536, r
