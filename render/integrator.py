@@ -8,6 +8,8 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 import drjit as dr
 
+from render.units import RenderUnits
+
 if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
@@ -257,8 +259,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         t0 = dr.maximum(t0, 0.0)
         t1 = dr.minimum(t1, t_surf)
         march = active & hit & (t1 > t0)
-        step = self.step if self.step > 0 else (0.5 * self.field.voxel if self.field is not None
-                                               else 0.5 * float(np.min(bounds[1] - bounds[0])) / 64)
+        voxel = self.field.voxel if self.field is not None else float(np.min(bounds[1] - bounds[0])) / 64
+        step = RenderUnits.march_step(voxel, self.step)
         n = dr.minimum(dr.ceil((t1 - t0) / step), float(self.max_steps))
         n = dr.select(march, dr.maximum(n, 1.0), 0.0)
         dt = dr.select(march, (t1 - t0) / dr.maximum(n, 1.0), 0.0)

@@ -109,7 +109,6 @@ class FrameScene:
     bounds: tuple[np.ndarray, np.ndarray]          #: world bbox of the geometry
     camera_path: str = ""
     prim_keys: dict = field(default_factory=dict)  #: prim path -> key in scene_dict
-    units: RenderUnits = field(default_factory=RenderUnits)
     exposure_scale: float = 1.0                    #: the camera's linear exposure, applied to the film
 
 
@@ -291,8 +290,7 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
     sensor["sampler"] = {"type": "independent", "sample_count": 4}
     d["sensor"] = sensor
     return FrameScene(d, fl, look, (lo, hi), cam_path,
-                      {p: k for p, k in keys.items() if k in d},
-                      RenderUnits(frame.meters_per_unit), frame.exposure_scale)
+                      {p: k for p, k in keys.items() if k in d}, frame.exposure_scale)
 
 
 def build_scene(stage, time: float, resolution: tuple[int, int] = (640, 360),

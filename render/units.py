@@ -37,16 +37,6 @@ class RenderUnits:
         if not (np.isfinite(self.meters_per_unit) and self.meters_per_unit > 0):
             raise ValueError(f"metersPerUnit must be > 0, got {self.meters_per_unit}")
 
-    def to_stage(self, metres):
-        """A length in metres → stage units."""
-        return np.asarray(metres, dtype=np.float64) / self.meters_per_unit if np.ndim(metres) \
-            else float(metres) / self.meters_per_unit
-
-    def to_metres(self, length):
-        """A length in stage units → metres."""
-        return np.asarray(length, dtype=np.float64) * self.meters_per_unit if np.ndim(length) \
-            else float(length) * self.meters_per_unit
-
     def per_stage_unit(self, per_metre: float) -> float:
         """A coefficient per metre (extinction, 1/m) → per stage unit."""
         return float(per_metre) * self.meters_per_unit
