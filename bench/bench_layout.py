@@ -37,21 +37,22 @@ warnings.simplefilter("ignore")
 t0 = time.perf_counter()
 import mitsuba as mi
 from usdfire.stage.render_read import open_stage, read_frame
-from render.frame import FrameOptions
-from render.scene import scene_from_frame, ensure_variant
-from render.field import bake
-from render.frame import field_params, reference_length
-import render.integrator  # noqa: F401
+from usdfire.render.scene import scene_from_frame, ensure_variant
+from usdfire.render.field import bake
+from usdfire.render.frame import field_params, reference_length, set_flame_light_power
+import usdfire.render.integrator  # noqa: F401
 ensure_variant()
 st = open_stage({path!r})
 t = time.perf_counter()
 fr = read_frame(st, 1.0, expand_instances={expand})
 fs = scene_from_frame(fr, ({w}, {h}))
 fs.scene_dict["sensor"]["sampler"]["sample_count"] = {spp}
-scene = mi.load_dict(fs.scene_dict)
 baked = bake(fs.flames, field_params(fs.look))
 integ = mi.load_dict({{"type": "layered_flames"}})
-integ.set_frame(baked, fs.look, (), reference_length(fs, baked))
+ref = reference_length(fs, baked)
+set_flame_light_power(fs, baked, integ, ref)
+scene = mi.load_dict(fs.scene_dict)
+integ.set_frame(baked, fs.look, (), ref)
 t_build = time.perf_counter() - t
 img = mi.render(scene, integrator=integ, spp={spp})
 import numpy as np

@@ -2,7 +2,7 @@
 ``shapegroup`` + ``instance`` entries of the scene dictionary.
 
 Each prototype's meshes and shapes are built once, in the prototype's own space
-(subdivided once by :func:`render.scene.mesh_shape`), into one ``shapegroup``;
+(subdivided once by :func:`usdfire.render.scene.mesh_shape`), into one ``shapegroup``;
 each copy is an ``instance`` referring to it with its prototype → world
 matrix. Mitsuba traces instances through a two-level BVH, so the memory of a
 layout grows with its unique geometry, not with its copies. The world bounds
@@ -24,7 +24,7 @@ def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def instance_entries(groups: list[InstanceGroup], build, prefix: str = "g"):
     """({key: shapegroup or instance}, world lo, world hi) of ``groups``; lo > hi when
     empty. ``build(record)`` → (Mitsuba shape or dict, (N, 3) points in the
-    prototype's space) for a MeshData or ShapeData (:func:`render.scene.shape_of`)."""
+    prototype's space) for a MeshData or ShapeData (:func:`usdfire.render.scene.shape_of`)."""
     out: dict = {}
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for gi, g in enumerate(groups):

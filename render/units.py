@@ -71,7 +71,7 @@ def flame_field_intensity(baked, look, ref_length: float, layer_emission=(1.6, 1
                           tip_color=(1.0, 0.28, 0.06)) -> np.ndarray:
     """(3,) radiant intensity of the baked flames as the integrator renders them
     (stage units² · nits): the emission per unit length ε of every voxel of
-    :class:`render.field.BakedField` (the integrator's layer model: ε = A g_k C_k
+    :class:`usdfire.render.field.BakedField` (the integrator's layer model: ε = A g_k C_k
     cool(u) / ℓ in the innermost layer k with I ≥ θ_k) integrated over the
     volume, ∫ ε dV, which is the intensity of an optically thin emitter, times the
     escape fraction (1 − e^{−o})/o of the middle layer's optical depth o (the

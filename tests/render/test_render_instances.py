@@ -16,7 +16,7 @@ from pxr import Gf, Usd, UsdGeom, UsdLux, Vt
 
 import demo_stages as ds
 import layout_stage as ls
-from render.frame import render_frame
+from usdfire.render_stage import render_frame
 from usdfire.stage.render_read import open_stage, read_frame
 
 HERE = Path(__file__).parent
@@ -103,7 +103,7 @@ import json, resource, sys, warnings
 sys.path.insert(0, {here!r})
 warnings.simplefilter("ignore")
 from usdfire.stage.render_read import open_stage
-from render.frame import render_frame
+from usdfire.render_stage import render_frame
 st = open_stage({path!r})
 img = render_frame(st, 1.0, resolution=({w}, {h}), spp={spp})
 print(json.dumps({{"peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

@@ -23,7 +23,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 import demo_stages as ds
-from render.frame import render_frame
+from usdfire.render_stage import render_frame
 
 RHO = 0.5
 TOL = 0.03
@@ -183,7 +183,7 @@ def test_dome_pole_axis_z(tmp_path):
 
 
 def test_unsupported_features_warn_naming_the_light():
-    from render.lights import LightWarning
+    from usdfire.render.lights import LightWarning
 
     st = _plane_stage()
     lt = UsdLux.SphereLight.Define(st, "/World/Spot")
@@ -199,7 +199,7 @@ def test_unsupported_features_warn_naming_the_light():
 
 
 def test_no_light_warns():
-    from render.lights import LightWarning
+    from usdfire.render.lights import LightWarning
 
     st = _plane_stage()
     with pytest.warns(LightWarning, match="no UsdLux light"):

@@ -1,7 +1,7 @@
 """The same burning scene authored in metres and in centimetres renders the same
 picture: the flames' light on the floor comes from their emission as rendered
 (radiance × projected area, stage units², so I / r² is unit free), and every
-per-length quantity goes through :class:`render.units.RenderUnits`.
+per-length quantity goes through :class:`usdfire.render.units.RenderUnits`.
 
 Tolerances: relative RMSE ≤ 5 % over the image and the flame-lit floor within
 5 % (the issue's numbers). The two renders use the same seed on geometry that
@@ -16,7 +16,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdVol
 
 import demo_stages as ds
-from render.frame import render_frame
+from usdfire.render_stage import render_frame
 
 
 def _scene(s: float, mpu: float, key: bool):
@@ -78,10 +78,10 @@ def test_same_picture_with_a_key_light():
 def test_smoke_extinction_is_per_metre():
     """A volume's extinction is converted per stage unit: the same smoke in a cm
     stage (100× the voxel size in units) has 1/100 the extinction per unit."""
-    from render.stage_volumes import SMOKE_EXTINCTION_PER_M, smoke_from
+    from usdfire.render.volume_records import SMOKE_EXTINCTION_PER_M, smoke_from
     from usdfire.model import Grid
     from usdfire.render_model import SmokeData
-    from render.units import RenderUnits
+    from usdfire.render.units import RenderUnits
 
     d = np.full((4, 4, 4), 0.5)
     T = np.full((4, 4, 4), 300.0)
