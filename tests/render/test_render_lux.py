@@ -106,12 +106,18 @@ def test_treat_as_point_keeps_the_spheres_power():
     np.testing.assert_allclose(_spot(st), RHO * 20.0 * r * r / h ** 2, rtol=TOL)
 
 
-def test_color_temperature_uses_usd_blackbody():
+def _parallel_light_stage():
+    """The plane under a DistantLight of intensity 1 and angle 0 (irradiance 1)."""
     st = _plane_stage()
     lt = UsdLux.DistantLight.Define(st, "/World/Sun")
     _down(lt)
     lt.GetIntensityAttr().Set(1.0)
     lt.GetAngleAttr().Set(0.0)
+    return st, lt
+
+
+def test_color_temperature_uses_usd_blackbody():
+    st, lt = _parallel_light_stage()
     lt.GetEnableColorTemperatureAttr().Set(True)
     lt.GetColorTemperatureAttr().Set(3000.0)
     want = RHO / math.pi * np.array(UsdLux.BlackbodyTemperatureAsRgb(3000.0))
@@ -119,11 +125,7 @@ def test_color_temperature_uses_usd_blackbody():
 
 
 def test_camera_exposure_scales_the_image():
-    st = _plane_stage()
-    lt = UsdLux.DistantLight.Define(st, "/World/Sun")
-    _down(lt)
-    lt.GetIntensityAttr().Set(1.0)
-    lt.GetAngleAttr().Set(0.0)
+    st, _ = _parallel_light_stage()
     UsdGeom.Camera(st.GetPrimAtPath("/World/Camera")).GetExposureAttr().Set(1.0)
     np.testing.assert_allclose(_spot(st), 2.0 * RHO / math.pi, rtol=TOL)
 
