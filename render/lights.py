@@ -24,6 +24,11 @@ as the schema defines it) → Mitsuba 3 emitters.
   convention says (top pole +Y; a ``poleAxis`` Z dome: top pole +Z, longitude 0
   towards −Y), then by the prim's rotation.
 
+Mitsuba picks the emitter of a shadow ray by its ``sampling_weight``; each
+emitter here gets the irradiance it would deliver at the scale of the scene
+(:func:`set_sampling_weights`), so a sun among two dozen dim flame lights is
+not sampled one time in 25.
+
 What the renderer cannot do (``LightData.unsupported``) is one
 :class:`LightWarning` per light and reason; a stage without any light draws
 surfaces lit only by the flames' and volumes' emission (:func:`no_light_warning`).
@@ -170,3 +175,45 @@ def light_dict(light: LightData, center=np.zeros(3), radius: float = 1.0) -> dic
         data = np.array(bmp, dtype=np.float32) * np.asarray(L, dtype=np.float32)
         return {"type": "envmap", "bitmap": mi.Bitmap(data), "to_world": _xform(R)}
     raise ValueError(f"{light.path}: unknown light kind {light.kind!r}")
+
+
+def _irradiance_scale(d: dict, center: np.ndarray, radius: float) -> float:
+    """Irradiance an emitter dict delivers at the scene's scale (its bounding sphere)."""
+    R2 = max(radius, 1e-9) ** 2
+    t = d["type"]
+    if t == "directional":
+        return float(np.mean(d["irradiance"]["value"]))
+    if t == "constant":
+        return math.pi * float(np.mean(d["radiance"]["value"]))
+    if t == "envmap":
+        return math.pi * float(np.mean(np.array(d["bitmap"])))
+    if t == "point":
+        return float(np.mean(d["intensity"]["value"])) / R2
+    em = d.get("emitter", {}).get("radiance", {})
+    L = float(np.mean(em["value"])) if "value" in em else float(np.mean(np.array(em["bitmap"])))
+    if t == "sphere":
+        return L * math.pi * d["radius"] ** 2 / R2
+    M = np.array(d["to_world"].matrix, dtype=np.float64)[:3, :3]
+    area = float(np.linalg.norm(np.cross(M[:, 0], M[:, 1])))   # disk/rectangle: local unit frame
+    if t == "disk":
+        dist2 = float(np.sum((np.array(d["to_world"].matrix, dtype=np.float64)[:3, 3] - center) ** 2))
+        solid = math.pi * area / max(dist2, R2)
+        return L * solid if area > 0 else 0.0
+    if t == "rectangle":
+        return L * 4.0 * area / R2
+    if t == "cylinder":
+        return L * 2.0 * float(np.linalg.norm(M[:, 0])) * float(np.linalg.norm(M[:, 2])) / R2
+    return 1.0
+
+
+def set_sampling_weights(scene_dict: dict, keys: list[str], center, radius: float) -> None:
+    """Give the emitters under ``keys`` a ``sampling_weight`` ∝ their irradiance at the
+    scene's scale (relative to the largest; at least 1e-3 so none is starved)."""
+    c = np.asarray(center, dtype=np.float64)
+    w = {k: _irradiance_scale(scene_dict[k], c, radius) for k in keys}
+    top = max(w.values(), default=0.0)
+    if top <= 0:
+        return
+    for k, v in w.items():
+        target = scene_dict[k]["emitter"] if "emitter" in scene_dict[k] else scene_dict[k]
+        target["sampling_weight"] = float(max(v / top, 1e-3))

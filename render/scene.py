@@ -52,7 +52,7 @@ import mitsuba as mi
 
 from usdfire.render.field import FlameSkeletons
 from usdfire.render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
-from usdfire.render.lights import light_dict, no_light_warning
+from usdfire.render.lights import light_dict, no_light_warning, set_sampling_weights
 from usdfire.render.subdivision import refine_cage
 from usdfire.render.units import RenderUnits, flame_radiance
 from usdfire.model import Look
@@ -292,6 +292,8 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
         no_light_warning(len(fl) > 0)
     for i, L in enumerate(flame_lights(fl, look, flame_light_scale, max_flame_lights)):
         d[f"flame_light_{i:04d}"] = L
+    set_sampling_weights(d, [k for k, _ in lights if k in d] + [k for k in d if k.startswith("flame_light_")],
+                         center, radius)
     sensor, cam_path = sensor_dict(frame.camera, resolution, (lo, hi), frame.up_axis)
     sensor["sampler"] = {"type": "independent", "sample_count": 4}
     d["sensor"] = sensor
