@@ -8,11 +8,11 @@ quantity *per length* or *per area* that the renderer makes up itself:
 * extinction of the simulated volumes (smoke, remaining material, particle
   splats) is defined **per metre** (so a cm stage's smoke is as dense as the
   same smoke in a metre stage) and converted here to per stage unit;
-* the flames' light on surfaces: a flame seen from outside is a luminous body
-  of radiance L (its emission as rendered, see :func:`flame_radiance`) and
-  projected area A = width · length (stage units²), so a point emitter of
-  intensity I = L · A gives the irradiance I / r² with r in stage units, the
-  same in any unit;
+* the flames' light on surfaces: the flames' intensity is their emission as
+  rendered integrated over their volume (:func:`flame_field_intensity`, stage
+  units² · nits; before the field is baked, a flame's body radiance times
+  width × length, :func:`flame_radiance`), so a point emitter of intensity I
+  gives the irradiance I / r² with r in stage units, the same in any unit;
 * the march step, the flame radius ℓ and the occupancy grid follow the baked
   field's voxel and the flames' own widths, which are stage lengths already
   (a scene scaled with its units gives the same step count).
