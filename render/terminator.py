@@ -21,9 +21,13 @@ import mitsuba as mi
 
 
 def shadow_origin(si, active):
-    """p' of the module doc for triangle-mesh hits with vertex normals (else si.p)."""
+    """p' of the module doc for triangle-mesh hits with vertex normals (else si.p).
+
+    Hits on instanced copies keep p: their mesh's vertices are in the prototype's
+    space, not the world space of ``si.p``, and the instance's transform is not
+    reachable from the hit."""
     p = mi.Point3f(si.p)
-    is_mesh = active & si.is_valid() & si.shape.is_mesh()
+    is_mesh = active & si.is_valid() & si.shape.is_mesh() & (si.instance == mi.ShapePtr(None))
     mesh = mi.MeshPtr(si.shape)
     is_mesh &= mesh.has_vertex_normals()
     idx = mesh.face_indices(si.prim_index, is_mesh)

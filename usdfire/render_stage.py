@@ -22,6 +22,7 @@ import numpy as np
 from usdfire.render import frame as _frame
 from usdfire.render.motion import blend_flames
 from usdfire.render.scene import FrameScene, scene_from_frame
+from usdfire.render.units import RenderUnits
 from usdfire.render.volume_records import smoke_from, volumes_from, voxel_from
 from usdfire.render_model import FlameSkeletons, RenderFrame
 from usdfire.stage import render_read
@@ -90,12 +91,13 @@ def render_frame(stage, time: float, resolution=(64, 48), spp: int = 16,
 
 def smoke_volumes(stage, time: float) -> list:
     """The ``<sim>/Smoke`` volumes of ``stage`` at ``time``."""
-    return smoke_from(render_read.read_smoke(stage, time))
+    return smoke_from(render_read.read_smoke(stage, time), RenderUnits(render_read.stage_units(stage)))
 
 
 def voxel_volumes(stage, time: float) -> list:
     """The ``<sim>/Burn/<fuel>`` and ``<sim>/Particles`` volumes of ``stage`` at ``time``."""
-    return voxel_from(render_read.read_voxel(stage, time), render_read.up_axis(stage))
+    return voxel_from(render_read.read_voxel(stage, time), render_read.up_axis(stage),
+                      RenderUnits(render_read.stage_units(stage)))
 
 
 def volumes_at(stage, time: float) -> list:
