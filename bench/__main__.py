@@ -69,7 +69,7 @@ def normalise(row: dict, module: str, proc_peak_mb: float | None, backend: str) 
     if out.get("peak_mem_mb") is None and proc_peak_mb is not None:
         out["peak_mem_mb"] = proc_peak_mb
         out["peak_mem_is_process"] = True
-    if out.get("status") != "failed":
+    if out.get("status") not in ("failed", "skipped"):
         out["status"] = "ok" if out["throughput"] is not None else "failed"
     out["module"] = module
     out["backend"] = out.get("backend", backend)
@@ -77,16 +77,19 @@ def normalise(row: dict, module: str, proc_peak_mb: float | None, backend: str) 
 
 
 def exit_status(rows: list[dict]) -> int:
-    """0 when every row of ours ran; 1 otherwise.
+    """0 when every row of ours ran (or skipped by design); 1 otherwise.
 
     Ours: every row of a ``bench_*`` module and every ``tool = usdfire`` row.
     A peer tool's row (``tool`` another name, or a whole ``peers_*`` module the
     budget left out) that was *skipped for time* (notes ``skipped: ...``) is
     reported in the table's "Failed or skipped" section but does not fail the
     run; a peer row that failed for another reason (a crash) still does.
+    A row with status ``skipped`` (:func:`bench.common.by_design_skip`: a
+    module that needs an argument the harness does not pass, such as a second
+    checkout to compare with) is listed the same way and does not fail the run.
     """
     for r in rows:
-        if r.get("status") == "ok":
+        if r.get("status") in ("ok", "skipped"):
             continue
         peer = r.get("tool", "usdfire") != "usdfire" or (
             str(r.get("module", "")).startswith("bench.peers_") and "tool" not in r

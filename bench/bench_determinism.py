@@ -57,13 +57,19 @@ def _inject(fn, g, X, values):
     dr.sync_thread()
 
 
-def main(quick: bool = False) -> None:
+def run(quick: bool = False) -> list[dict]:
+    """One row per emitter count: the deterministic splat's emitters/s, with the
+    scatter-add's time, the full step's and the splat's share of it in the notes.
+
+    The splat is also checked to be deterministic: the injection's four splats,
+    repeated, must give bit-identical grids (a row fails otherwise).
+    """
     rounds = 5 if quick else 11
     n_grid = 64
     g = FluidGrid((n_grid,) * 3, 1.0 / n_grid, (0.0, 0.0, 0.0))
     solver = FluidSolver(g)
     rng = np.random.default_rng(0)
-    print(f"grid {n_grid}^3, {rounds} interleaved rounds, median; threads {dr.thread_count()}")
+    rows = []
     for n in (1_000, 10_000, 100_000):
         pos = rng.uniform(0.2, 0.8, (n, 3))
         e = src.Emitters(pos, np.full(n, 100.0), np.full(n, 1.0), rng.normal(size=(n, 3)))
@@ -72,6 +78,7 @@ def main(quick: bool = False) -> None:
                   dr.full(Float, 1.0, n), Float(e.velocity[:, 0].astype(np.float32))]
         for fn in (scatter_splat, src.splat):   # warm-up: compile the kernels
             _inject(fn, g, X, values)
+        first = [np.array(a) for a in src.splat(g, X, values[:2], None)]
         t_old, t_new, t_step = [], [], []
         for _ in range(rounds):
             for fn, acc in ((scatter_splat, t_old), (src.splat, t_new)):
@@ -82,10 +89,25 @@ def main(quick: bool = False) -> None:
             solver.step(1 / 24, e)
             dr.sync_thread()
             t_step.append(time.perf_counter() - t0)
+        again = [np.array(a) for a in src.splat(g, X, values[:2], None)]
+        same = all(np.array_equal(a, b) for a, b in zip(first, again))
         old, new, step = (statistics.median(t) for t in (t_old, t_new, t_step))
-        print(f"  {n:>7} emitters: scatter_reduce {old * 1e3:7.2f} ms, bincount {new * 1e3:7.2f} ms "
-              f"(x{new / old:.2f}); one full step with sources {step * 1e3:7.1f} ms, "
-              f"the splat's extra cost {100 * (new - old) / step:+.1f}% of it")
+        row = {"kernel": "emitter splat (deterministic)", "size": f"{n} emitters, {n_grid}^3",
+               "throughput": n / new / 1e6, "unit": "Memitter/s", "seconds": new,
+               "splat_share_of_step": new / step, "deterministic": same,
+               "notes": f"scatter_reduce {old * 1e3:.2f} ms (x{new / old:.2f}); full step with sources "
+                        f"{step * 1e3:.1f} ms, the splat {100 * new / step:.1f}% of it; median of "
+                        f"{rounds} interleaved rounds; repeated splats bit-identical: {same}"}
+        if not same:
+            row["status"] = "failed"
+        rows.append(row)
+    return rows
+
+
+def main(quick: bool = False) -> None:
+    print(f"threads {dr.thread_count()}")
+    for r in run(quick):
+        print(f"  {r['size']:>22}: {r['seconds'] * 1e3:7.2f} ms  {r['notes']}")
 
 
 if __name__ == "__main__":

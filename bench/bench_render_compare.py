@@ -85,8 +85,26 @@ def _steps(scene, integ, spp):
     return planned, taken, iters
 
 
-def run(base: str | None = None, reps: int = 3, quick: bool = False,
-        only: list[str] | None = None) -> list[dict]:
+def run(quick: bool = False, base: str | None = None) -> list[dict]:
+    """The ``python -m bench`` entry: a before/after comparison needs ``--base``, which
+    the harness does not give, so there it is one row skipped by design (not a failure);
+    with ``base`` the comparison's rows, each variant's samples/s as a standard row."""
+    from bench.common import by_design_skip
+    if base is None:
+        return [by_design_skip("render_frame before/after", "needs --base <checkout>; run "
+                               "`python -m bench.bench_render_compare --base DIR` by hand")]
+    rows = []
+    for r in compare(base, quick=quick):
+        sec = statistics.median(r["seconds"])
+        rows.append({"kernel": f"render_frame {r['variant']}", "size": r["size"],
+                     "throughput": r["samples_per_s_median"] / 1e6, "unit": "Msample/s",
+                     "seconds": sec, "notes": "median of interleaved repetitions"})
+    return rows
+
+
+def compare(base: str | None = None, reps: int = 3, quick: bool = False,
+            only: list[str] | None = None) -> list[dict]:
+    """Every variant (and ``base``) rendered in interleaved repetitions; one dict per variant."""
     from render.scene import ensure_variant
     from bench.bench_render import _timed_render
 
@@ -125,6 +143,6 @@ if __name__ == "__main__":
     reps = int(args[args.index("--reps") + 1]) if "--reps" in args else 3
     t = time.perf_counter()
     only = args[args.index("--variants") + 1].split(",") if "--variants" in args else None
-    for r in run(base, reps, quick="--quick" in args, only=only):
+    for r in compare(base, reps, quick="--quick" in args, only=only):
         print(json.dumps(r))
     print(f"# total {time.perf_counter() - t:.0f} s", flush=True)

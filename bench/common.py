@@ -435,3 +435,10 @@ def skipped_row(kernel: str, size: str, need_s: float, **extra) -> dict:
     return dict({"kernel": kernel, "size": size, "throughput": None, "unit": "", "status": "failed",
                  "notes": f"skipped: needs ~{need_s:.0f}s, {time_left():.0f}s left in the module's limit"},
                 **extra)
+
+
+def by_design_skip(kernel: str, why: str, **extra) -> dict:
+    """A row saying that a module does not run under ``python -m bench`` by design
+    (it needs an argument the harness has no way to give); it does not fail the run."""
+    return dict({"kernel": kernel, "size": "", "throughput": None, "unit": "", "status": "skipped",
+                 "notes": f"skipped: {why}"}, **extra)
