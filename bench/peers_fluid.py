@@ -46,7 +46,9 @@ def _blob(n: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- usdfire
 class Usdfire:
+    """usdfire's step with plain CG: the same algorithm and iteration count as Taichi's."""
     name = "usdfire"
+    multigrid = False
 
     def __init__(self, n: int, cg_iters: int = CG_ITERS):
         from usdfire.fluid.grid import FluidGrid
@@ -54,7 +56,8 @@ class Usdfire:
         self.grid = FluidGrid(shape=(n, n, n), h=1.0 / n, lo=(0.0, 0.0, 0.0), boundary="fixed")
         params = FluidParams(viscosity=0.0, buoyancy=BETA, cooling=0.0, ambient=AMBIENT,
                              gravity=(0.0, -9.81, 0.0), scheme="semi-lagrangian", trace="euler",
-                             pressure_tol=0.0, pressure_max_iter=cg_iters)
+                             pressure_tol=0.0, pressure_max_iter=cg_iters,
+                             pressure_multigrid=self.multigrid)
         self.solver = FluidSolver(self.grid, params)
         b = _blob(n)
         self.solver.set_scalars(density=b, temperature=AMBIENT + HOT * b)

@@ -14,8 +14,8 @@
 :func:`cg` is plain conjugate gradients in float32 on the device. It stops when
 ``‖r‖₂ ≤ tol · ‖b‖₂`` (checked every ``check_every`` iterations, one host
 read each) or after ``max_iter``; for singular (pure Neumann / periodic)
-systems ``remove_mean`` keeps iterates and right-hand side orthogonal to the
-constants.
+systems ``remove_mean`` keeps the right-hand side and the result orthogonal
+to the constants.
 """
 from __future__ import annotations
 
@@ -67,20 +67,40 @@ def _dot(a: Float, b: Float) -> Float:
     return dr.sum(a * b)
 
 
+def _eval_with_dot(v: Float, w: Float) -> Float:
+    """Evaluate ``v`` and the products ``v·w`` in one kernel; return ``Σ v·w`` (width 1, on the device)."""
+    prod = v * w
+    dr.eval(v, prod)
+    return dr.sum(prod)
+
+
 def cg(apply: Callable[[Float], Float], b: Float, x0: Float | None = None, *, tol: float = 1e-5,
-       max_iter: int = 1000, remove_mean: bool = False, check_every: int = 8,
+       max_iter: int = 1000, remove_mean: bool = False, check_every: int | None = None,
        precond: Callable[[Float], Float] | None = None) -> tuple[Float, SolveStats]:
     """Solve ``apply(x) = b`` for SPD (or consistent PSD) ``apply`` by (preconditioned) CG.
 
-    ``precond(r) ≈ apply⁻¹ r`` must be symmetric positive (e.g. a multigrid V-cycle);
-    with it the residual is checked every iteration.
+    ``precond(r) ≈ apply⁻¹ r`` must be symmetric positive (e.g. a multigrid V-cycle).
+    The scalars α, β, r·z stay on the device; the residual is read back to the
+    host (a sync) every ``check_every`` iterations only (default 8 plain, 2
+    preconditioned, whose solves take ~5–25 iterations), and never when
+    ``tol = 0`` (a fixed iteration count). An iteration is 3 kernels plus 2
+    reductions (plain) or those plus the preconditioner's: each dot product's
+    products are written by the kernel that computes its left factor.
+
+    ``remove_mean``: for the singular (pure Neumann / periodic) systems, whose
+    null space is the constants: ``b`` and the first residual are made zero-mean,
+    and so is the returned ``x``. A constant in the preconditioned residual
+    changes neither ``r·z`` (``r`` is zero-mean) nor ``A p``, so it only moves
+    ``x`` by a constant, removed once at the end.
     """
     n = dr.width(b)
+    if check_every is None:
+        check_every = 2 if precond is not None else 8
+    check_every = max(1, int(check_every))
     if remove_mean:
         b = b - dr.mean(b)
     b = Float(b)
-    dr.eval(b)
-    bnorm2 = float(_dot(b, b)[0])
+    bnorm2 = float(_eval_with_dot(b, b)[0])
     if bnorm2 == 0.0:
         return dr.zeros(Float, n), SolveStats(0, 0.0)
     x = dr.zeros(Float, n) if x0 is None else Float(x0)
@@ -88,42 +108,39 @@ def cg(apply: Callable[[Float], Float], b: Float, x0: Float | None = None, *, to
     if remove_mean:
         r = r - dr.mean(r)
     dr.eval(r)
-
-    def M(v: Float) -> Float:
-        if precond is None:
-            return v
-        z = precond(v)
-        if remove_mean:
-            z = z - dr.mean(z)
-        dr.eval(z)
-        return z
-
-    if precond is not None:
-        check_every = 1
-    z = M(r)
-    p = Float(z)
-    dr.eval(p)
-    rz = _dot(r, z)
+    z = r if precond is None else precond(r)
+    if precond is None:
+        rz = _eval_with_dot(r, r)
+    else:
+        rz = _dot(r, z)
+    p = z
     target = (tol * tol) * bnorm2
     it = 0
     res2 = float(_dot(r, r)[0])
     while res2 > target and it < max_iter:
-        for _ in range(check_every):
+        for _ in range(min(check_every, max_iter - it)):
             Ap = apply(p)
-            dr.eval(Ap)
-            pAp = _dot(p, Ap)
+            pAp = _eval_with_dot(Ap, p)
             alpha = dr.select(pAp > 0, rz / pAp, 0.0)
-            x = dr.fma(alpha, p, x)
             r = dr.fma(-alpha, Ap, r)
-            dr.eval(x, r)
-            z = M(r)
-            rz_new = _dot(r, z)
+            if precond is None:
+                z = r
+                rz_new = _eval_with_dot(r, r)
+            else:
+                dr.eval(r)
+                z = precond(r)
+                rz_new = _dot(r, z)
             beta = dr.select(rz > 0, rz_new / rz, 0.0)
-            p = dr.fma(beta, p, z)
+            # x and p in one kernel (x takes the old p)
+            x, p = dr.fma(alpha, p, x), dr.fma(beta, p, z)
             rz = rz_new
-            dr.eval(p, rz)
+            dr.eval(x, p, rz)
             it += 1
-        res2 = float(_dot(r, r)[0])
+        if target > 0.0 or it >= max_iter:
+            res2 = float(_dot(r, r)[0])
+    if remove_mean:
+        x = x - dr.mean(x)
+        dr.eval(x)
     return x, SolveStats(it, (max(res2, 0.0) / bnorm2) ** 0.5)
 
 

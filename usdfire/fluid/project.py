@@ -65,8 +65,8 @@ def solve_pressure(g: FluidGrid, div: Float, q0: Float | None = None, *, tol: fl
 
 
 def project(g: FluidGrid, vel: Vel, q0: Float | None = None, *, tol: float = 1e-5,
-            max_iter: int | None = None) -> tuple[Vel, Float, SolveStats]:
+            max_iter: int | None = None, multigrid: bool = True) -> tuple[Vel, Float, SolveStats]:
     """The divergence-free part of ``vel``; also returns q (to warm-start the next solve)."""
     div = divergence(g, vel)
-    q, stats = solve_pressure(g, div, q0, tol=tol, max_iter=max_iter)
+    q, stats = solve_pressure(g, div, q0, tol=tol, max_iter=max_iter, multigrid=multigrid)
     return subtract_gradient(g, vel, q), q, stats

@@ -45,6 +45,7 @@ class FluidParams:
     trace: str = "rk2"              #: or "euler" (first-order backtrace, cheaper)
     pressure_tol: float = 1e-5      #: relative residual of the Poisson solve
     pressure_max_iter: int | None = None  #: None: 100 with the multigrid preconditioner, 2000 without
+    pressure_multigrid: bool = True  #: precondition the pressure CG by a multigrid V-cycle (False: plain CG)
     diffuse_tol: float = 1e-6
     source_relax_time: float = 0.05  #: τ, s: how fast emitter velocity is imposed
 
@@ -179,7 +180,8 @@ class FluidSolver:
         # 3. diffuse: implicit viscosity (I − ν dt ∇²) u3 = u2 (skipped when ν = 0)
         u3 = dif.diffuse_velocity(g, u2, p.viscosity, dt, tol=p.diffuse_tol)
         # 4. project: ∇²q = ∇·u3, u4 = u3 − ∇q
-        u4, self.q, ps = prj.project(g, u3, self.q, tol=p.pressure_tol, max_iter=p.pressure_max_iter)
+        u4, self.q, ps = prj.project(g, u3, self.q, tol=p.pressure_tol, max_iter=p.pressure_max_iter,
+                                     multigrid=p.pressure_multigrid)
         stats.pressure_iterations, stats.pressure_residual = ps.iterations, ps.residual
         # 5. scalars: advect smoke and temperature in the divergence-free u4
         self.density = adv.advect_scalar(g, self.density, u4, dt, p.scheme, p.trace)
