@@ -79,6 +79,13 @@ class Usdfire:
         dr_sync()
 
 
+class UsdfireMG(Usdfire):
+    """usdfire's default solver: CG preconditioned by a multigrid V-cycle, ``CG_ITERS`` iterations
+    (far more converged than plain CG after as many; a separate comparison)."""
+    name = "usdfire"
+    multigrid = True
+
+
 # --------------------------------------------------------------------------- taichi
 _TI = {}
 
@@ -327,6 +334,51 @@ def _measure(tool_cls, n: int, warmup: int, repeat: int, prep_steps: int) -> lis
     return rows
 
 
+def _interleaved_steps(n: int, warmup: int, repeat: int, prep_steps: int = 2) -> list[dict]:
+    """usdfire (plain CG), Taichi and usdfire (MG-PCG) steps timed in interleaved rounds
+    (one step of each per round, the machine's load shared alike); ratios per round.
+
+    Rows: ``fluid-step`` (usdfire plain CG vs Taichi: the same algorithm, same
+    iteration count) and ``fluid-step-mgpcg`` (usdfire's default MG-PCG vs the
+    same Taichi steps), each with the per-round ratios' median in the notes.
+    """
+    tools = {"cg": Usdfire(n), "taichi": Taichi(n), "mg": UsdfireMG(n)}
+    for t in tools.values():
+        for _ in range(prep_steps + warmup):
+            t.step()
+    times = {k: [] for k in tools}
+    for _ in range(repeat):
+        for k, t in tools.items():
+            t0 = time.perf_counter()
+            t.step()
+            times[k].append(time.perf_counter() - t0)
+    import statistics
+    med = {k: statistics.median(v) for k, v in times.items()}
+    spread = {k: (max(v) - min(v)) / med[k] if med[k] > 0 and len(v) > 1 else 0.0 for k, v in times.items()}
+    ratio = {k: statistics.median(a / b for a, b in zip(times["taichi"], times[k])) for k in ("cg", "mg")}
+    kernel = f"smoke step (SL advect + buoyancy + {CG_ITERS} CG iters)"
+    rows = []
+    for k, grp, what in (("cg", "fluid-step", "plain CG"), ("taichi", "fluid-step", "MatrixFreeCG"),
+                         ("mg", "fluid-step-mgpcg", "multigrid-preconditioned CG (usdfire's default)")):
+        note = f"{what}; CG iters/step {tools[k].iters}; median of {repeat} interleaved rounds"
+        if k != "taichi":
+            note += f"; Taichi/usdfire per round, median: {ratio[k]:.2f}"
+        rows.append({"kernel": kernel, "size": f"{n}^3", "throughput": n ** 3 / med[k] / 1e6,
+                     "unit": "Mcell/s", "seconds": med[k], "spread": spread[k], "repeat": repeat,
+                     "times": times[k], "peak_mem_mb": None, "bound_fraction": None,
+                     "tool": tools[k].name, "group": grp, "notes": note})
+    # the same Taichi steps again as the MG-PCG comparison's peer
+    rows.append(dict(rows[1], group="fluid-step-mgpcg", notes=rows[1]["notes"] + " (same steps as above)"))
+    sa = timeit_stats(tools["cg"].advect, warmup=1, repeat=max(repeat, 2))
+    st = timeit_stats(tools["taichi"].advect, warmup=1, repeat=max(repeat, 2))
+    for k, s_ in (("cg", sa), ("taichi", st)):
+        rows.append({"kernel": "SL advection (3 face comps + 2 scalars)", "size": f"{n}^3",
+                     "throughput": n ** 3 / s_["median"] / 1e6, "unit": "Mcell/s", "seconds": s_["median"],
+                     "spread": s_["spread"], "repeat": len(s_["times"]), "peak_mem_mb": None,
+                     "bound_fraction": None, "tool": tools[k].name, "group": "fluid-advect", "notes": ""})
+    return rows
+
+
 def _failed(tool_cls, n, what, exc) -> dict:
     return {"kernel": f"fluid {what}", "size": f"{n}^3", "throughput": None, "unit": "Mcell/s",
             "seconds": None, "peak_mem_mb": None, "bound_fraction": None, "tool": tool_cls.name,
@@ -334,12 +386,26 @@ def _failed(tool_cls, n, what, exc) -> dict:
             "notes": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}"}
 
 
-def run(quick: bool = False) -> list[dict]:
-    """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³."""
-    sizes = [64] if quick else [64, 128]
+def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
+    """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³.
+
+    usdfire and Taichi are timed interleaved (:func:`_interleaved_steps`), PhiFlow
+    (minutes per 128³ step) on its own after them.
+    """
+    sizes = sizes or ([64] if quick else [64, 128])
     rows = []
     for n in sizes:
-        for tool_cls in (Usdfire, Taichi, PhiFlow):
+        warm, rep = 2, (3 if quick else 5)
+        # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three, x8 per doubling
+        need = 3.0 * (n / 64) ** 3 * (warm + rep + 3)
+        if time_left() < need:
+            rows.append(skipped_row("fluid step", f"{n}^3", need, tool="usdfire", group="fluid-step"))
+        else:
+            try:
+                rows += _interleaved_steps(n, warm, rep)
+            except Exception as exc:  # one peer failing must not hide the others
+                rows.append(_failed(Taichi, n, "step", exc))
+        for tool_cls in (PhiFlow,):
             slow = tool_cls is PhiFlow
             if slow and n > 64 and quick:
                 continue

@@ -33,7 +33,7 @@ from usdfire.fluid.linsolve import jacobi_sweep
 
 OMEGA = 0.8
 #: largest coarsest level solved by its dense pseudo-inverse (cells; DENSE_MAX² floats resident)
-DENSE_MAX = 1024
+DENSE_MAX = 512
 
 
 def levels(g: FluidGrid, min_size: int = 8) -> list[FluidGrid]:
@@ -66,6 +66,11 @@ def _neighbour_indices(g: FluidGrid):
     return idx, out
 
 
+def _add(u: UInt, v: int) -> UInt:
+    """``u + v`` for a signed Python int (UInt arithmetic takes no negative literals)."""
+    return u + v if v >= 0 else u - (-v)
+
+
 def _inv_diagonal(g: FluidGrid) -> Float:
     """1 / (number of in-domain neighbours) of every cell (evaluated; the Jacobi diagonal)."""
     _, nbrs = _neighbour_indices(g)
@@ -93,30 +98,63 @@ def _sweep(g: FluidGrid, x: Float, b: Float, invd: Float) -> Float:
     return out
 
 
-def _residual(g: FluidGrid, x: Float, b: Float, invd: Float) -> Float:
-    """``b − A x`` with ``A x = d x − Σ x_n`` (evaluated)."""
-    out = b - (x / invd - _sum_neighbours(g, x))
-    dr.eval(out)
-    return out
-
-
-def _restrict(fine: FluidGrid, coarse: FluidGrid, r: Float) -> Float:
-    """Coarse right-hand side 0.5 · Σ children (evaluated)."""
+def _restrict_residual(fine: FluidGrid, coarse: FluidGrid, x: Float, b: Float, invd: Float) -> Float:
+    """Coarse right-hand side 0.5 · Σ children of ``b − A x``, the residual computed
+    inline (one kernel; evaluated)."""
     I, J, K = st.coords(coarse)
+    nx, ny, nz = fine.shape
     base = st.linear(fine, 2 * I, 2 * J, 2 * K)
-    _, ny, nz = fine.shape
     acc = Float(0.0)
-    for off in (0, 1, nz, nz + 1, ny * nz, ny * nz + 1, ny * nz + nz, ny * nz + nz + 1):
-        acc += dr.gather(Float, r, base + off)
+    for ci in (0, 1):
+        for cj in (0, 1):
+            for ck in (0, 1):
+                c = base + (ci * ny * nz + cj * nz + ck)
+                ijk = (2 * I + ci, 2 * J + cj, 2 * K + ck)
+                xc = dr.gather(Float, x, c)
+                nsum = Float(0.0)
+                for a, (n, stride) in enumerate(((nx, ny * nz), (ny, nz), (nz, 1))):
+                    # child ci = 0 has its -1 neighbour outside the parent, ci = 1 its +1 one
+                    lo = ijk[a] > 0 if (ci, cj, ck)[a] == 0 else None
+                    hi = ijk[a] < n - 1 if (ci, cj, ck)[a] == 1 else None
+                    for o, m in ((-stride, lo), (stride, hi)):
+                        if m is None:
+                            nsum += dr.gather(Float, x, _add(c, o))
+                        elif fine.periodic:
+                            wrap = o - (n if o > 0 else -n) * stride
+                            nsum += dr.gather(Float, x, dr.select(m, _add(c, o), _add(c, wrap)))
+                        else:
+                            nsum += dr.gather(Float, x, _add(c, o), m)
+                acc += dr.gather(Float, b, c) - (xc / dr.gather(Float, invd, c) - nsum)
     out = 0.5 * acc
     dr.eval(out)
     return out
 
 
-def _prolong_add(fine: FluidGrid, coarse: FluidGrid, x: Float, e: Float) -> Float:
-    """``x + P e`` with P = injection of the parent cell's value (evaluated)."""
+def _prolong_sweep(fine: FluidGrid, coarse: FluidGrid, x: Float, e: Float, b: Float, invd: Float) -> Float:
+    """One damped Jacobi sweep of ``y = x + P e`` (P: injection of the parent cell's
+    value), the prolongation computed inline for the sample and its neighbours (evaluated)."""
+    nx, ny, nz = fine.shape
+    _, cny, cnz = coarse.shape
     i, j, k = st.coords(fine)
-    out = x + dr.gather(Float, e, st.linear(coarse, i >> 1, j >> 1, k >> 1))
+    idx = dr.arange(UInt, fine.n)
+    par = st.linear(coarse, i >> 1, j >> 1, k >> 1)
+    y_c = dr.gather(Float, x, idx) + dr.gather(Float, e, par)
+    acc = Float(0.0)
+    for c, n, stride, cstride in ((i, nx, ny * nz, cny * cnz), (j, ny, nz, cnz), (k, nz, 1, 1)):
+        odd = (c & 1) == 1
+        for o in (-1, 1):
+            inside = (c > 0) if o < 0 else (c < n - 1)
+            # the neighbour's parent is the sample's unless the step leaves the parent cell
+            leaves = ~odd if o < 0 else odd
+            if fine.periodic:
+                nb = dr.select(inside, _add(idx, o * stride), _add(idx, -o * (n - 1) * stride))
+                pnb = dr.select(leaves, dr.select(inside, _add(par, o * cstride), _add(par, -o * (n // 2 - 1) * cstride)), par)
+                acc += dr.gather(Float, x, nb) + dr.gather(Float, e, pnb)
+            else:
+                nb = _add(idx, o * stride)
+                pnb = dr.select(leaves, _add(par, o * cstride), par)
+                acc += dr.select(inside, dr.gather(Float, x, nb, inside) + dr.gather(Float, e, pnb, inside), 0.0)
+    out = dr.fma(1.0 - OMEGA, y_c, OMEGA * invd * (dr.gather(Float, b, idx) + acc))
     dr.eval(out)
     return out
 
@@ -168,7 +206,11 @@ class VCycle:
     """``M(r) ≈ A⁻¹ r``: the resident hierarchy of one grid and its V-cycle."""
 
     def __init__(self, g: FluidGrid, pre: int = 2, coarse: int = 24):
-        self.grids = levels(g)
+        grids = levels(g)
+        # the first level small enough for the dense solve ends the hierarchy: fewer, tiny
+        # kernels cost more in launches than the dense product does
+        last = next((i for i, lv in enumerate(grids) if lv.n <= DENSE_MAX), len(grids) - 1)
+        self.grids = grids[:max(last, 1) + 1]
         self.pre, self.coarse = pre, coarse
         self.invd = [_inv_diagonal(lv) for lv in self.grids]
         last = self.grids[-1]
@@ -198,9 +240,14 @@ class VCycle:
             x = _sweep(g, x, r, invd)
         if self.pre == 1:
             dr.eval(x)
-        ec = self(_restrict(g, gc, _residual(g, x, r, invd)), level + 1)
-        x = _prolong_add(g, gc, x, ec)
-        for _ in range(self.pre):
+        ec = self(_restrict_residual(g, gc, x, r, invd), level + 1)
+        if self.pre == 0:               # no smoothing: the correction alone, P e
+            i, j, k = st.coords(g)
+            x = dr.gather(Float, ec, st.linear(gc, i >> 1, j >> 1, k >> 1))
+            dr.eval(x)
+            return x
+        x = _prolong_sweep(g, gc, x, ec, r, invd)
+        for _ in range(self.pre - 1):
             x = _sweep(g, x, r, invd)
         return x
 
