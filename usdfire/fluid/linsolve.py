@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from usdfire.backend import Float, dr
+from usdfire.backend import Float, UInt, dr
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 
@@ -48,8 +48,40 @@ def _neighbours(g: FluidGrid, x: Float, lattice: int | None):
                 yield xn, (ijk[a] + o >= 0) & (ijk[a] + o < g.shape[a])
 
 
+def neighbour_indices(g: FluidGrid):
+    """Storage index of every cell and its 6 face neighbours as ``(index, inside)``, cell-centred:
+    linear offsets (±1, ±nz, ±ny·nz) with the in-domain mask (None where every
+    neighbour counts: periodic, wrapped). Fewer instructions than rebuilding each
+    neighbour's (i, j, k): these stencils are ALU-bound at cache-resident sizes."""
+    nx, ny, nz = g.shape
+    idx = dr.arange(UInt, g.n)
+    i, j, k = st.coords(g)
+    out = []
+    for c, n, stride in ((i, nx, ny * nz), (j, ny, nz), (k, nz, 1)):
+        lo, hi = c > 0, c < n - 1
+        if g.periodic:
+            out.append((dr.select(lo, idx - stride, idx + (n - 1) * stride), None))
+            out.append((dr.select(hi, idx + stride, idx - (n - 1) * stride), None))
+        else:
+            out.append((dr.select(lo, idx - stride, idx), lo))
+            out.append((dr.select(hi, idx + stride, idx), hi))
+    return idx, out
+
+
 def neg_laplacian(g: FluidGrid, x: Float, lattice: int | None) -> Float:
     """``Σ_neighbours (x − x_n)`` on a lattice (expression; ``x`` must be evaluated)."""
+    if lattice is None:         # cell-centred: d·x − Σ in-domain x_n, by linear offsets
+        idx, nbrs = neighbour_indices(g)
+        d = Float(0.0)
+        s = Float(0.0)
+        for nb, inside in nbrs:
+            if inside is None:
+                d += 1.0
+                s += dr.gather(Float, x, nb)
+            else:
+                d += dr.select(inside, 1.0, 0.0)
+                s += dr.gather(Float, x, nb, inside)
+        return dr.fma(d, dr.gather(Float, x, idx), -s)
     acc = Float(0.0)
     for xn, inside in _neighbours(g, x, lattice):
         # zero normal gradient: a neighbour beyond the wall is the sample itself

@@ -26,10 +26,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from usdfire.backend import Float, Int, UInt, dr
+from usdfire.backend import Float, UInt, dr
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
-from usdfire.fluid.linsolve import jacobi_sweep
+from usdfire.fluid.linsolve import jacobi_sweep, neighbour_indices
 
 OMEGA = 0.8
 #: largest coarsest level solved by its dense pseudo-inverse (cells; DENSE_MAX² floats resident)
@@ -46,26 +46,6 @@ def levels(g: FluidGrid, min_size: int = 8) -> list[FluidGrid]:
 
 
 # --------------------------------------------------------------------------- stencil pieces
-def _neighbour_indices(g: FluidGrid):
-    """Storage index of every sample and its 6 face neighbours as ``(index, inside)``:
-    linear offsets (±1, ±nz, ±ny·nz) with the in-domain mask (None where every
-    neighbour counts: periodic, wrapped). Cheaper than rebuilding each
-    neighbour's (i, j, k) — these kernels are ALU-bound at cache-resident sizes."""
-    nx, ny, nz = g.shape
-    idx = dr.arange(UInt, g.n)
-    i, j, k = st.coords(g)
-    out = []
-    for a, (c, n, stride) in enumerate(((i, nx, ny * nz), (j, ny, nz), (k, nz, 1))):
-        lo, hi = c > 0, c < n - 1
-        if g.periodic:
-            out.append((dr.select(lo, idx - stride, idx + (n - 1) * stride), None))
-            out.append((dr.select(hi, idx + stride, idx - (n - 1) * stride), None))
-        else:
-            out.append((dr.select(lo, idx - stride, idx), lo))
-            out.append((dr.select(hi, idx + stride, idx), hi))
-    return idx, out
-
-
 def _add(u: UInt, v: int) -> UInt:
     """``u + v`` for a signed Python int (UInt arithmetic takes no negative literals)."""
     return u + v if v >= 0 else u - (-v)
@@ -73,7 +53,7 @@ def _add(u: UInt, v: int) -> UInt:
 
 def _inv_diagonal(g: FluidGrid) -> Float:
     """1 / (number of in-domain neighbours) of every cell (evaluated; the Jacobi diagonal)."""
-    _, nbrs = _neighbour_indices(g)
+    _, nbrs = neighbour_indices(g)
     d = Float(0.0)
     for _, inside in nbrs:
         d += 1.0 if inside is None else dr.select(inside, 1.0, 0.0)
@@ -84,7 +64,7 @@ def _inv_diagonal(g: FluidGrid) -> Float:
 
 def _sum_neighbours(g: FluidGrid, x: Float) -> Float:
     """Σ over in-domain neighbours of ``x`` (expression)."""
-    _, nbrs = _neighbour_indices(g)
+    _, nbrs = neighbour_indices(g)
     acc = Float(0.0)
     for nb, inside in nbrs:
         acc += dr.gather(Float, x, nb) if inside is None else dr.gather(Float, x, nb, inside)
