@@ -71,7 +71,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
          and the skipped ones are exactly zero, so the image is the same.
      * - occupancy_block
        - |int|
-       - Cell edge of that grid in field voxels (default: 4, ≥ 1).
+       - Cell edge of that grid in field voxels (default: 2, ≥ 1; finer cells
+         follow the flames closer: fewer zero samples evaluated, more jumps).
 
     **What it computes.** Each camera ray is intersected with the scene's
     surfaces (distance t_s). The part of the ray inside the flame volume (the
@@ -142,7 +143,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
         self.aovs = bool(props.get("aovs", False)) if "aovs" in props else False
         self.skip_empty = bool(props.get("skip_empty", True)) if "skip_empty" in props else True
-        self.occupancy_block = int(props.get("occupancy_block", 4)) if "occupancy_block" in props else 4
+        self.occupancy_block = int(props.get("occupancy_block", 2)) if "occupancy_block" in props else 2
         if self.occupancy_block < 1:
             raise ValueError(f"layered_flames: 'occupancy_block' must be >= 1, got {self.occupancy_block}")
         self.occupancy = None        # render.occupancy.OccupancyGrid of the frame (skip_empty)

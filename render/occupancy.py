@@ -73,7 +73,7 @@ def _mark_small_boxes(occ: np.ndarray, lo: np.ndarray, cell: float, box_lo: np.n
 
 
 def build_occupancy(bounds: tuple[np.ndarray, np.ndarray], field=None, threshold: float = 0.0,
-                    volumes=(), block: int = 4, max_cells: int = 64 ** 3) -> OccupancyGrid:
+                    volumes=(), block: int = 4, max_cells: int = 128 ** 3) -> OccupancyGrid:
     """Occupancy over ``bounds`` (the march box: world lo, hi).
 
     ``field``: a :class:`render.field.BakedField` (or None); its voxels with

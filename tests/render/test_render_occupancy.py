@@ -2,6 +2,7 @@
 the trilinear field reaches the lowest layer threshold lies in an occupied
 cell), and renders with and without skipping are the same image."""
 import numpy as np
+import pytest
 
 import demo_stages as ds
 from render.field import bake
@@ -42,9 +43,12 @@ def test_volume_boxes_are_occupied():
     assert og.fraction < 0.2
 
 
-def test_skipping_renders_the_same_image():
+@pytest.mark.parametrize("block", [None, 1, 4])
+def test_skipping_renders_the_same_image(block):
+    # the skipped samples are exactly zero and the kept ones the same: equal to float round-off
     st = ds.burning_sphere_stage(n_flames=40)
     a = render_frame(st, 1.0, (64, 48), spp=4, seed=3, integrator_props={"skip_empty": False})
-    b = render_frame(st, 1.0, (64, 48), spp=4, seed=3)
+    b = render_frame(st, 1.0, (64, 48), spp=4, seed=3,
+                     integrator_props={} if block is None else {"occupancy_block": block})
     assert np.abs(a - b).max() <= 1e-3 * max(1.0, float(a.max()))
     assert a.mean() > 0
