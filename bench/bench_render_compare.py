@@ -105,7 +105,7 @@ def run(quick: bool = False, base: str | None = None) -> list[dict]:
 def compare(base: str | None = None, reps: int = 3, quick: bool = False,
             only: list[str] | None = None) -> list[dict]:
     """Every variant (and ``base``) rendered in interleaved repetitions; one dict per variant."""
-    from render.scene import ensure_variant
+    from usdfire.render.scene import ensure_variant
     from bench.bench_render import _timed_render
 
     ensure_variant()
