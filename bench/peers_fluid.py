@@ -395,14 +395,14 @@ def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
     sizes = sizes or ([64] if quick else [64, 128])
     rows = []
     for n in sizes:
-        warm, rep = 2, (3 if quick else 5)
+        warm, rep, prep = (2, 3 if quick else 5, 2) if n <= 64 else (1, 3, 1)
         # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three, x8 per doubling
-        need = 3.0 * (n / 64) ** 3 * (warm + rep + 3)
+        need = 3.0 * (n / 64) ** 3 * (warm + rep + prep + 1)
         if time_left() < need:
             rows.append(skipped_row("fluid step", f"{n}^3", need, tool="usdfire", group="fluid-step"))
         else:
             try:
-                rows += _interleaved_steps(n, warm, rep)
+                rows += _interleaved_steps(n, warm, rep, prep)
             except Exception as exc:  # one peer failing must not hide the others
                 rows.append(_failed(Taichi, n, "step", exc))
         for tool_cls in (PhiFlow,):

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdfire.backend import Array3f, Float, dr
+from usdfire.backend import Array3f, Float, UInt, dr
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 
@@ -48,6 +48,11 @@ class Emitters:
     @property
     def count(self) -> int:
         return int(self.positions.shape[0])
+
+
+#: the splat sums over the whole lattice when 8 · points · DENSE_SPLAT >= cells, else over the
+#: touched cells only (the same bits: the choice is speed only)
+DENSE_SPLAT = 4
 
 
 def to_grid_units(g: FluidGrid, positions: np.ndarray) -> Array3f:
@@ -98,5 +103,18 @@ def splat(g: FluidGrid, X: Array3f, values: list[Float], lattice: int | None) ->
                 w_all.append(w)
     idx = np.concatenate(idx_all)
     w = np.concatenate(w_all)
-    return [Float(np.bincount(idx, weights=(w * np.tile(v, 8)).astype(np.float64),
-                              minlength=g.n).astype(np.float32)) for v in vals]
+    if DENSE_SPLAT * idx.size >= g.n:     # many points: one dense bincount over the lattice is cheapest
+        return [Float(np.bincount(idx, weights=(w * np.tile(v, 8)).astype(np.float64),
+                                  minlength=g.n).astype(np.float32)) for v in vals]
+    # few points: sum over the touched cells only, then one scatter of distinct indices (no
+    # atomics, so deterministic); bincount adds in point order either way: the same bits
+    cells, inv = np.unique(idx, return_inverse=True)
+    target = UInt(cells.astype(np.uint32))
+    out = []
+    for v in vals:
+        sums = np.bincount(inv, weights=(w * np.tile(v, 8)).astype(np.float64), minlength=cells.size)
+        o = dr.zeros(Float, g.n)
+        dr.scatter(o, Float(sums.astype(np.float32)), target)
+        out.append(o)
+    dr.eval(*out)
+    return out
