@@ -389,8 +389,8 @@ def _failed(tool_cls, n, what, exc) -> dict:
 def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
     """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³.
 
-    usdfire and Taichi are timed interleaved (:func:`_interleaved_steps`), PhiFlow
-    (minutes per 128³ step) on its own after them.
+    usdfire and Taichi are timed interleaved (:func:`_interleaved_steps`) at every
+    size first; PhiFlow (minutes per 128³ step) after them, as the time left allows.
     """
     sizes = sizes or ([64] if quick else [64, 128])
     rows = []
@@ -400,27 +400,24 @@ def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
         need = 3.0 * (n / 64) ** 3 * (warm + rep + prep + 1)
         if time_left() < need:
             rows.append(skipped_row("fluid step", f"{n}^3", need, tool="usdfire", group="fluid-step"))
-        else:
-            try:
-                rows += _interleaved_steps(n, warm, rep, prep)
-            except Exception as exc:  # one peer failing must not hide the others
-                rows.append(_failed(Taichi, n, "step", exc))
-        for tool_cls in (PhiFlow,):
-            slow = tool_cls is PhiFlow
-            if slow and n > 64 and quick:
-                continue
-            warm, rep = (1, 2) if slow else (2, 3 if quick else 5)
-            if slow and n >= 128:
-                warm, rep = 1, 1
-            # rough cost (2 loaded cores): PhiFlow ~10 s per 64^3 step, usdfire/Taichi ~1.5 s
-            need = (40.0 if slow else 6.0) * (n / 64) ** 3 * (warm + rep + 1) / 3
-            if time_left() < need:
-                rows.append(skipped_row("fluid step", f"{n}^3", need, tool=tool_cls.name, group="fluid-step"))
-                continue
-            try:
-                rows += _measure(tool_cls, n, warm, rep, prep_steps=(0 if n >= 128 else 1) if slow else 2)
-            except Exception as exc:  # one peer failing must not hide the others
-                rows.append(_failed(tool_cls, n, "step", exc))
+            continue
+        try:
+            rows += _interleaved_steps(n, warm, rep, prep)
+        except Exception as exc:  # one peer failing must not hide the others
+            rows.append(_failed(Taichi, n, "step", exc))
+    for n in sizes:
+        if n > 64 and quick:
+            continue
+        warm, rep = (1, 2) if n < 128 else (1, 1)
+        # rough cost (2 loaded cores): PhiFlow ~10 s per 64^3 step
+        need = 40.0 * (n / 64) ** 3 * (warm + rep + 1) / 3
+        if time_left() < need:
+            rows.append(skipped_row("fluid step", f"{n}^3", need, tool=PhiFlow.name, group="fluid-step"))
+            continue
+        try:
+            rows += _measure(PhiFlow, n, warm, rep, prep_steps=0 if n >= 128 else 1)
+        except Exception as exc:  # one peer failing must not hide the others
+            rows.append(_failed(PhiFlow, n, "step", exc))
     return rows
 
 
