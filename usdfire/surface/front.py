@@ -48,9 +48,10 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from usdfire.fields.speed import SpeedModel
+from usdfire.surface.front_kernels import walk    # Dr.Jit for many points, numpy otherwise
 from usdfire.surface.isolines import extract_isoline
 from usdfire.surface.topology import MeshTopology, fuel_term_at
-from usdfire.surface.walk import BORDER, project_to_face, walk
+from usdfire.surface.walk import BORDER, project_to_face
 
 SPACING_MAX = 0.4   #: insert a vertex where a segment is longer than this * h
 SPACING_MIN = 0.1   #: remove a vertex where a segment is shorter than this * h

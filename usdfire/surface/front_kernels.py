@@ -1,0 +1,164 @@
+"""The face walk of :mod:`usdfire.surface.walk` as one Dr.Jit kernel over all points.
+
+Same method, same results to float64 round-off: every point moves inside its
+face to the nearest edge its direction leaves through (barycentric rates,
+the entry edge excluded), crosses into the neighbour with the paper's rule
+``v' = η (N × v) × N'`` (unfolded about the edge where that does not enter the
+next face), and goes on with the distance left; an open border stops it
+(``BORDER``), and ``max_crossings`` crossings without finishing leave it
+``STUCK``. Here the per-point loop is a Dr.Jit symbolic loop (``@dr.syntax``):
+one kernel for all points and all crossings instead of one numpy pass over the
+still-moving points per crossing.
+
+The mesh tables (barycentric gradients, adjacency, normals, inward edge
+normals, corners) are uploaded once per :class:`~usdfire.surface.topology.MeshTopology`
+and kept (:func:`walk_kernel` caches them). Meshes with degenerate (zero-area)
+faces are walked by the numpy reference, which steps over them.
+
+Units: stage units; float64 throughout, like the reference.
+"""
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+
+from usdfire.backend import Float64, Int, dr
+from usdfire.surface import walk as ref
+from usdfire.surface.topology import MeshTopology
+
+OK, BORDER, STUCK = ref.OK, ref.BORDER, ref.STUCK
+#: below this many points the numpy walk is used (the kernel's launch and transfers cost more)
+MIN_POINTS = 2048
+
+_V3 = tuple[Float64, Float64, Float64]
+
+
+def _dot(a: _V3, b: _V3) -> Float64:
+    return dr.fma(a[0], b[0], dr.fma(a[1], b[1], a[2] * b[2]))
+
+
+def _unit(v: _V3) -> tuple[_V3, Float64]:
+    n = dr.sqrt(_dot(v, v))
+    ok = n > 1e-300
+    inv = dr.select(ok, 1.0 / dr.select(ok, n, 1.0), 0.0)
+    return (v[0] * inv, v[1] * inv, v[2] * inv), n
+
+
+class WalkKernel:
+    """The resident mesh tables of one topology and the walk over them."""
+
+    def __init__(self, topo: MeshTopology):
+        self.n_faces = int(topo.tri.shape[0])
+        f64 = lambda a: Float64(np.ascontiguousarray(a, dtype=np.float64).ravel())  # noqa: E731
+        self.grad = f64(topo.grad)                  # (F, 3, 3): row j = gradient of λ_j
+        self.gref = f64(topo.gref)                  # (F, 3)
+        self.normal = f64(topo.normal)              # (F, 3)
+        self.inward = f64(topo.inward)              # (F, 3, 3)
+        self.corners = f64(topo.corners)            # (F, 3, 3)
+        self.adj = Int(np.ascontiguousarray(topo.adj, dtype=np.int32).ravel())
+        self.adj_edge = Int(np.ascontiguousarray(topo.adj_edge, dtype=np.int32).ravel())
+        dr.eval(self.grad, self.gref, self.normal, self.inward, self.corners, self.adj, self.adj_edge)
+
+    def _vec(self, table: Float64, base: Int, stride: int = 3) -> _V3:
+        return tuple(dr.gather(Float64, table, base * stride + c) for c in range(3))  # type: ignore[return-value]
+
+    def _cross_edge(self, f: Int, g: Int, k: Int, d: _V3) -> _V3:
+        """Direction in face ``g`` (entered through its edge ``k``) of a point leaving ``f`` along ``d``."""
+        nf, ng = self._vec(self.normal, f), self._vec(self.normal, g)
+        a, b = _dot(nf, ng), _dot(d, ng)
+        c = tuple(d[i] * a - nf[i] * b for i in range(3))
+        dp, ln = _unit(c)
+        inward = self._vec(self.inward, 3 * g + k)
+        enters = (ln > 1e-6) & (_dot(dp, inward) > 1e-9)
+        # unfold about the edge: the edge-parallel component kept, the rest turned into g
+        kp, kn = (k + 2) % 3, (k + 1) % 3
+        ev = tuple(x - y for x, y in zip(self._vec(self.corners, 3 * g + kp), self._vec(self.corners, 3 * g + kn)))
+        e, _ = _unit(ev)
+        along = _dot(d, e)
+        perp = dr.sqrt(dr.clip(1.0 - along * along, 0.0, 1.0))
+        un, _ = _unit(tuple(along * e[i] + perp * inward[i] for i in range(3)))
+        return tuple(dr.select(enters, dp[i], un[i]) for i in range(3))  # type: ignore[return-value]
+
+    @dr.syntax
+    def _loop(self, f: Int, x: _V3, d: _V3, rem: Float64, max_crossings: int):
+        x0, x1, x2 = x
+        d0, d1, d2 = d
+        status = dr.zeros(Int, dr.width(f))
+        ent = dr.full(Int, -1, dr.width(f))
+        active = rem > 0
+        it = dr.zeros(Int, dr.width(f))
+        while active & (it < max_crossings):
+            base = 9 * f
+            tj = dr.full(Float64, dr.inf, dr.width(f))
+            jj = dr.zeros(Int, dr.width(f))
+            for j in range(3):               # unrolled: the 3 edges of the face
+                gj = (dr.gather(Float64, self.grad, base + 3 * j), dr.gather(Float64, self.grad, base + 3 * j + 1),
+                      dr.gather(Float64, self.grad, base + 3 * j + 2))
+                lam_j = dr.maximum(_dot(gj, (x0, x1, x2)) - dr.gather(Float64, self.gref, 3 * f + j), 0.0)
+                rate = _dot(gj, (d0, d1, d2))
+                t = dr.select((rate < -1e-15) & (ent != j), lam_j / -rate, dr.inf)
+                closer = t < tj              # strict: the first minimum wins, as argmin
+                jj = dr.select(closer, j, jj)
+                tj = dr.select(closer, t, tj)
+            tt = dr.minimum(tj, rem)
+            x0, x1, x2 = x0 + d0 * tt, x1 + d1 * tt, x2 + d2 * tt
+            crossing = tj < rem
+            rem = rem - tt
+            nb = dr.gather(Int, self.adj, 3 * f + jj, crossing)
+            k = dr.gather(Int, self.adj_edge, 3 * f + jj, crossing)
+            border = crossing & (nb < 0)
+            status = dr.select(border, BORDER, status)
+            go = crossing & (nb >= 0)
+            nd = self._cross_edge(f, dr.select(go, nb, f), dr.select(go, k, 0), (d0, d1, d2))
+            d0 = dr.select(go, nd[0], d0)
+            d1 = dr.select(go, nd[1], d1)
+            d2 = dr.select(go, nd[2], d2)
+            f = dr.select(go, nb, f)
+            ent = dr.select(go, k, ent)
+            active = go & (rem > 0)
+            it += 1
+        status = dr.select(active, STUCK, status)
+        return f, (x0, x1, x2), (d0, d1, d2), rem, status
+
+    def __call__(self, face, pos, direction, distance, max_crossings: int = 64):
+        """As :func:`usdfire.surface.walk.walk`: ``(face, pos, direction, status, travelled)``."""
+        dist = np.asarray(distance, dtype=np.float64)
+        pos = np.asarray(pos, dtype=np.float64)
+        d = np.asarray(direction, dtype=np.float64)
+        f = Int(np.asarray(face, dtype=np.int32))
+        x = tuple(Float64(np.ascontiguousarray(pos[:, c])) for c in range(3))
+        dv = tuple(Float64(np.ascontiguousarray(d[:, c])) for c in range(3))
+        f2, x2, d2, rem, st = self._loop(f, x, dv, Float64(dist), int(max_crossings))
+        dr.eval(f2, x2, d2, rem, st)
+        face_out = np.array(f2).astype(np.int64)
+        pos_out = np.stack([np.array(c) for c in x2], axis=1)
+        dir_out = np.stack([np.array(c) for c in d2], axis=1)
+        status = np.array(st).astype(np.int8)
+        return face_out, pos_out, dir_out, status, dist - np.array(rem)
+
+
+_CACHE: dict[int, tuple[weakref.ref, WalkKernel]] = {}
+
+
+def walk_kernel(topo: MeshTopology) -> WalkKernel | None:
+    """The (cached) kernel of ``topo``, or None when it has degenerate faces (numpy walks those)."""
+    if bool(np.asarray(topo.degenerate).any()):
+        return None
+    hit = _CACHE.get(id(topo))
+    if hit is not None and hit[0]() is topo:
+        return hit[1]
+    k = WalkKernel(topo)
+    key = id(topo)
+    _CACHE[key] = (weakref.ref(topo, lambda _r, key=key: _CACHE.pop(key, None)), k)
+    return k
+
+
+def walk(topo: MeshTopology, face, pos, direction, distance, max_crossings: int = 64):
+    """:func:`usdfire.surface.walk.walk`, by the Dr.Jit kernel for ``MIN_POINTS`` points or more
+    on meshes without degenerate faces, else by the numpy reference."""
+    n = int(np.asarray(distance).shape[0])
+    k = walk_kernel(topo) if n >= MIN_POINTS else None
+    if k is None:
+        return ref.walk(topo, face, pos, direction, distance, max_crossings)
+    return k(face, pos, direction, distance, max_crossings)
