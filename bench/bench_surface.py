@@ -111,27 +111,38 @@ def run(quick: bool = False) -> list[dict]:
     solver.step(solver.max_dt())                  # warm
     snap = _snapshot(solver)
     n_start = solver.n
-    times = []
-    for _ in range(3):
+    times = {"numpy": [], "drjit": []}
+    import usdfire.surface.front_kernels as fk
+    default_min = fk.MIN_POINTS
+    for mode in ("drjit",):                       # warm-up: compile the walk kernel
         _restore(solver, snap)
-        vs0, r0 = solver.vertex_steps, solver.repairs
-        t = time.perf_counter()
-        for _ in range(steps):
-            solver.step(solver.max_dt())
-        times.append(time.perf_counter() - t)
-    dt = float(np.median(times))
+        solver.step(solver.max_dt())
+    for _ in range(3):                            # interleaved: numpy walk, then the Dr.Jit walk
+        for mode in times:
+            fk.MIN_POINTS = 10 ** 12 if mode == "numpy" else 0
+            _restore(solver, snap)
+            vs0, r0 = solver.vertex_steps, solver.repairs
+            t = time.perf_counter()
+            for _ in range(steps):
+                solver.step(solver.max_dt())
+            times[mode].append(time.perf_counter() - t)
+    fk.MIN_POINTS = default_min
     vsteps = solver.vertex_steps - vs0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    rows.append({
-        "kernel": "surface.front_step",
-        "size": f"{len(F)} tris, {k * k} fronts, {n_start}->{solver.n} verts",
-        "throughput": vsteps / dt, "unit": "vertex-steps/s", "seconds": dt,
-        "peak_mem_mb": peak, "bound_fraction": None,
-        "notes": f"{steps} sub-steps x 3 from one snapshot, median "
-                 f"(normals+speed+walk+stamp+kill+resample, numpy), {solver.repairs - r0} "
-                 f"repairs (fronts ~2h apart at the end); topology build {t_topo:.2f}s; "
-                 "peak = process RSS",
-    })
+    ratio = float(np.median(np.array(times["numpy"]) / np.array(times["drjit"])))
+    for mode in ("numpy", "drjit"):
+        dt = float(np.median(times[mode]))
+        walk_by = "numpy walk" if mode == "numpy" else "Dr.Jit walk forced (front_kernels), the rest numpy"
+        rows.append({
+            "kernel": "surface.front_step" + (" (Dr.Jit walk)" if mode == "drjit" else ""),
+            "size": f"{len(F)} tris, {k * k} fronts, {n_start}->{solver.n} verts",
+            "throughput": vsteps / dt, "unit": "vertex-steps/s", "seconds": dt,
+            "peak_mem_mb": peak, "bound_fraction": None,
+            "notes": f"{steps} sub-steps x 3 from one snapshot, median, interleaved with the other "
+                     f"walk (numpy/Dr.Jit per round, median: {ratio:.2f}); normals+speed+walk+stamp+"
+                     f"kill+resample, {walk_by}; {solver.repairs - r0} repairs (fronts ~2h apart "
+                     f"at the end); topology build {t_topo:.2f}s; peak = process RSS",
+        })
 
     # ---- fronts merging (repairs) ----
     k = 3 if quick else 5

@@ -28,8 +28,9 @@ from usdfire.surface import walk as ref
 from usdfire.surface.topology import MeshTopology
 
 OK, BORDER, STUCK = ref.OK, ref.BORDER, ref.STUCK
-#: below this many points the numpy walk is used (the kernel's launch and transfers cost more)
-MIN_POINTS = 2048
+#: below this many points the numpy walk is used: measured on 2 loaded cores, the kernel (with
+#: its transfers) is 0.9-1.2x numpy at 15 k points of a front step and 3.2x at 100 k
+MIN_POINTS = 50_000
 
 _V3 = tuple[Float64, Float64, Float64]
 
