@@ -86,8 +86,12 @@ def _get(prim: Usd.Prim, name: str, time=Usd.TimeCode.Default()):
 
 
 def read_mesh(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> FuelMesh:
-    """A Mesh prim with FireFuelAPI -> world-space :class:`FuelMesh` (stage units)."""
+    """A Mesh prim with FireFuelAPI -> world-space :class:`FuelMesh` (stage units), posed
+    at ``time`` (skinning included, :mod:`usdfire.stage.posed`); no motion attached."""
+    from usdfire.stage.posed import posed_points
+
     mesh = UsdGeom.Mesh(prim)
+    code = time.GetValue() if not time.IsDefault() else None
     pts = np.asarray(mesh.GetPointsAttr().Get(time), dtype=np.float64)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time))
     idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time))
@@ -97,9 +101,10 @@ def read_mesh(prim: Usd.Prim, time: Usd.TimeCode = Usd.TimeCode.Default()) -> Fu
     if left != (np.linalg.det(m[:3, :3]) < 0):   # keep outward normals counter-clockwise
         tris = tris[:, ::-1].copy()
     n = len(pts)
+    world = _transform_points(m, pts) if code is None else posed_points(prim, code)
     return FuelMesh(
         path=str(prim.GetPath()), name=prim.GetName(),
-        points=_transform_points(m, pts), faces=tris,
+        points=world, faces=tris,
         density=_vertex_primvar(prim, T.PRIMVAR_FUEL_DENSITY, n, _get(prim, T.FUEL_DENSITY)),
         oxygen=_vertex_primvar(prim, T.PRIMVAR_OXYGEN, n, _get(prim, T.FUEL_OXYGEN)),
         burn_duration=float(_get(prim, T.FUEL_BURN_DURATION)),
@@ -172,10 +177,24 @@ def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code:
     """Seeds to world space, then projected onto their target (meshes; volumes keep them)."""
     target = str(prim.GetRelationship(T.IGNITION_TARGET).GetTargets()[0])
     local = np.asarray(_get(prim, T.IGNITION_POINTS), dtype=np.float64).reshape(-1, 3)
-    world = _transform_points(_world_matrix(prim, Usd.TimeCode.Default()), local)
     t = _get(prim, T.IGNITION_TIME)
     t = default_time_code if t is None else float(t)
-    if target in fuels:
+    # where the seeds are when they ignite (an ignition may be carried by an animated parent)
+    world = _transform_points(_world_matrix(prim, Usd.TimeCode(t)), local)
+    if target in fuels and fuels[target].motion is not None:
+        # projected onto the surface as posed at the ignition's time, then carried to
+        # the same (face, barycentric) point of the start pose the solvers walk on
+        from dataclasses import replace
+
+        fuel = fuels[target]
+        posed = replace(fuel, points=fuel.points_at((t - default_time_code) / fps))
+        surf_t, faces = _closest_on_mesh(posed, world)
+        tri = posed.points[posed.faces[faces]]
+        from trimesh.triangles import points_to_barycentric
+
+        bary = points_to_barycentric(tri, surf_t)
+        surf = np.einsum("nk,nkd->nd", bary, fuel.points[fuel.faces[faces]])
+    elif target in fuels:
         surf, faces = _closest_on_mesh(fuels[target], world)
     else:
         surf, faces = world.copy(), np.full(len(world), -1, dtype=np.int64)
@@ -318,6 +337,26 @@ def _surface_area(fuel: FuelMesh) -> float:
     return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
+def _moving_fuels(fuel_prims, settings: Settings) -> tuple[dict, float]:
+    """({path: (prim, kind)} of the fuel meshes that move over the run, bytes their pose
+    tables will take); StageError for the ones that cannot move that way
+    (:func:`usdfire.stage.posed.motion_problems`)."""
+    from usdfire.stage.posed import local_points, motion_kind, motion_problems, sample_codes
+
+    start, end = settings.start_time_code, settings.end_time_code
+    problems = motion_problems(fuel_prims, start, end)
+    if problems:
+        raise StageError(problems)
+    moving, nbytes = {}, 0.0
+    for p in fuel_prims:
+        kind = motion_kind(p) if p.IsA(UsdGeom.Mesh) else "static"
+        if kind != "static":
+            n = len(local_points(p, start))
+            moving[str(p.GetPath())] = (p, kind)
+            nbytes += 24.0 * n * len(sample_codes(p, kind, start, end, n))
+    return moving, nbytes
+
+
 def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = None,
                        strict: bool = False, *, force: bool = False):
     """(:class:`SimInputs`, :class:`usdfire.preflight.Estimate`) of a stage.
@@ -340,9 +379,10 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
     fuel_prims, ignition_prims, wind_prims = participants(stage, sim)
     meshes: dict[str, FuelMesh] = {}
     voxel_sizes: dict[str, float] = {}
+    moving, motion_bytes = _moving_fuels(fuel_prims, settings)
     for prim in fuel_prims:
         if prim.IsA(UsdGeom.Mesh):
-            meshes[str(prim.GetPath())] = read_mesh(prim)
+            meshes[str(prim.GetPath())] = read_mesh(prim, Usd.TimeCode(settings.start_time_code))
             voxel_sizes[str(prim.GetPath())] = float(_get(prim, T.FUEL_VOXEL_SIZE) or 0.0)
     surface = [m for p, m in meshes.items() if voxel_sizes[p] <= 0]
     specs = [_volume_spec(p, meshes.get(str(p.GetPath())), voxel_sizes.get(str(p.GetPath()), 0.0))
@@ -355,9 +395,15 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
         flames_segments=settings.flames_segments, flames_lifetime=settings.flames_lifetime,
         volumes=specs, fluid_enabled=settings.fluid_enabled, fluid_resolution=settings.fluid_resolution,
         wind_grid_voxels=[_wind_grid_voxels(p) for p in wind_prims if _get(p, T.WIND_TYPE) == "field"],
+        motion_bytes=motion_bytes,
         available_bytes=preflight.available_memory())
     if est.over_memory and not force:
         raise StageError([Problem(settings.path or "/", "", est.refusal())])
+    from usdfire.stage.posed import read_motion
+
+    for path, (prim, _kind) in moving.items():     # the posed surfaces, once the memory is known
+        meshes[path].motion = read_motion(prim, settings.start_time_code, settings.end_time_code,
+                                          settings.time_codes_per_second)
     fuels: list[FuelMesh] = []
     volumes: list[FuelVolume] = []
     for prim in fuel_prims:
