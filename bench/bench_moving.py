@@ -54,7 +54,7 @@ def _simulate(inputs) -> tuple[float, float]:
 
     sink = MemorySink()
     t = time.perf_counter()
-    res = surface(inputs, P.spread_params(inputs.settings, inputs.stage.meters_per_unit), sink)
+    res = surface(inputs, P.surface_params(inputs.settings, inputs.stage.meters_per_unit), sink)
     t1 = time.perf_counter()
     flames(inputs, P.flames_params(inputs.settings), sink, res)
     return t1 - t, time.perf_counter() - t1
