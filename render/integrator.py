@@ -10,6 +10,9 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 import drjit as dr
 
+from usdfire.render.terminator import occluded
+from usdfire.render.units import RenderUnits
+
 if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
@@ -82,7 +85,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
          and the skipped ones are exactly zero, so the image is the same.
      * - occupancy_block
        - |int|
-       - Cell edge of that grid in field voxels (default: 4, ≥ 1).
+       - Cell edge of that grid in field voxels (default: 2, ≥ 1; finer cells
+         follow the flames closer: fewer zero samples evaluated, more jumps).
 
     **What it computes.** Each camera ray is intersected with the scene's
     surfaces (distance t_s). The part of the ray inside the flame volume (the
@@ -153,7 +157,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
         self.aovs = bool(props.get("aovs", False)) if "aovs" in props else False
         self.skip_empty = bool(props.get("skip_empty", True)) if "skip_empty" in props else True
-        self.occupancy_block = int(props.get("occupancy_block", 4)) if "occupancy_block" in props else 4
+        self.occupancy_block = int(props.get("occupancy_block", 2)) if "occupancy_block" in props else 2
         if self.occupancy_block < 1:
             raise ValueError(f"layered_flames: 'occupancy_block' must be >= 1, got {self.occupancy_block}")
         self.occupancy = None        # render.occupancy.OccupancyGrid of the frame (skip_empty)
@@ -224,7 +228,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         on = active & si.is_valid()
         inv_n = 1.0 / self.emitter_samples
         for _ in range(self.emitter_samples):       # unrolled shadow rays
-            ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), True, on)
+            # visibility from the smooth surface over a smooth-shaded mesh (render.terminator)
+            ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), False, on)
+            em_w = dr.select(occluded(scene, si, ds, on & (ds.pdf > 0)), 0.0, em_w)
             wo = si.to_local(ds.d)
             f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
             L += dr.select(on, f * em_w * inv_n, 0.0)
@@ -267,8 +273,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         t0 = dr.maximum(t0, 0.0)
         t1 = dr.minimum(t1, t_surf)
         march = active & hit & (t1 > t0)
-        step = self.step if self.step > 0 else (0.5 * self.field.voxel if self.field is not None
-                                               else 0.5 * float(np.min(bounds[1] - bounds[0])) / 64)
+        voxel = self.field.voxel if self.field is not None else float(np.min(bounds[1] - bounds[0])) / 64
+        step = RenderUnits.march_step(voxel, self.step)
         n = dr.minimum(dr.ceil((t1 - t0) / step), float(self.max_steps))
         n = dr.select(march, dr.maximum(n, 1.0), 0.0)
         dt = dr.select(march, (t1 - t0) / dr.maximum(n, 1.0), 0.0)

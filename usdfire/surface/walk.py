@@ -24,36 +24,19 @@ from __future__ import annotations
 import numpy as np
 
 from usdfire.surface.topology import MeshTopology
+from usdfire.surface.vectors import cross_rows, unit_rows
 
 OK, BORDER, STUCK = 0, 1, 2
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
 
-def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if v.ndim == 2:
-        n = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
-    else:
-        n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-300), n[..., 0]
-
-
 def project_to_face(topo: MeshTopology, face: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Unit tangent of ``v`` (N, 3) in the planes of ``face`` (N,); 0 where it vanishes."""
     nrm = topo.normal[face]
     t = v - np.sum(v * nrm, axis=1, keepdims=True) * nrm
-    return _unit(t)[0]
+    return unit_rows(t)[0]
 
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays (np.cross has a large fixed cost)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    out = np.empty_like(a)
-    out[:, 0] = a1 * b2 - a2 * b1
-    out[:, 1] = a2 * b0 - a0 * b2
-    out[:, 2] = a0 * b1 - a1 * b0
-    return out
 
 
 def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np.ndarray,
@@ -68,7 +51,7 @@ def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np
     # (N x v) x N' = v (N . N') - N (v . N')
     c = d * np.einsum("ij,ij->i", nf, ng)[:, None]
     c -= nf * np.einsum("ij,ij->i", d, ng)[:, None]
-    dp, ln = _unit(c)
+    dp, ln = unit_rows(c)
     inward = np.take(topo.inward.reshape(-1, 3), 3 * g + k, axis=0)   # from the edge into g
     enters = (ln > 1e-6) & (np.einsum("ij,ij->i", dp, inward) > 1e-9)
     if not np.all(enters):
@@ -78,11 +61,11 @@ def cross_edge_direction(topo: MeshTopology, f: np.ndarray, g: np.ndarray, k: np
             ev = topo.corners[gb, _PREV[kb]] - topo.corners[gb, _NEXT[kb]]
         else:
             ev = edge_vec[bad]
-        e, _ = _unit(ev)
+        e, _ = unit_rows(ev)
         along = np.sum(d[bad] * e, axis=1)
         perp = np.sqrt(np.clip(1.0 - along ** 2, 0.0, 1.0))
         dp[bad] = along[:, None] * e + perp[:, None] * inward[bad]
-        dp[bad] = _unit(dp[bad])[0]
+        dp[bad] = unit_rows(dp[bad])[0]
     return dp
 
 
