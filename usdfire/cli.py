@@ -18,6 +18,8 @@ def _print_problems(problems, stream=None) -> None:
 
 
 def cmd_check(args) -> int:
+    from usdfire.messages import sort_key
+    from usdfire.stage.diagnostics import usd_diagnostic_problems
     from usdfire.stage.read import open_stage
     from usdfire.stage.validate import StageError, check, errors
 
@@ -33,6 +35,7 @@ def cmd_check(args) -> int:
             print(f"deinstanced {root} for this check (simulate --deinstance authors instanceable = "
                   "false in the output layer only)")
     problems = check(stage, args.sim, strict=getattr(args, "strict", False))
+    problems = sorted(problems + usd_diagnostic_problems(getattr(args, "verbose", False)), key=sort_key)
     _print_problems(problems, sys.stdout)
     n_err = len(errors(problems))
     print(f"{args.stage}: {n_err} error(s), {len(problems) - n_err} warning(s)")
@@ -335,18 +338,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plugin-path", help="print the folder to put on PXR_PLUGINPATH_NAME")
     p.set_defaults(func=cmd_plugin_path)
+    for name, p in sub.choices.items():
+        if name != "plugin-path":
+            p.add_argument("-v", "--verbose", action="store_true",
+                           help="list every USD warning and error (default: one line per kind)")
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     from usdfire import exitcodes as X
 
+    from usdfire.console import one_line_warnings
+    from usdfire.stage import diagnostics
+
     args = build_parser().parse_args(argv)        # usage errors: exit 2 (SystemExit)
-    try:
-        return int(args.func(args))
-    except KeyboardInterrupt:
-        print("usdfire: interrupted; nothing written", file=sys.stderr)
-        return X.INTERRUPTED
+    with one_line_warnings(), diagnostics.capture():
+        try:
+            return int(args.func(args))
+        except KeyboardInterrupt:
+            print("usdfire: interrupted; nothing written", file=sys.stderr)
+            return X.INTERRUPTED
+        finally:      # USD's own diagnostics, once per kind (check lists them with its findings)
+            for line in diagnostics.report_lines(diagnostics.drain(), getattr(args, "verbose", False)):
+                print(line, file=sys.stderr)
 
 
 if __name__ == "__main__":

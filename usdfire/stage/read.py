@@ -28,8 +28,10 @@ def open_stage(path: str | Path) -> Usd.Stage:
     path = Path(path)
     if not path.is_file():
         raise StageError([Problem(str(path), "", "stage file not found")])
+    from usdfire.stage.diagnostics import stderr_tap
     try:
-        stage = Usd.Stage.Open(str(path))
+        with stderr_tap():        # composition's warnings from worker threads: collected, not printed
+            stage = Usd.Stage.Open(str(path))
     except Exception as exc:  # pxr raises Tf.ErrorException
         from usdfire.stage.validate import safe_message
         raise StageError([Problem(str(path), "", f"cannot open stage: {safe_message(exc)}")]) from None

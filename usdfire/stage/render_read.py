@@ -41,7 +41,9 @@ from usdfire.stage.vdb import read_vdb
 # --------------------------------------------------------------------------- opening
 def open_stage(path: str):
     """``Usd.Stage.Open(path)``; ``ValueError`` naming the file when USD cannot open it."""
-    stage = Usd.Stage.Open(str(path))
+    from usdfire.stage.diagnostics import stderr_tap
+    with stderr_tap():        # composition's warnings from worker threads: collected, not printed
+        stage = Usd.Stage.Open(str(path))
     if stage is None:
         raise ValueError(f"{path}: USD could not open the stage")
     return stage
