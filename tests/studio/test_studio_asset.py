@@ -14,7 +14,7 @@ from pxr import Usd, UsdGeom
 from usdfire.cli import main
 from usdfire.stage.naming import SOURCE_REL, output_name
 
-from studio.fire_setup import FUELS, PAWN_FUEL, asset_bytes, make_fire_layer
+from studio.fire_setup import ASSET_DIR, FUELS, PAWN_FUEL, asset_bytes, make_fire_layer
 
 
 @pytest.fixture(scope="module")
@@ -106,9 +106,11 @@ def test_units_error_for_a_bare_sublayer(tmp_path, capsys):
     scene = make_fire_layer(tmp_path / "scene.usda", with_metadata=False)
     assert main(["check", str(scene)]) == 1
     out = capsys.readouterr().out
-    assert "error: " in out and ".metersPerUnit: the root layer authors no metersPerUnit" in out
-    assert "fallback 0.01" in out and "set.usda under it authors metersPerUnit = 0.01" in out
-    assert '.upAxis: the root layer authors no upAxis, so USD uses its fallback "Y"' in out
+    # USD's fallback 0.01 m per unit is the asset's centimetre: accepted, not a contradiction
+    assert ".metersPerUnit: the root layer authors no metersPerUnit" not in out
+    assert (f'error: {scene}.upAxis: the root layer authors no upAxis, so USD uses its fallback "Y", '
+            f'but {ASSET_DIR / "set.usda"} under it authors upAxis = "Z". Fix: add upAxis = "Z" '
+            "to the root layer's metadata") in out
     assert 'Fix: add upAxis = "Z"' in out
     assert main(["simulate", str(scene), "-o", str(tmp_path / "fire.usda"), "-q"]) == 1
     assert "nothing written" in capsys.readouterr().err

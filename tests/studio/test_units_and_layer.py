@@ -40,8 +40,8 @@ def test_bare_sublayer_over_a_metre_asset_is_an_error_naming_both_values(tmp_pat
     assert (f"error: {tmp_path / 'scene.usda'}.metersPerUnit: the root layer authors no metersPerUnit, "
             f"so USD uses its fallback 0.01, but {asset} under it authors metersPerUnit = 1. "
             "Fix: add metersPerUnit = 1 to the root layer's metadata") in out
-    # upAxis Y is also USD's fallback, but the root still has to say it
-    assert 'upAxis: the root layer authors no upAxis, so USD uses its fallback "Y"' in out
+    # upAxis Y is USD's fallback and what the asset authors: the stage is right as it is
+    assert ".upAxis: the root layer authors no upAxis" not in out
     assert main(["simulate", str(tmp_path / "scene.usda"), "-o", str(tmp_path / "fire.usda"), "-q"]) == 1
     assert not (tmp_path / "fire.usda").exists()
 

@@ -72,7 +72,7 @@ KINDS = (
          "what they hold is missing from the stage; a fuel inside one cannot burn"),
     Kind("path", r"Ill-formed SdfPath <([^>]*)>", "ill-formed path(s)",
          "a relationship or path value that is not a prim path is ignored"),
-    Kind("other", r"^(.*)$", "other USD message(s)", "see --verbose"),
+    Kind("other", r"^(.*)$", "other message(s)", "see --verbose"),
 )
 
 _ADDRESS = re.compile(r"\s*<0x[0-9a-fA-F]+>")

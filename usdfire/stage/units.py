@@ -12,7 +12,9 @@ that has them right.
 Rules (``key`` is ``metersPerUnit`` or ``upAxis``):
 
 * the root layer authors no ``key`` and another layer the stage uses (a
-  sublayer, a reference, a payload) does: **error**;
+  sublayer, a reference, a payload) authors a value other than USD's
+  fallback: **error**, naming that layer and its value (when every layer
+  beneath authors the fallback's value, the stage is right as it is);
 * the root layer authors ``key`` and a layer the stage uses authors a
   different value: **warning** (USD does not rescale or rotate what a
   reference brings in; the simulation runs in the stage's units).
@@ -41,6 +43,12 @@ def _fmt(value) -> str:
     return f'"{value}"' if isinstance(value, str) else f"{value:g}"
 
 
+def _same(a, b) -> bool:
+    if isinstance(a, str) or isinstance(b, str):
+        return a == b
+    return abs(float(a) - float(b)) <= 1e-12 * max(abs(float(a)), abs(float(b)))
+
+
 def units_problems(stage: Usd.Stage) -> list[Finding]:
     """Errors/warnings for ``metersPerUnit``/``upAxis`` left to USD's fallback, or
     disagreeing with what the layers under the root layer author."""
@@ -56,17 +64,19 @@ def units_problems(stage: Usd.Stage) -> list[Finding]:
         own = _info(root, key)
         found = [(layer, _info(layer, key)) for layer in others]
         found = [(layer, v) for layer, v in found if v is not None]
-        if own is None and found:
-            layer, value = found[0]
+        differ = [(layer, v) for layer, v in found if not _same(v, fallback)]
+        if own is None and differ:     # a fallback that agrees with every layer beneath is right
+            layer, value = differ[0]
+            more = f" (and {len(differ) - 1} more layer(s))" if len(differ) > 1 else ""
             out.append(Finding(where, key,
                                f"the root layer authors no {key}, so USD uses its fallback "
                                f"{_fmt(fallback)}, but {_name(layer)} under it authors {key} = "
-                               f"{_fmt(value)}. Fix: add {key} = {_fmt(value)} to the root layer's "
+                               f"{_fmt(value)}{more}. Fix: add {key} = {_fmt(value)} to the root layer's "
                                "metadata (usdfire.stage.author.new_fire_layer(path, over=asset) "
                                "copies it)"))
         elif own is not None:
             for layer, value in found:
-                if (value != own) if isinstance(own, str) else abs(float(value) - float(own)) > 1e-12 * abs(float(own)):
+                if not _same(value, own):
                     out.append(Finding(where, key,
                                        f"the stage has {key} = {_fmt(own)} but {_name(layer)} authors "
                                        f"{_fmt(value)}; USD does not rescale or rotate referenced "
