@@ -109,8 +109,8 @@ def test_units_error_for_a_bare_sublayer(tmp_path, capsys):
     # USD's fallback 0.01 m per unit is the asset's centimetre: accepted, not a contradiction
     assert ".metersPerUnit: the root layer authors no metersPerUnit" not in out
     assert (f'error: {scene}.upAxis: the root layer authors no upAxis, so USD uses its fallback "Y", '
-            f'but {ASSET_DIR / "set.usda"} under it authors upAxis = "Z". Fix: add upAxis = "Z" '
-            "to the root layer's metadata") in out
+            f'but {ASSET_DIR / "set.usda"} under it authors upAxis = "Z"') in out
+    assert 'Fix: add upAxis = "Z" to the root layer\'s metadata' in out
     assert 'Fix: add upAxis = "Z"' in out
     assert main(["simulate", str(scene), "-o", str(tmp_path / "fire.usda"), "-q"]) == 1
     assert "nothing written" in capsys.readouterr().err
