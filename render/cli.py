@@ -191,10 +191,10 @@ def render_main(stage_path: str, output: str, frames: tuple[int, int] | None, sp
             from usdfire.stage.render_read import frame_range
 
             frames = frame_range(_open_stage(job.stage_path))
-        a, b = frames
+        a, b, step = (*frames, 1.0)[:3]          # --frames A:B:STEP renders every STEP-th frame
         if b < a:
             raise ValueError(f"--frames {a:g}:{b:g}: end before start")
-        codes = frame_codes(float(a), float(b))
+        codes = frame_codes(float(a), float(b), float(step))
         job = replace(job, decimals=frame_decimals(codes))
         if codes:
             from usdfire.stage.render_read import missing_vdb_files

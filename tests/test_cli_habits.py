@@ -48,8 +48,9 @@ def test_bad_flags_exit_2_with_a_message_and_no_traceback(flag, value, message, 
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("1:48", (1, 48)), ("1-48", (1, 48)), ("1001", (1001, 1001)), ("1000.5:1001.5", (1000.5, 1001.5)),
-    (" 1 .. 4 ", (1, 4)), ("-3:2", (-3, 2)),
+    ("1:48", (1, 48, 1)), ("1-48", (1, 48, 1)), ("1001", (1001, 1001, 1)),
+    ("1000.5:1001.5", (1000.5, 1001.5, 1)), (" 1 .. 4 ", (1, 4, 1)), ("-3:2", (-3, 2, 1)),
+    ("30:48:6", (30, 48, 6)), ("1-48x6", (1, 48, 6)), ("1:2:0.5", (1, 2, 0.5)),
 ])
 def test_frame_ranges_parsed(text, expected):
     assert parse_frame_range(text) == expected

@@ -42,11 +42,36 @@ def cmd_check(args) -> int:
     return 1 if n_err else 0
 
 
+#: names of common stage units (metersPerUnit -> name), for lengths printed beside metres
+UNIT_NAMES = {1.0: "m", 0.1: "dm", 0.01: "cm", 0.001: "mm", 1000.0: "km", 0.0254: "in", 0.3048: "ft"}
+
+
+def unit_name(mpu: float) -> str:
+    """"cm" for 0.01, ... or "units" for a metersPerUnit without a common name."""
+    return next((n for v, n in UNIT_NAMES.items() if abs(v - mpu) <= 1e-9 * v), "units")
+
+
+def _metres(values, mpu: float, digits: int = 3):
+    import numpy as np
+
+    return (np.asarray(values, dtype=np.float64) * mpu).round(digits + max(0, round(-np.log10(mpu)))).tolist()
+
+
 def describe(inputs) -> list[str]:
-    """Human-readable summary of what would be simulated."""
+    """Human-readable summary of what would be simulated: lengths in metres, the stage's
+    own units beside them; every list sorted by prim path."""
     s, st = inputs.settings, inputs.stage
     mpu = st.meters_per_unit
-    lines = [f"stage: {st.path}  upAxis={st.up_axis} metersPerUnit={mpu:g} "
+    unit = unit_name(mpu)
+    here = "" if unit == "m" else f" ({unit})"
+
+    def both(values, digits: int = 3) -> str:
+        import numpy as np
+
+        stage_units = np.asarray(values, dtype=np.float64).round(digits).tolist()
+        return f"{_metres(values, mpu, digits)} m" + ("" if unit == "m" else f" = {stage_units} {unit}")
+
+    lines = [f"stage: {st.path}  upAxis={st.up_axis} metersPerUnit={mpu:g}{here} "
              f"timeCodesPerSecond={st.time_codes_per_second:g}",
              f"simulation: {s.path or '(none authored: schema defaults)'}  frames "
              f"{s.start_time_code:g}..{s.end_time_code:g} ({len(inputs.clock.codes)} frames)  seed={s.seed}",
@@ -57,20 +82,20 @@ def describe(inputs) -> list[str]:
              f"peak={s.flames_peak_length * mpu:g} m  detach={s.flames_detach_rate:g}/s",
              f"  fluid: {'on' if s.fluid_enabled else 'off'}  resolution={s.fluid_resolution} "
              f"boundary={s.fluid_boundary}"]
-    for f in inputs.fuels:
+    for f in sorted(inputs.fuels, key=lambda f: f.path):
         lo, hi = f.points.min(0), f.points.max(0)
         lines.append(f"surface fuel {f.path}: {f.vertex_count} vertices, {len(f.faces)} triangles, "
                      f"density {f.density.min():g}..{f.density.max():g}, burn {f.burn_duration:g} s, "
                      f"{'combustible' if f.combustible else 'NON-combustible'}, bounds "
-                     f"{lo.round(3).tolist()}..{hi.round(3).tolist()}")
-    for v in inputs.volumes:
-        lines.append(f"volume fuel {v.path}: grid {v.density.shape}, voxel {v.voxel_size.round(4).tolist()}, "
+                     f"{both([lo, hi])}")
+    for v in sorted(inputs.volumes, key=lambda v: v.path):
+        lines.append(f"volume fuel {v.path}: grid {v.density.shape}, voxel {both(v.voxel_size, 4)}, "
                      f"isovalue {v.isovalue:g}, {'combustible' if v.combustible else 'NON-combustible'}")
-    for ig in inputs.ignitions:
+    for ig in sorted(inputs.ignitions, key=lambda i: i.path):
         lines.append(f"ignition {ig.path} -> {ig.target}: {len(ig.points)} seed(s) "
                      f"at t={ig.time:g} s after the start, "
-                     f"projected {ig.surface_points.round(3).tolist()}")
-    for w in inputs.winds:
+                     f"projected {both(ig.surface_points)}")
+    for w in sorted(inputs.winds, key=lambda w: w.path):
         lines.append(f"wind {w.path}: {w.type} dir={w.direction.round(3).tolist()} "
                      f"speed(t)={(w.speed_values * mpu).round(3).tolist()} m/s")
     return lines
@@ -135,7 +160,8 @@ def cmd_simulate(args) -> int:
 
 
 def _parse_frames(text: str | None):
-    """``--frames``: A:B, A-B or A (time codes, fractional allowed); argparse's usage error otherwise."""
+    """``--frames``: A:B, A-B, A:B:STEP, A-BxSTEP or A (time codes, fractional allowed);
+    argparse's usage error otherwise."""
     from usdfire.frames import parse_frame_range
 
     if not text:
@@ -215,7 +241,8 @@ def cmd_wedge(args) -> int:
 
             from usdfire.frames import frame_codes
 
-            plan = RenderPlan(frame_codes(float(frames[0]), float(frames[1])), make_tasks, args.sheet_frame)
+            plan = RenderPlan(frame_codes(float(frames[0]), float(frames[1]), *frames[2:]), make_tasks,
+                              args.sheet_frame)
             if args.sheet_frame is not None and args.sheet_frame not in plan.frames:
                 raise ValueError(f"--sheet-frame {args.sheet_frame} is not in --frames {args.frames}")
         results = run_wedges(args.stage, args.vary, args.output, args.sim, spec, plan,
@@ -299,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("stage")
     p.add_argument("-o", "--output", default="out/frame.####.png", help="image pattern, #### = frame")
     p.add_argument("--frames", type=_parse_frames,
-                   help="A:B, A-B or A: time codes, fractional allowed (default: the stage's range)")
+                   help="A:B, A-B or A: time codes, fractional allowed; A:B:STEP or A-BxSTEP "
+                        "renders every STEP-th frame (default: the stage's range)")
     p.add_argument("--spp", type=_positive_int, default=16)
     p.add_argument("--resolution", type=_parse_resolution, default="640x360", help="WxH")
     p.add_argument("--camera", help="UsdGeom.Camera prim path (default: the first camera)")
@@ -327,7 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim", help="FireSimulation prim path (default: the first one)")
     p.add_argument("--render", action="store_true", help="render each wedge's frames and a contact sheet")
     p.add_argument("--frames", type=_parse_frames,
-                   help="A:B, A-B or A: time codes to render (default: the stage's last)")
+                   help="A:B, A-B, A:B:STEP, A-BxSTEP or A: time codes to render (default: the stage's last)")
     p.add_argument("--sheet-frame", type=int, help="frame on the contact sheet (default: the last rendered)")
     p.add_argument("--spp", type=_positive_int, default=16)
     p.add_argument("--resolution", type=_parse_resolution, default="480x270", help="WxH")

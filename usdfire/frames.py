@@ -50,26 +50,46 @@ def format_frame(code: float, decimals: int = 0, pad: int = 4) -> str:
 
 
 _NUM = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)"
-_RANGE = re.compile(rf"^\s*(?P<a>{_NUM})\s*(?:(?::|-|\.\.)\s*(?P<b>{_NUM}))?\s*$")
+_RANGE = re.compile(rf"^\s*(?P<a>{_NUM})\s*(?:(?::|-|\.\.)\s*(?P<b>{_NUM})\s*"
+                    rf"(?:(?::|x|X)\s*(?P<step>{_NUM}))?)?\s*$")
 
 
-def parse_frame_range(text: str) -> tuple[float, float]:
+class FrameRange(tuple):
+    """(start, end, step) of ``--frames``: inclusive time codes, every ``step``-th."""
+
+    def __new__(cls, start: float, end: float, step: float = 1.0):
+        return super().__new__(cls, (float(start), float(end), float(step)))
+
+    start = property(lambda self: self[0])
+    end = property(lambda self: self[1])
+    step = property(lambda self: self[2])
+
+    def codes(self) -> list[float]:
+        return frame_codes(self.start, self.end, self.step)
+
+
+def parse_frame_range(text: str) -> FrameRange:
     """``"A:B"``, ``"A-B"``, ``"A..B"`` or ``"A"`` (time codes, inclusive, fractional
-    allowed: ``1000.5:1001.5``) -> (A, B). ValueError with a clear message otherwise."""
+    allowed: ``1000.5:1001.5``), with a step as ``"A:B:STEP"`` or ``"A-BxSTEP"``
+    (every STEP-th frame from A: ``30:48:6`` is 30, 36, 42, 48) -> :class:`FrameRange`.
+    ValueError with a clear message otherwise."""
     m = _RANGE.match(text or "")
     if not m:
-        raise ValueError(f"{text!r} is not a frame range: expected A:B, A-B or A "
-                         f"(time codes, e.g. 1:48, 1-48, 1001, 1000.5:1001.5)")
+        raise ValueError(f"{text!r} is not a frame range: expected A:B, A-B, A:B:STEP, A-BxSTEP or A "
+                         f"(time codes, e.g. 1:48, 1-48, 30:48:6, 1-48x2, 1001, 1000.5:1001.5)")
     a = float(m.group("a"))
     b = float(m.group("b")) if m.group("b") is not None else a
-    if not (math.isfinite(a) and math.isfinite(b)):
+    step = float(m.group("step")) if m.group("step") is not None else 1.0
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(step)):
         raise ValueError(f"{text!r}: frame numbers must be finite")
     if b < a:
         raise ValueError(f"{text!r}: the end frame {b:g} is before the start frame {a:g}")
-    return a, b
+    if step <= 0:
+        raise ValueError(f"{text!r}: the frame step {step:g} must be > 0")
+    return FrameRange(a, b, step)
 
 
-def frame_codes(a: float, b: float) -> list[float]:
-    """The codes a, a+1, ... <= b (an inclusive range of whole frames from ``a``)."""
-    n = int(math.floor(b - a + 1e-9)) + 1
-    return [a + k for k in range(max(n, 0))]
+def frame_codes(a: float, b: float, step: float = 1.0) -> list[float]:
+    """The codes a, a+step, a+2·step, ... <= b (an inclusive range from ``a``)."""
+    n = int(math.floor((b - a) / step + 1e-9)) + 1
+    return [a + k * step for k in range(max(n, 0))]

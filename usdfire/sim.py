@@ -144,7 +144,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     """
     from usdfire.stage import instancing
     from usdfire.stage.guard import input_files, output_problems
-    from usdfire.stage.layers import OutputLayer
+    from usdfire.stage.layers import OutputLayer, output_time_range
     from usdfire.stage.naming import output_sources
     from usdfire.stage.read import open_stage, read
     from usdfire.stage.reproducible import source_date_epoch
@@ -168,8 +168,7 @@ def simulate_to_layer(stage_path: str | Path, output: str | Path, sim_path: str 
     provenance = {"seed": s.seed, "frames": f"{s.start_time_code:g}-{s.end_time_code:g}",
                   "simulation": s.path or "(schema defaults)"}
     with OutputLayer(output, stage_path, inputs.stage, provenance, keep=read_files) as out:
-        out.set_time_range(min(inputs.stage.start_time_code, s.start_time_code),
-                           max(inputs.stage.end_time_code, s.end_time_code))
+        out.set_time_range(*output_time_range(stage, s.start_time_code, s.end_time_code))
         instancing.author_deinstanced(out.stage, deinstanced)
         sink = UsdSink(out, s.path or DEFAULT_SIM_PATH, look=s.look, frame_codes=inputs.clock.codes,
                        half=half,

@@ -67,7 +67,32 @@ def _to_usd(attr: Usd.Attribute, value):
     return value
 
 
-def apply_fuel(prim: Usd.Prim, *, density: float | None = None, oxygen: float | None = None,
+def _prim(prim, path, what: str) -> Usd.Prim:
+    """The prim ``prim`` (a Usd.Prim, or a Usd.Stage with ``path``), or ValueError naming
+    the path and why there is none (a typo, a payload that is not loaded)."""
+    from usdfire.stage.reference_checks import missing_prim
+
+    if isinstance(prim, Usd.Stage):
+        found = prim.GetPrimAtPath(str(path))
+        if not found:
+            raise ValueError(f"{what}: {missing_prim(prim, path)}")
+        return found
+    if prim is None or not prim.IsValid():
+        raise ValueError(f"{what}: the prim given is invalid: stage.GetPrimAtPath found nothing at its "
+                         "path (a typo, or it is inside a payload that is not loaded); call "
+                         f"{what}(stage, path, ...) to have the path checked and named")
+    return prim
+
+
+def _targets_exist(stage: Usd.Stage, paths, what: str) -> None:
+    from usdfire.stage.reference_checks import missing_prim
+
+    for p in paths:
+        if not stage.GetPrimAtPath(str(p)):
+            raise ValueError(f"{what}: {missing_prim(stage, p)}")
+
+
+def apply_fuel(prim: Usd.Prim | Usd.Stage, path: str | None = None, *, density: float | None = None, oxygen: float | None = None,
                burn_duration: float | None = None, combustible: bool | None = None,
                density_field: str | None = None, isovalue: float | None = None,
                voxel_size: float | None = None,
@@ -77,7 +102,10 @@ def apply_fuel(prim: Usd.Prim, *, density: float | None = None, oxygen: float | 
 
     ``vertex_density``/``vertex_oxygen`` (one float per mesh point) author
     ``primvars:fire:fuelDensity``/``primvars:fire:oxygen`` with vertex interpolation.
+    ``apply_fuel(stage, "/path", ...)`` finds the prim itself. ValueError naming the
+    path for a prim that is not there or not loaded.
     """
+    prim = _prim(prim, path, "apply_fuel")
     if prim.IsInstanceProxy():
         from usdfire.stage.instancing import FIX, instance_root_of
 
@@ -107,7 +135,9 @@ def apply_fuel(prim: Usd.Prim, *, density: float | None = None, oxygen: float | 
 
 def add_ignition(stage: Usd.Stage, path: str, *, target: str, points=((0.0, 0.0, 0.0),),
                  time: float | None = None, translate=None) -> Usd.Prim:
-    """Define a ``FireIgnition`` igniting ``target`` at ``points`` (local space) at time code ``time``."""
+    """Define a ``FireIgnition`` igniting ``target`` at ``points`` (local space) at time code ``time``;
+    ValueError naming ``target`` when it is not on the stage (or not loaded)."""
+    _targets_exist(stage, [target], "add_ignition")
     prim = stage.DefinePrim(path, T.FIRE_IGNITION)
     prim.CreateRelationship(T.IGNITION_TARGET).SetTargets([Sdf.Path(target)])
     prim.GetAttribute(T.IGNITION_POINTS).Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, p)) for p in points]))
@@ -139,7 +169,9 @@ def add_wind(stage: Usd.Stage, path: str, *, type: str = "uniform", direction=No
 def add_simulation(stage: Usd.Stage, path: str = "/World/Fire", *, fuels=(), ignitions=(),
                    winds=(), **settings) -> Usd.Prim:
     """Define a ``FireSimulation``; ``settings`` are keywords like ``spread_speed=0.1``,
-    ``start_time=1``, ``seed=3``, ``fluid_resolution=(32, 48, 32)``."""
+    ``start_time=1``, ``seed=3``, ``fluid_resolution=(32, 48, 32)``. ValueError naming a
+    fuel, ignition or wind path that is not on the stage (or not loaded)."""
+    _targets_exist(stage, [*fuels, *ignitions, *winds], "add_simulation")
     prim = stage.DefinePrim(path, T.FIRE_SIMULATION)
     for rel_name, targets in ((T.SIM_FUELS, fuels), (T.SIM_IGNITIONS, ignitions), (T.SIM_WINDS, winds)):
         if targets:

@@ -342,3 +342,13 @@ class OutputLayer:
         lock = getattr(self, "_lock", None)
         if lock is not None:
             lock.release()
+
+
+def output_time_range(stage: Usd.Stage, start: float, end: float) -> tuple[float, float]:
+    """The output layer's start/end time codes for a simulation over ``start``..``end``:
+    the input stage's range widened to take the simulation in; where the stage
+    authors no start (end) time code, the simulation's own (USD's unauthored 0
+    would make the output start at frame 0)."""
+    lo = min(float(stage.GetStartTimeCode()), start) if stage.HasAuthoredMetadata("startTimeCode") else start
+    hi = max(float(stage.GetEndTimeCode()), end) if stage.HasAuthoredMetadata("endTimeCode") else end
+    return lo, hi

@@ -32,6 +32,8 @@ from usdfire import limits, ranges
 from usdfire import tokens as T
 from usdfire.stage import typed
 from usdfire.stage.problems import Problem, StageError, errors
+from usdfire.stage.grid_checks import fuel_grid_problems
+from usdfire.stage.reference_checks import missing_target, seed_problems, subset_fuel_problem
 
 __all__ = ["Problem", "StageError", "check", "errors", "participants", "simulation_prims",
            "usd_validation_problems"]
@@ -421,7 +423,7 @@ def _check_volume(prim: Usd.Prim, reader: _Reader, mpu: float) -> list[Problem]:
                               f"volume fuel has no field named {field_name!r} ({T.FUEL_DENSITY_FIELD})")]
     field = prim.GetStage().GetPrimAtPath(targets[0])
     if not field or not field.IsActive():
-        return out + [Problem(path, f"field:{field_name}", f"target {targets[0]} does not exist")]
+        return out + [Problem(path, f"field:{field_name}", missing_target(prim.GetStage(), targets[0]))]
     if not field.IsA(UsdVol.OpenVDBAsset):
         return out + [Problem(path, f"field:{field_name}", f"target {targets[0]} is a "
                                                            f"{field.GetTypeName() or 'typeless prim'}, "
@@ -455,7 +457,7 @@ def _check_volume(prim: Usd.Prim, reader: _Reader, mpu: float) -> list[Problem]:
     if not (math.isfinite(h) and h * mpu >= limits.MIN_FUEL_EXTENT_M / 100):
         return [Problem(fpath, "filePath", f"the grid {grid_name!r} has voxels {h * mpu:.3g} m wide in "
                                            f"world space: check the prim's scale and the VDB's transform")]
-    return []
+    return fuel_grid_problems(asset.resolvedPath, fpath, str(grid_name))
 
 
 def _check_fuel(prim: Usd.Prim, mpu: float) -> list[Problem]:
@@ -505,7 +507,7 @@ def _check_ignition(stage: Usd.Stage, prim: Usd.Prim, mpu: float) -> list[Proble
     else:
         target = stage.GetPrimAtPath(targets[0])
         if not target:
-            out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} does not exist"))
+            out.append(Problem(path, T.IGNITION_TARGET, missing_target(stage, targets[0])))
         elif not target.IsActive():
             out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} is inactive (active = false)"))
         elif not target.HasAPI(T.FIRE_FUEL_API):
@@ -606,7 +608,7 @@ def _check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
         for target in relationship_targets(sim, rel_name):
             p = stage.GetPrimAtPath(target)
             if not p:
-                out.append(Problem(path, rel_name, f"target {target} does not exist"))
+                out.append(Problem(path, rel_name, missing_target(stage, target)))
             elif not p.IsActive():
                 out.append(Problem(path, rel_name, f"target {target} is inactive (active = false): "
                                                    "not simulated", "warning"))
@@ -769,19 +771,25 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
         out += _check_simulation(stage, sim)
     fuels, ignitions, winds = participants(stage, sim)
     for p in fuels:
-        if not p.HasAPI(T.FIRE_FUEL_API):
+        if p.IsInstanceProxy() and any(q.path == str(p.GetPath()) for q in out):
+            continue    # the instancing answer is said (usdfire.stage.instancing), and only it
+        if subset_fuel_problem(p) is not None:
+            out.append(subset_fuel_problem(p))
+        elif not p.HasAPI(T.FIRE_FUEL_API):
             out.append(Problem(str(p.GetPath()), "apiSchemas",
                                f"listed in fire:fuels but has no FireFuelAPI{_instance_note(p)}"))
         else:
             out += _check_fuel(p, mpu)
-    if not fuels:
+    burnable = [p for p in fuels if p.HasAPI(T.FIRE_FUEL_API) and not p.IsInstanceProxy()]
+    if not fuels and not (sim and relationship_targets(sim, T.SIM_FUELS)):   # else: its targets named
         out.append(Problem(str(sim.GetPath()) if sim else "/", T.SIM_FUELS,
                            "no active prim with FireFuelAPI on the stage"))
-    elif all(typed.get(p, T.FUEL_COMBUSTIBLE) is False for p in fuels if p.HasAPI(T.FIRE_FUEL_API)):
+    elif burnable and all(typed.get(p, T.FUEL_COMBUSTIBLE) is False for p in burnable):
         out.append(Problem(str(fuels[0].GetPath()), T.FUEL_COMBUSTIBLE,
                            "every fuel is non-combustible: nothing can burn"))
     for p in ignitions:
-        out += _check_ignition(stage, p, mpu)
+        found = _check_ignition(stage, p, mpu)
+        out += found or seed_problems(stage, p, mpu, world_matrix(p))
     if fuels and not ignitions:
         out.append(Problem(str(sim.GetPath()) if sim else "/", T.SIM_IGNITIONS,
                            "no FireIgnition: nothing will ignite", "warning"))

@@ -30,14 +30,21 @@ from usdfire.ranges import RANGES
 ISO = 0.5
 
 
-def _check_volume(v: FuelVolume) -> None:
-    d = np.asarray(v.density)
+def density_problem(density) -> str | None:
+    """Why the voxel fire refuses a fuel's density grid, or None: ``usdfire check``
+    asks this too, so what stops a run is found before it."""
+    d = np.asarray(density)
     if d.ndim != 3 or min(d.shape) < 2:
-        raise ValueError(f"{v.path}: fire:fuel:densityField must be a 3D grid of at least 2³ "
-                         f"voxels, got shape {d.shape}")
+        return f"must be a 3D grid of at least 2³ voxels, got shape {d.shape}"
     if not np.all(np.isfinite(d)) or d.min() < 0:
-        raise ValueError(f"{v.path}: fire:fuel:densityField has negative or non-finite values "
-                         f"(min {np.nanmin(d)})")
+        return f"has negative or non-finite values (min {np.nanmin(d):g}; density is >= 0)"
+    return None
+
+
+def _check_volume(v: FuelVolume) -> None:
+    why = density_problem(v.density)
+    if why:
+        raise ValueError(f"{v.path}: fire:fuel:densityField {why}")
     if not RANGES[T.FUEL_ISOVALUE].contains(v.isovalue):
         raise ValueError(f"{v.path}: {T.FUEL_ISOVALUE} = {v.isovalue!r} must be {RANGES[T.FUEL_ISOVALUE].rule}")
     if v.combustible and not RANGES[T.FUEL_BURN_DURATION].contains(v.burn_duration):
