@@ -56,15 +56,18 @@ def missing_prim(stage: Usd.Stage, path) -> str:
     """Why there is no prim at ``path``: inside a payload that is not loaded (with the
     call that loads it), or not there at all (with a close match when one exists)."""
     path = str(path)
+    prim = Usd.Prim()
     anc = path
-    while anc.count("/") > 1:
+    while not prim and anc.count("/") > 1:       # the deepest ancestor on the stage
         anc = anc.rsplit("/", 1)[0]
         prim = stage.GetPrimAtPath(anc)
+    if prim and not prim.IsLoaded():
+        while prim and not prim.HasAuthoredPayloads():
+            prim = prim.GetParent()
         if prim:
-            if prim.HasPayload() and not prim.IsLoaded():
-                return (f"{path} is inside the payload of {anc}, which is not loaded: load it first "
-                        f"(stage.Load({anc!r}), or open the stage with Usd.Stage.LoadAll)")
-            break
+            root = str(prim.GetPath())
+            return (f"{path} is inside the payload of {root}, which is not loaded: load it first "
+                    f"(stage.Load({root!r}), or open the stage with Usd.Stage.LoadAll)")
     guess = close_match(stage, path)
     return f"{path} does not exist" + (f"; did you mean {guess}?" if guess else "")
 
