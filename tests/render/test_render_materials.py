@@ -140,3 +140,27 @@ def test_a_cage_trimesh_cannot_refine_is_drawn_as_authored():
     with pytest.warns(SubdivisionWarning, match="/Fan: subdivisionScheme 'catmullClark' not refined"):
         P2, F2, _ = refine_cage("/Fan", P, F, "catmullClark")
     assert len(P2) == 5 and len(F2) == 3
+
+
+def test_a_display_color_primvar_reader_is_read_without_a_warning():
+    """diffuseColor <- UsdPrimvarReader_float3(varname displayColor), the common DCC export:
+    the prim's displayColor, exactly (no tolerance beyond float32 storage)."""
+    stage = Usd.Stage.CreateInMemory()
+    mesh = _quad(stage, "/M", st=False)
+    UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
+                                            UsdGeom.Tokens.constant).Set([Gf.Vec3f(0.7, 0.3, 0.1)])
+    mat = UsdShade.Material.Define(stage, "/Looks/Dc")
+    surf = UsdShade.Shader.Define(stage, "/Looks/Dc/Surface")
+    surf.CreateIdAttr("UsdPreviewSurface")
+    reader = UsdShade.Shader.Define(stage, "/Looks/Dc/Reader")
+    reader.CreateIdAttr("UsdPrimvarReader_float3")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("displayColor")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        reader.CreateOutput("result", Sdf.ValueTypeNames.Float3))
+    mat.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        c = surface_color(mesh.GetPrim(), Usd.TimeCode.Default(), 4)
+    assert not [w for w in caught if issubclass(w.category, MaterialWarning)]
+    np.testing.assert_allclose(c, np.tile([0.7, 0.3, 0.1], (4, 1)), rtol=1e-6)

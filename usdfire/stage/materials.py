@@ -4,6 +4,9 @@
 ``inputs:diffuseColor``:
 
 * a constant value -> :attr:`SurfaceColor.colors`;
+* a connection to a ``UsdPrimvarReader_float3`` -> :attr:`SurfaceColor.colors` from
+  the primvar it names (``displayColor`` usually; its ``inputs:fallback`` when the
+  prim has no such primvar);
 * a connection to a ``UsdUVTexture`` -> :attr:`SurfaceColor.texture`
   (:class:`TextureRef`: resolved ``inputs:file``, output ``rgb``/``r``/``g``/``b``/``a``,
   ``inputs:scale``/``bias``, ``sourceColorSpace``, ``wrapS``/``wrapT``) and the
@@ -27,9 +30,10 @@ from pxr import Sdf, Usd, UsdGeom, UsdShade
 from usdfire.render_model import DEFAULT_GREY, SurfaceColor, TextureRef  # noqa: F401  (plain data, re-exported)
 
 
-def display_color(prim: Usd.Prim, time, nverts: int) -> np.ndarray:
-    """(V, 3) from ``primvars:displayColor`` (vertex as is, others averaged), else grey."""
-    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
+def display_color(prim: Usd.Prim, time, nverts: int, name: str = "displayColor",
+                  default=DEFAULT_GREY) -> np.ndarray:
+    """(V, 3) from ``primvars:<name>`` (vertex as is, others averaged), else ``default``."""
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
     if pv and pv.HasValue():
         val = pv.Get(time)
         if val is not None and len(val):
@@ -37,7 +41,7 @@ def display_color(prim: Usd.Prim, time, nverts: int) -> np.ndarray:
             if pv.GetInterpolation() == UsdGeom.Tokens.vertex and len(arr) == nverts:
                 return arr
             return np.tile(arr.mean(axis=0), (nverts, 1))
-    return np.tile(DEFAULT_GREY, (nverts, 1))
+    return np.tile(np.asarray(default, dtype=np.float64), (nverts, 1))
 
 
 def texture_coordinates(prim: Usd.Prim, name: str, time, nverts: int,
@@ -114,6 +118,13 @@ def read_surface_color(prim: Usd.Prim, time, nverts: int, face_vertex_indices=()
     if inp and inp.HasConnectedSource():
         source = inp.GetConnectedSources()[0][0]
         tex = UsdShade.Shader(source.source.GetPrim())
+        if tex and str(tex.GetIdAttr().Get() or "").startswith("UsdPrimvarReader_float3"):
+            # a colour read from a primvar (displayColor, usually): that primvar, else the
+            # reader's own fallback input, as UsdPrimvarReader defines
+            fallback = _input(tex, "fallback", None)
+            out.colors = display_color(prim, time, nverts, str(_input(tex, "varname", "") or "displayColor"),
+                                       out.fallback[0] if fallback is None else fallback)
+            return out
         if not (tex and tex.GetIdAttr().Get() == "UsdUVTexture"):
             out.problem = f"diffuseColor is connected to {source.source.GetPath()}, not a UsdUVTexture"
             return out
