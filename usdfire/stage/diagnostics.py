@@ -71,13 +71,15 @@ KINDS = (
          "referenced layer(s) or file(s) not found",
          "what they hold is missing from the stage; a fuel inside one cannot burn"),
     Kind("path", r"Ill-formed SdfPath <([^>]*)>", "ill-formed path(s)",
-         "a relationship or path value that is not a prim path is ignored"),
+         "USD ignores them (a file path handed over as a prim path, often for a missing file); "
+         "nothing the fire reads"),
     Kind("other", r"^(.*)$", "other message(s)", "see --verbose"),
 )
 
 _ADDRESS = re.compile(r"\s*<0x[0-9a-fA-F]+>")
 _INSTANTIATING = re.compile(r"\s*\((?:instantiating|while) [^()]*\)\s*$")
 _FORMAT_ARGS = re.compile(r":SDF_FORMAT_ARGS:[^@]*")
+_COMPUTED = re.compile(r"computed asset path @([^@]+)@")
 #: a Tf line as USD prints it: "Warning: in F at line N of FILE -- TEXT"
 _TF_LINE = re.compile(r"^(Warning|Error|Coding Error|Runtime Error|Failed verification)"
                       r"(?: \(secondary thread\))?: in (\S+) at line \d+ of \S+ -- (.*)$")
@@ -172,7 +174,8 @@ def classify(d: Diagnostic) -> tuple[Kind, str]:
         m = re.search(kind.pattern, d.text)
         if not m:
             continue
-        item = _FORMAT_ARGS.sub("", m.group(1))
+        computed = _COMPUTED.search(d.text)       # the anchored path, as other messages name it
+        item = _FORMAT_ARGS.sub("", computed.group(1) if computed and kind.name != "other" else m.group(1))
         ext = item.rsplit(".", 1)[-1].lower() if "." in item.rsplit("/", 1)[-1] else ""
         if kind.extensions and ext not in kind.extensions:
             continue
