@@ -2,13 +2,12 @@
 
 Python's default ``showwarning`` prints the file, the line number and the line
 of source that raised the warning (``m, Pw = mesh_shape(...)``), which means
-nothing to a TD. Inside :func:`one_line_warnings` each warning is printed once
-as ``warning: <message>`` to stderr.
+nothing to a TD. Inside :func:`one_line_warnings` each warning is printed as
+``warning: <message>`` on one line.
 """
 from __future__ import annotations
 
 import contextlib
-import sys
 import warnings
 
 
@@ -21,15 +20,15 @@ def format_warning(message, category) -> str:
 
 @contextlib.contextmanager
 def one_line_warnings():
-    """Print each distinct Python warning once, on one line, while inside."""
-    seen: set[str] = set()
+    """While inside, Python warnings are formatted as :func:`format_warning` lines.
 
-    def show(message, category, filename, lineno, file=None, line=None):
-        text = format_warning(message, category)
-        if text not in seen:
-            seen.add(text)
-            print(text, file=file or sys.stderr)
-
-    with warnings.catch_warnings():
-        warnings.showwarning = show
+    Only the formatting changes (``warnings.formatwarning``): which warnings show
+    and how often stays with the filters (Python's default shows each once per
+    place), and a caller recording warnings (``catch_warnings(record=True)``)
+    still records them."""
+    before = warnings.formatwarning
+    warnings.formatwarning = lambda message, category, *_a, **_k: format_warning(message, category) + "\n"
+    try:
         yield
+    finally:
+        warnings.formatwarning = before

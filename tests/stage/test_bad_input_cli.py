@@ -281,7 +281,8 @@ def test_fuel_inside_instance_refused(tmp_path, capsys):
     stage.GetPrimAtPath("/World/Fire/Ignite").GetRelationship("fire:target").SetTargets(["/World/A/Render"])
     stage.GetPrimAtPath("/World/Fire").CreateRelationship("fire:fuels").SetTargets(["/World/A/Render"])
     stage.GetRootLayer().Save()
-    refused(capsys, path, "/World/A/Render.instanceable", "inside an instance")
+    # the instancing answer, once (usdfire.stage.instancing), naming the instance root and the fix
+    refused(capsys, path, "/World/A/Render.apiSchemas", "a fuel inside the instance /World/A (instanceable = true)")
 
 
 def test_volume_field_targets_missing_prim(tmp_path, capsys):

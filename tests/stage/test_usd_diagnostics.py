@@ -122,19 +122,23 @@ def test_a_warning_from_another_thread_is_collected_by_the_stderr_tap(capfd):
     assert "posted off the main thread" not in capfd.readouterr().err
 
 
-def test_python_warnings_are_one_line_without_source(tmp_path, capfd, monkeypatch):
-    import usdfire.cli as cli
+def test_python_warnings_are_one_line_without_source():
+    """In a process of its own: pytest records warnings instead of printing them."""
+    import subprocess
+    import sys
 
-    def noisy(args):
-        for _ in range(3):      # the same warning three times: printed once
-            warnings.warn("/Looks/Wood: texture wood.png does not resolve; prims bound to it use "
-                          "primvars:displayColor", UserWarning)
-        return 0
-    monkeypatch.setattr(cli, "cmd_info", noisy)
-    assert main(["info", "whatever.usda"]) == 0
-    err = capfd.readouterr().err
-    assert err == ("warning: /Looks/Wood: texture wood.png does not resolve; prims bound to it use "
-                   "primvars:displayColor\n")
+    code = ("import warnings\n"
+            "from usdfire.console import one_line_warnings\n"
+            "def mesh_shape():\n"
+            "    warnings.warn('/Looks/Wood: texture wood.png does not resolve; prims bound to it use '\n"
+            "                  'primvars:displayColor', UserWarning)\n"
+            "with one_line_warnings():\n"
+            "    for _ in range(3):\n"
+            "        mesh_shape()\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0
+    assert r.stderr == ("warning: /Looks/Wood: texture wood.png does not resolve; prims bound to it use "
+                        "primvars:displayColor\n")
 
 
 def test_classify_kinds():

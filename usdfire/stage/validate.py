@@ -555,7 +555,8 @@ def _check_wind(prim: Usd.Prim, mpu: float) -> list[Problem]:
     r.scalar(T.WIND_FREQUENCY, 0.0, lo_open=True)
     xf, m = _check_transform(prim, mpu, invertible=True)
     out += xf
-    if m is not None and d is not None and T.WIND_DIRECTION not in r.bad and np.all(np.isfinite(d)):
+    if m is not None and d is not None and T.WIND_DIRECTION not in r.bad and np.all(np.isfinite(d)) \
+            and np.linalg.norm(d) != 0:     # a zero vector is reported as such above
         if np.linalg.norm(d @ m[:3, :3].T) == 0:
             out.append(Problem(path, T.WIND_DIRECTION, "is zero in world space"))
     if kind == "field" and T.WIND_FILE not in r.bad:
@@ -781,7 +782,8 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
         else:
             out += _check_fuel(p, mpu)
     burnable = [p for p in fuels if p.HasAPI(T.FIRE_FUEL_API) and not p.IsInstanceProxy()]
-    if not fuels and not (sim and relationship_targets(sim, T.SIM_FUELS)):   # else: its targets named
+    listed = relationship_targets(sim, T.SIM_FUELS) if sim else []
+    if not fuels and not (listed and not any(stage.GetPrimAtPath(t) for t in listed)):  # else: each named
         out.append(Problem(str(sim.GetPath()) if sim else "/", T.SIM_FUELS,
                            "no active prim with FireFuelAPI on the stage"))
     elif burnable and all(typed.get(p, T.FUEL_COMBUSTIBLE) is False for p in burnable):
