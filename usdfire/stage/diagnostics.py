@@ -73,7 +73,7 @@ KINDS = (
     Kind("path", r"Ill-formed SdfPath <([^>]*)>", "ill-formed path(s)",
          "USD ignores them (a file path handed over as a prim path, often for a missing file); "
          "nothing the fire reads"),
-    Kind("other", r"^(.*)$", "other message(s)", "see --verbose"),
+    Kind("other", r"(?s)^(.*)$", "other message(s)", "see --verbose"),
 )
 
 _ADDRESS = re.compile(r"\s*<0x[0-9a-fA-F]+>")
@@ -105,10 +105,21 @@ def _add(d: Diagnostic) -> None:
 def _harvest(trap) -> None:
     """Move what ``trap`` holds into the collection (and clear it: a cleared trap
     re-posts nothing to stderr when it closes)."""
-    for severity, found in (("error", trap.GetErrors()), ("warning", trap.GetWarnings())):
-        for d in found:
-            _add(Diagnostic(severity, _short_function(d.sourceFunction), _clean(d.commentary)))
-    trap.Clear()
+    try:
+        for severity, found in (("error", trap.GetErrors()), ("warning", trap.GetWarnings())):
+            for d in found:
+                _add(Diagnostic(severity, _text(lambda: d.sourceFunction, _short_function),
+                                _text(lambda: d.commentary, _clean)))
+    finally:
+        trap.Clear()
+
+
+def _text(get, tidy) -> str:
+    """A diagnostic's field, tidied; USD may hand over bytes that are not UTF-8 (a corrupt file)."""
+    try:
+        return tidy(get())
+    except UnicodeDecodeError:
+        return "(a message holding bytes that are not UTF-8: a corrupt or non-text file)"
 
 
 @contextlib.contextmanager
@@ -179,7 +190,7 @@ def classify(d: Diagnostic) -> tuple[Kind, str]:
         ext = item.rsplit(".", 1)[-1].lower() if "." in item.rsplit("/", 1)[-1] else ""
         if kind.extensions and ext not in kind.extensions:
             continue
-        return kind, item
+        return kind, (item.strip().splitlines() or [""])[0]
     raise AssertionError("the last kind matches everything")
 
 
