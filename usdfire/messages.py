@@ -10,7 +10,8 @@ package with ``ast`` and turns its message into a template (``{…}`` where a
 value goes), with its severity, the attribute it names, the function that
 finds it and the fix (:data:`FIXES`, by family). The few findings whose text
 is built elsewhere (a close-match suggestion, a UsdValidation finding passed
-through, the memory refusal, USD's own diagnostics) are :data:`BUILT`.
+through, the memory refusal, USD's own diagnostics) are listed by
+:func:`_built`, and the look's refusals come from the functions in :data:`RAISED`.
 ``tests/test_messages.py`` checks that the committed file is the generated one,
 that every message the test suite sees matches a template, and (on a full run)
 that every template is produced by some test. Regenerate with
@@ -184,9 +185,30 @@ def catalogue() -> list[Entry]:
         e = Entry(template, _severity(call), _name(call.args[1] if len(call.args) > 1 else None),
                   f"{module}:{function}", _fix(template))
         found.setdefault((e.template, e.severity, e.attribute), e)
-    for e in _built():
+    for e in [*_built(), *_raised()]:
         found.setdefault((e.template, e.severity, e.attribute), e)
     return sorted(found.values(), key=lambda e: (e.source, e.template, e.attribute, e.severity))
+
+
+#: functions whose ``raise ValueError(f"{where}: ...")`` texts become findings as they are
+#: (validate reports read_look's refusals with the prim path cut off)
+RAISED = (("usdfire.stage.look", "read_look"), ("usdfire.model", "validate"))
+
+
+def _raised() -> list[Entry]:
+    out = []
+    for module, function in RAISED:
+        path = PACKAGE.joinpath(*module.split(".")[1:]).with_suffix(".py")
+        for func in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(func, ast.FunctionDef) and func.name == function):
+                continue
+            for node in ast.walk(func):
+                if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call) and node.exc.args:
+                    template = _template(node.exc.args[0])
+                    if template and template.startswith(HOLE + ": "):
+                        template = template[len(HOLE) + 2:]
+                        out.append(Entry(template, "error", HOLE, f"{module}:{function}", _fix(template)))
+    return out
 
 
 def built_expressions() -> list[str]:
