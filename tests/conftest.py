@@ -24,30 +24,12 @@ def fire_stage(tmp_path):
     return path
 
 
-# -- the message catalogue's record --------------------------------------------------
-from usdfire.stage.problems import Problem  # noqa: E402
+# -- the message catalogue's record (tests/message_record.py) ------------------------
+import message_record  # noqa: E402
 
-#: the message of every Problem constructed while the suite runs (this process)
-SEEN_MESSAGES: set[str] = set()
-_problem_init = Problem.__init__
-
-
-def _recording_init(self, *args, **kwargs):
-    _problem_init(self, *args, **kwargs)
-    SEEN_MESSAGES.add(self.message)
-
-
-Problem.__init__ = _recording_init
-CATALOGUE_TEST = "test_messages.py"
-#: whether this session collected every test module of the suite (then the catalogue's
-#: "every message is produced by some test" is checked too)
-FULL_RUN = {"value": False}
+message_record.install()
 
 
 def pytest_collection_modifyitems(session, config, items):
     """The catalogue's test runs after every other test; note whether the run is whole."""
-    items.sort(key=lambda it: Path(str(it.fspath)).name == CATALOGUE_TEST)
-    tests = Path(__file__).parent
-    every = {p for p in tests.rglob("test_*.py") if "__pycache__" not in p.parts}
-    collected = {Path(str(it.fspath)) for it in items}
-    FULL_RUN["value"] = not config.option.keyword and every <= collected
+    message_record.order_and_note(config, items, Path(__file__).parent)

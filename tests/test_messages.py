@@ -3,7 +3,7 @@
 * the committed catalogue is the one :mod:`usdfire.messages` generates from the code;
 * every finding the code constructs has its text in the call, or is one of the
   few built elsewhere that the catalogue lists by hand;
-* every message the suite saw (``conftest.SEEN_MESSAGES``: every ``Problem``
+* every message the suite saw (``message_record.SEEN``: every ``Problem``
   constructed in this process) matches a catalogued template;
 * on a run of the whole suite, every catalogued template was produced by some test.
 
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-import conftest
+import message_record
 from usdfire import messages as M
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,14 +40,14 @@ def test_a_template_matches_its_own_messages():
 
 def test_every_message_the_suite_saw_is_catalogued():
     entries = M.catalogue()
-    unknown = sorted(m for m in conftest.SEEN_MESSAGES if M.match(m, entries) is None)
+    unknown = sorted(m for m in message_record.SEEN if M.match(m, entries) is None)
     assert not unknown, "not in docs/messages.md:\n" + "\n".join(unknown[:40])
 
 
 def test_every_catalogued_message_is_produced_by_some_test():
-    if not conftest.FULL_RUN["value"]:
+    if not message_record.FULL_RUN["value"]:
         pytest.skip("only a run of the whole suite sees every message")
     entries = M.catalogue()
-    hit = {id(M.match(m, entries)) for m in conftest.SEEN_MESSAGES}
+    hit = {id(M.match(m, entries)) for m in message_record.SEEN}
     missing = [f"{e.source}: {e.template}" for e in entries if id(e) not in hit]
     assert not missing, f"{len(missing)} catalogued message(s) no test produces:\n" + "\n".join(missing)
