@@ -37,3 +37,9 @@ def order_and_note(config, items, tests: Path) -> None:
     every = {p for p in tests.rglob("test_*.py") if "__pycache__" not in p.parts}
     collected = {Path(str(it.fspath)) for it in items}
     FULL_RUN["value"] = not config.option.keyword and every <= collected
+
+
+def note(message: str) -> None:
+    """Record a catalogued message a test produced through an API that raises it
+    (a ``ValueError``) rather than as a finding."""
+    SEEN.add(message)

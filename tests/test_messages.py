@@ -48,6 +48,6 @@ def test_every_catalogued_message_is_produced_by_some_test():
     if not message_record.FULL_RUN["value"]:
         pytest.skip("only a run of the whole suite sees every message")
     entries = M.catalogue()
-    hit = {id(M.match(m, entries)) for m in message_record.SEEN}
-    missing = [f"{e.source}: {e.template}" for e in entries if id(e) not in hit]
+    missing = [f"{e.source}: {e.template}" for e in entries
+               if not any(e.matches(m) for m in message_record.SEEN)]
     assert not missing, f"{len(missing)} catalogued message(s) no test produces:\n" + "\n".join(missing)

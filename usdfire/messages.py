@@ -217,9 +217,10 @@ def built_expressions() -> list[str]:
 
 
 def match(message: str, entries: list[Entry] | None = None) -> Entry | None:
-    """The most specific entry (fewest holes, then longest text) matching ``message``."""
+    """The most specific entry (most literal text, then fewest holes) matching ``message``."""
     hits = [e for e in (entries or catalogue()) if e.matches(message)]
-    return min(hits, key=lambda e: (e.template.count(HOLE), -len(e.template))) if hits else None
+    return min(hits, key=lambda e: (-len(e.template.replace(HOLE, "")), e.template.count(HOLE))) \
+        if hits else None
 
 
 def _cell(text: str) -> str:

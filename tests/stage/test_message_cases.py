@@ -304,3 +304,283 @@ def test_vdb_whose_voxels_cannot_be_read(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(files, "_vdb_grids", broken)
     _check(capsys, p, "/World/Log/density.filePath", "is corrupt or truncated: cannot be read "
            "(RuntimeError: tree data truncated)")
+
+
+# -- ignitions ---------------------------------------------------------------------------
+def test_ignition_with_two_targets(tmp_path, capsys):
+    p = _edit(_plane(tmp_path), lambda st: st.GetPrimAtPath("/World/Fire/Ignite").GetRelationship(
+        "fire:target").SetTargets(["/World/Plane", "/World/Fire"]))
+    _check(capsys, p, "/World/Fire/Ignite.fire:target", "needs exactly one target, has 2")
+
+
+@pytest.mark.parametrize("points, text", [
+    ([], "no ignition points"),
+    ([(float("nan"), 0.0, 0.0)], "non-finite point (NaN/inf)"),
+    ([(3e7, 0.0, 0.0)], "a seed lies 3e+07 m from the origin (over 1e+07 m)"),
+])
+def test_ignition_points(tmp_path, capsys, points, text):
+    p = _set(_plane(tmp_path), "/World/Fire/Ignite", "fire:points", Vt.Vec3fArray([Gf.Vec3f(*q) for q in points]))
+    _check(capsys, p, "/World/Fire/Ignite.fire:points", text)
+
+
+# -- the simulation prim -----------------------------------------------------------------
+def _sim(path, name, value, type_name=None):
+    return _set(path, "/World/Fire", name, value, type_name)
+
+
+@pytest.mark.parametrize("name, value, where, text", [
+    ("fire:fluid:boundary", "bouncy", "fire:fluid:boundary", "value 'bouncy' is not one of ['fixed', 'periodic']"),
+    ("fire:flames:segments", 65, "fire:flames:segments", "value 65 not in "),
+    ("fire:fluid:resolution", Gf.Vec3i(2, 64, 64), "fire:fluid:resolution", "value (2, 64, 64): each must be in "),
+    ("fire:fluid:domainMin", Gf.Vec3d(0, 0, 0), "fire:fluid:domainMax",
+     "fire:fluid:domainMin and domainMax must be authored together"),
+])
+def test_simulation_settings(tmp_path, capsys, name, value, where, text):
+    p = _sim(_plane(tmp_path), name, value)
+    _check(capsys, p, f"/World/Fire.{where}", text)
+
+
+@pytest.mark.parametrize("lo, hi, text", [
+    ((0, 0, 0), (1, float("inf"), 1), "fire:fluid:domainMin/domainMax must be finite"),
+    ((0, 0, 0), (1, -1, 1), "domainMax (1.0, -1.0, 1.0) must exceed domainMin (0.0, 0.0, 0.0)"),
+])
+def test_fluid_domain(tmp_path, capsys, lo, hi, text):
+    p = _sim(_plane(tmp_path), "fire:fluid:domainMin", Gf.Vec3d(*lo))
+    p = _sim(p, "fire:fluid:domainMax", Gf.Vec3d(*hi))
+    _check(capsys, p, "/World/Fire.fire:fluid:domainMax", text)
+
+
+@pytest.mark.parametrize("name, value, text", [
+    ("fire:look:layerColors", Vt.Vec3fArray([Gf.Vec3f(-1, 0, 0), Gf.Vec3f(1, 1, 1), Gf.Vec3f(1, 1, 1)]),
+     "negative colour component -1.0"),
+    ("fire:look:layerThresholds", Vt.FloatArray([float("nan"), 0.5, 0.2]), "non-finite threshold (NaN/inf)"),
+])
+def test_look(tmp_path, capsys, name, value, text):
+    p = _sim(_plane(tmp_path), name, value)
+    _check(capsys, p, f"/World/Fire.{name}", text)
+
+
+def test_look_colours_without_as_many_thresholds(tmp_path, capsys, monkeypatch):
+    # _check_look's own count check comes first; read_look's says the same for the API
+    import usdfire.stage.validate as V
+    from usdfire.stage.look import read_look
+
+    p = _sim(_plane(tmp_path), "fire:look:layerColors", Vt.Vec3fArray([Gf.Vec3f(1, 1, 1)] * 5))
+    st = Usd.Stage.Open(str(p))
+    with pytest.raises(ValueError, match=r"/World/Fire: fire:look:layerColors has 5 colours but "
+                                         r"fire:look:layerThresholds has 3 values \(no layerThresholds"):
+        read_look(st.GetPrimAtPath("/World/Fire"), validate=True)
+    # the look is checked by read_look itself in check (its message, without the path)
+    real = V._check_look
+
+    def through_read_look(sim, r):
+        r.bad.discard("fire:look:layerColors")
+        out = []
+        try:
+            read_look(sim, validate=True)
+        except ValueError as exc:
+            out.append(V.Problem(str(sim.GetPath()), "fire:look:layerColors",
+                                 str(exc).removeprefix(f"{sim.GetPath()}: ")))
+        return out or real(sim, r)
+    monkeypatch.setattr(V, "_check_look", through_read_look)
+    _check(capsys, p, "/World/Fire.fire:look:layerColors", "has 5 colours but fire:look:layerThresholds has 3")
+
+
+def test_two_simulations_warn_and_a_wrong_sim_path_is_refused(tmp_path, capsys):
+    p = _edit(_plane(tmp_path), lambda st: st.DefinePrim("/World/Fire2", "FireSimulation"))
+    _check(capsys, p, "/World/Fire", "2 FireSimulation prims; choose one with --sim", rc=X.OK)
+    _check(capsys, p, "/World/Nope", "no FireSimulation prim at this path", argv=("--sim", "/World/Nope"))
+
+
+def test_inactive_simulation(tmp_path, capsys):
+    p = _edit(_plane(tmp_path), lambda st: st.GetPrimAtPath("/World/Fire").SetActive(False))
+    _check(capsys, p, "/World/Fire.active", "the FireSimulation is inactive (active = false)")
+
+
+# -- winds -------------------------------------------------------------------------------
+def _sphere(tmp_path):
+    return bad_scenes.sphere_scene(tmp_path / "sphere")
+
+
+def test_wind_type_not_known(tmp_path, capsys):
+    p = _set(_sphere(tmp_path), "/World/Fire/Breeze", "fire:wind:type", "gusty")
+    _check(capsys, p, "/World/Fire/Breeze.fire:wind:type", "value 'gusty' is not one of")
+
+
+def test_wind_direction_zero_in_world_space(tmp_path, capsys, monkeypatch):
+    # a transform that keeps the prim finite and invertible for the check but maps the
+    # direction to zero cannot be authored; the world-space test is reached by its matrix
+    import usdfire.stage.validate as V
+
+    p = _sphere(tmp_path)
+    real = V._check_transform
+
+    def flat(prim, mpu, *, invertible):
+        out, m = real(prim, mpu, invertible=invertible)
+        if str(prim.GetPath()) == "/World/Fire/Breeze" and m is not None:
+            m = m.copy()
+            m[:3, 0] = 0.0       # x (the breeze's direction) to zero
+        return out, m
+    monkeypatch.setattr(V, "_check_transform", flat)
+    _check(capsys, p, "/World/Fire/Breeze.fire:wind:direction", "is zero in world space")
+
+
+def test_wind_field_grid_not_vec3_when_read(tmp_path, capsys, monkeypatch):
+    import usdfire.stage.files as files
+    from usdfire.model import Grid
+    from usdfire.stage.vdb import write_vdb
+
+    p = _sphere(tmp_path)
+    monkeypatch.setattr(files, "vdb_problems", lambda *a, **k: [])       # past check, to the reader
+    write_vdb(p.parent / "wind.vdb", {"vel": Grid(np.ones((6, 6, 6), np.float32), 0.25, np.full(3, -0.6))})
+    code = main(["info", str(p)])
+    err = capsys.readouterr().err
+    assert code == X.STAGE_ERRORS
+    assert "/World/Fire/Field.fire:wind:fieldName: grid 'vel' in " in err and "is not a vec3 grid" in err
+
+
+def test_volume_vdb_that_stops_resolving_before_it_is_read(tmp_path, capsys, monkeypatch):
+    import usdfire.stage.read as R
+    from usdfire.stage.validate import StageError
+
+    p = _volume(tmp_path)
+    monkeypatch.setattr(R, "_resolve_field_file", lambda field, time: "")
+    code = main(["info", str(p)])        # the memory estimate reads the grid's metadata first
+    err = capsys.readouterr().err
+    assert code == X.STAGE_ERRORS
+    assert "error: /World/Log/density.filePath: the VDB file path does not resolve to a file" in err
+    with pytest.raises(StageError, match="the VDB of field 'density' of /World/Log does not resolve"):
+        st = Usd.Stage.Open(str(p))
+        R.read_volume(st.GetPrimAtPath("/World/Log"))
+
+
+def test_mesh_that_cannot_be_voxelised(tmp_path, capsys, monkeypatch):
+    import usdfire.fields.voxelize as vox
+
+    p = _sphere(tmp_path)
+    p = _set(p, "/World/Ball", "fire:fuel:voxelSize", 0.05)
+
+    def refuse(*a, **k):
+        raise ValueError("voxelize_mesh: the grid would hold 2e+10 voxels")
+    monkeypatch.setattr(vox, "voxelize_mesh", refuse)
+    code = main(["info", str(p)])
+    err = capsys.readouterr().err
+    assert code == X.STAGE_ERRORS
+    assert ("/World/Ball.fire:fuel:voxelSize: value 0.05 asks to burn this mesh as a volume, but the grid "
+            "would hold 2e+10 voxels") in err
+
+
+# -- layers, stages, outputs -------------------------------------------------------------
+def test_sublayer_that_cannot_be_opened(tmp_path, capsys, monkeypatch):
+    p = _plane(tmp_path)
+    monkeypatch.setattr(Sdf.Layer, "FindOrOpen", staticmethod(lambda *a, **k: None))
+    _check(capsys, p, ".subLayers", "asset.usda cannot be opened")
+
+
+def test_sublayer_whose_parser_fails(tmp_path, capsys):
+    p = _plane(tmp_path)
+    (p.parent / "asset.usda").write_text('#usda 1.0\ndef Xform "World" {\n  float x = \n')
+    _check(capsys, p, ".subLayers", "asset.usda cannot be read: ")
+
+
+def test_a_stage_usd_opens_as_nothing(tmp_path, capsys, monkeypatch):
+    p = _plane(tmp_path)
+    monkeypatch.setattr(Usd.Stage, "Open", staticmethod(lambda *a, **k: None))
+    _check(capsys, p, str(p), "cannot open stage")
+
+
+def test_a_validator_that_raises(tmp_path, capsys, monkeypatch):
+    import usdfire.stage.validate as V
+
+    p = _plane(tmp_path)
+
+    def boom(*a, **k):
+        raise RuntimeError("composition error in a validator")
+    monkeypatch.setattr(V, "usd_validation_problems", boom)
+    _check(capsys, p, "/", "USD validation failed: composition error in a validator")
+
+
+def test_output_that_is_a_folder(tmp_path, capsys):
+    p = _plane(tmp_path)
+    (tmp_path / "out.usda").mkdir()
+    code = main(["simulate", str(p), "-o", str(tmp_path / "out.usda"), "-q"])
+    assert code == X.STAGE_ERRORS
+    assert "output is an existing folder; name a layer file in it" in capsys.readouterr().err
+
+
+def test_verbose_check_lists_usd_diagnostics(tmp_path, capsys):
+    p = _plane(tmp_path)
+    _edit(p, lambda st: st.DefinePrim("/World/Prop").GetReferences().AddReference("./nowhere.usda"))
+    _check(capsys, p, "/", "USD warning in _ReportErrors: In </World/Prop>: Could not open asset", rc=X.OK,
+           argv=("--verbose",))
+
+
+def test_a_value_that_does_not_convert(tmp_path, capsys, monkeypatch):
+    import usdfire.stage.typed as typed
+
+    p = _plane(tmp_path)
+    real_get, real_convert = typed.get, typed.convert
+
+    def bad_get(prim, name, *a, **k):
+        if name == "fire:fuel:voxelSize":
+            raise ValueError("could not convert 'x'")
+        return real_get(prim, name, *a, **k)
+
+    def bad_convert(want, v):
+        if want == "real" and v == pytest.approx(0.1):
+            raise ValueError("not a float")
+        return real_convert(want, v)
+    monkeypatch.setattr(typed, "get", bad_get)
+    monkeypatch.setattr(typed, "convert", bad_convert)
+    _check(capsys, p, "/World/Plane.fire:fuel:voxelSize", "value cannot be read as its type: could not convert")
+    _check(capsys, p, "/World/Fire.fire:spread:speed", "cannot be read: not a float")
+
+
+def test_wedge_messages(tmp_path, capsys, monkeypatch):
+    from usdfire.stage.validate import StageError
+    from usdfire.stage.wedge_layer import build_wedge_layer, find_simulation
+
+    p = bad_scenes.plane_scene(tmp_path / "plane")
+    st = Usd.Stage.Open(str(p))
+    with pytest.raises(StageError, match="no FireSimulation prim at this path"):
+        find_simulation(st, "/World/Nope")
+    bare = Usd.Stage.CreateInMemory()
+    with pytest.raises(StageError, match="no FireSimulation prim on the stage: nothing to vary"):
+        find_simulation(bare, None)
+    with pytest.raises(StageError, match="cannot open the stage's root layer"):
+        build_wedge_layer(tmp_path / "gone.usda", tmp_path / "w.usda", "/World/Fire", {})
+
+
+def test_look_refusals_of_the_api(tmp_path):
+    """What Look.validate refuses that check's own look tests catch first (the API's answer)."""
+    import message_record
+    from usdfire.model import Look
+
+    for look, text in ((Look(layer_thresholds=np.array([8.0, -1.0, 4.0])),
+                        "fire:look:layerThresholds must be positive, got [8.0, -1.0, 4.0]"),
+                       (Look(layer_colors=np.ones((2, 3))),
+                        "fire:look:layerColors must be 3 colours >= 0, got shape (2, 3)")):
+        with pytest.raises(ValueError) as exc:
+            look.validate("/World/Fire")
+        assert str(exc.value) == f"/World/Fire: {text}"
+        message_record.note(text)
+
+
+def test_check_of_a_stage_opened_without_its_payloads_names_the_payload(tmp_path):
+    """check() on a stage a script opened with LoadNone (the CLI loads everything)."""
+    from studio.fire_setup import make_fire_layer
+    from usdfire.stage.validate import check
+
+    scene = make_fire_layer(tmp_path / "scene.usda", frames=4)
+    st = Usd.Stage.Open(str(scene), Usd.Stage.LoadNone)
+    found = [str(p) for p in check(st)]
+    assert ("error: /Set/Queen/Geom/Render: the fuel /Set/Queen/Geom/Render is inside the payload "
+            "of /Set/Queen, which is not loaded: load it first (stage.Load('/Set/Queen'), or open the stage "
+            "with Usd.Stage.LoadAll)") in found
+    assert not [f for f in found if f.startswith("error: /Set/Queen/Geom/Render.")]   # that answer only
+    # a target that is not on the stage at all, inside the unloaded payload
+    st.GetPrimAtPath("/Set/Fire/IgniteKing").GetRelationship("fire:target").SetTargets(["/Set/Queen/Geom/Gone"])
+    found = [str(p) for p in check(st)]
+    assert ("error: /Set/Fire/IgniteKing.fire:target: target /Set/Queen/Geom/Gone is inside the payload of "
+            "/Set/Queen, which is not loaded: load it first (stage.Load('/Set/Queen'), or open the stage "
+            "with Usd.Stage.LoadAll)") in found

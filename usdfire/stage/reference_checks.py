@@ -61,15 +61,34 @@ def missing_prim(stage: Usd.Stage, path) -> str:
     while not prim and anc.count("/") > 1:       # the deepest ancestor on the stage
         anc = anc.rsplit("/", 1)[0]
         prim = stage.GetPrimAtPath(anc)
-    if prim and not prim.IsLoaded():
-        while prim and not prim.HasAuthoredPayloads():
-            prim = prim.GetParent()
-        if prim:
-            root = str(prim.GetPath())
-            return (f"{path} is inside the payload of {root}, which is not loaded: load it first "
-                    f"(stage.Load({root!r}), or open the stage with Usd.Stage.LoadAll)")
+    root = _payload_root(prim) if prim else None
+    if root:
+        return _not_loaded(path, root)
     guess = close_match(stage, path)
     return f"{path} does not exist" + (f"; did you mean {guess}?" if guess else "")
+
+
+def _payload_root(prim: Usd.Prim) -> str | None:
+    """The unloaded payload ``prim`` lies in (None when it is loaded)."""
+    if prim.IsLoaded():
+        return None
+    while prim and not prim.HasAuthoredPayloads():
+        prim = prim.GetParent()
+    return str(prim.GetPath()) if prim else None
+
+
+def _not_loaded(path: str, root: str) -> str:
+    return (f"{path} is inside the payload of {root}, which is not loaded: load it first "
+            f"(stage.Load({root!r}), or open the stage with Usd.Stage.LoadAll)")
+
+
+def unloaded_problem(prim: Usd.Prim) -> Problem | None:
+    """A fuel inside a payload that is not loaded (a stage opened with ``LoadNone``): only
+    the fire layer's opinions are there, so every other answer about it would mislead."""
+    root = _payload_root(prim)
+    if root is None:
+        return None
+    return Problem(str(prim.GetPath()), "", "the fuel " + _not_loaded(str(prim.GetPath()), root))
 
 
 def missing_target(stage: Usd.Stage, target) -> str:

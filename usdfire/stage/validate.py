@@ -33,7 +33,8 @@ from usdfire import tokens as T
 from usdfire.stage import typed
 from usdfire.stage.problems import Problem, StageError, errors
 from usdfire.stage.grid_checks import fuel_grid_problems
-from usdfire.stage.reference_checks import missing_target, seed_problems, subset_fuel_problem
+from usdfire.stage.reference_checks import (missing_target, seed_problems, subset_fuel_problem,
+                                           unloaded_problem)
 
 __all__ = ["Problem", "StageError", "check", "errors", "participants", "simulation_prims",
            "usd_validation_problems"]
@@ -774,7 +775,9 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
     for p in fuels:
         if p.IsInstanceProxy() and any(q.path == str(p.GetPath()) for q in out):
             continue    # the instancing answer is said (usdfire.stage.instancing), and only it
-        if subset_fuel_problem(p) is not None:
+        if unloaded_problem(p) is not None:
+            out.append(unloaded_problem(p))
+        elif subset_fuel_problem(p) is not None:
             out.append(subset_fuel_problem(p))
         elif not p.HasAPI(T.FIRE_FUEL_API):
             out.append(Problem(str(p.GetPath()), "apiSchemas",
