@@ -33,10 +33,11 @@ def install() -> None:
 
 
 def order_and_note(config, items, tests: Path) -> None:
+    """Put the catalogue's test last; a run is whole when pytest was asked for the whole
+    test folder (no file, test or keyword selected)."""
     items.sort(key=lambda it: Path(str(it.fspath)).name == CATALOGUE_TEST)
-    every = {p for p in tests.rglob("test_*.py") if "__pycache__" not in p.parts}
-    collected = {Path(str(it.fspath)) for it in items}
-    FULL_RUN["value"] = not config.option.keyword and every <= collected
+    asked = {Path(a.split("::")[0]).resolve() for a in (config.args or [str(tests)])}
+    FULL_RUN["value"] = not config.option.keyword and asked <= {tests.resolve(), tests.parent.resolve()}
 
 
 def note(message: str) -> None:
