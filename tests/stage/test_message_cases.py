@@ -53,6 +53,11 @@ def _set(path, prim, attr, value, type_name=None):
     return _edit(path, fn)
 
 
+def _scaled(path, prim, factor):
+    return _edit(path, lambda st: UsdGeom.Xformable(st.GetPrimAtPath(prim)).AddScaleOp().Set(
+        Gf.Vec3f(factor, factor, factor)))
+
+
 def _mesh(path, **attrs):
     def fn(st):
         m = UsdGeom.Mesh(st.GetPrimAtPath("/World/Plane"))
@@ -73,8 +78,7 @@ def test_mesh_without_faces(tmp_path, capsys):
 
 
 def test_mesh_vanishingly_small(tmp_path, capsys):
-    p = _edit(_plane(tmp_path), lambda st: UsdGeom.Xformable(st.GetPrimAtPath("/World/Plane"))
-              .AddScaleOp().Set(Gf.Vec3f(1e-8, 1e-8, 1e-8)))
+    p = _scaled(_plane(tmp_path), "/World/Plane", 1e-8)
     _check(capsys, p, "/World/Plane.points", "m across in world space (under 1e-06 m)")
 
 
@@ -236,8 +240,7 @@ def test_volume_grid_far_from_the_origin(tmp_path, capsys):
 
 
 def test_volume_grid_with_vanishing_voxels(tmp_path, capsys):
-    p = _edit(_volume(tmp_path), lambda st: UsdGeom.Xformable(st.GetPrimAtPath("/World/Log"))
-              .AddScaleOp().Set(Gf.Vec3f(1e-9, 1e-9, 1e-9)))
+    p = _scaled(_volume(tmp_path), "/World/Log", 1e-9)
     _check(capsys, p, "/World/Log/density.filePath", "m wide in world space: check the prim's scale")
 
 
@@ -584,3 +587,29 @@ def test_check_of_a_stage_opened_without_its_payloads_names_the_payload(tmp_path
     assert ("error: /Set/Fire/IgniteKing.fire:target: target /Set/Queen/Geom/Gone is inside the payload of "
             "/Set/Queen, which is not loaded: load it first (stage.Load('/Set/Queen'), or open the stage "
             "with Usd.Stage.LoadAll)") in found
+
+
+# -- what the fuzz suite finds only now and then, made certain ---------------------------
+def test_wind_field_grid_that_is_not_in_the_file(tmp_path, capsys):
+    p = _set(_sphere(tmp_path), "/World/Fire/Field", "fire:wind:fieldName", "velocity")
+    _check(capsys, p, "/World/Fire/Field.fire:wind:fieldName", "grid 'velocity' not in ")
+    _check(capsys, p, "/World/Fire/Field.fire:wind:fieldName", "(has ['vel'])")
+
+
+def test_look_thresholds_and_colours_of_different_counts(tmp_path, capsys):
+    p = _sim(_plane(tmp_path), "fire:look:layerColors", Vt.Vec3fArray([Gf.Vec3f(1, 1, 1)] * 2))
+    p = _sim(p, "fire:look:layerThresholds", Vt.FloatArray([9.0, 5.0, 2.0]))
+    _check(capsys, p, "/World/Fire.fire:look:layerThresholds", "3 thresholds for 2 layer colours (need the same, >= 1)")
+
+
+def test_mesh_without_points(tmp_path, capsys):
+    p = _mesh(_plane(tmp_path), points=Vt.Vec3fArray())
+    _check(capsys, p, "/World/Plane.points", "mesh has no points")
+
+
+def test_listed_fuel_without_the_fuel_api(tmp_path, capsys):
+    def fn(st):
+        UsdGeom.Mesh.Define(st, "/World/Bare")
+        st.GetPrimAtPath("/World/Fire").CreateRelationship("fire:fuels").SetTargets(["/World/Plane", "/World/Bare"])
+    p = _edit(_plane(tmp_path), fn)
+    _check(capsys, p, "/World/Bare.apiSchemas", "listed in fire:fuels but has no FireFuelAPI")
