@@ -613,3 +613,15 @@ def test_listed_fuel_without_the_fuel_api(tmp_path, capsys):
         st.GetPrimAtPath("/World/Fire").CreateRelationship("fire:fuels").SetTargets(["/World/Plane", "/World/Bare"])
     p = _edit(_plane(tmp_path), fn)
     _check(capsys, p, "/World/Bare.apiSchemas", "listed in fire:fuels but has no FireFuelAPI")
+
+
+def test_primvar_indices_past_their_values(tmp_path, capsys):
+    p = _primvar(_plane(tmp_path), "primvars:fire:fuelDensity", [1.0, 0.5], indices=[0, 1, 7] + [0] * 22)
+    _check(capsys, p, "/World/Plane.primvars:fire:fuelDensity",
+           "has no usable values (its primvars:fire:fuelDensity:indices point past its values)")
+
+
+def test_prim_translated_far_from_the_origin(tmp_path, capsys):
+    p = _edit(_plane(tmp_path), lambda st: UsdGeom.Xformable(st.GetPrimAtPath("/World/Plane"))
+              .AddTranslateOp().Set(Gf.Vec3d(3e7, 0, 0)))
+    _check(capsys, p, "/World/Plane.xformOp:translate", "the prim sits 3e+07 m from the origin (over 1e+07 m)")
