@@ -2,6 +2,8 @@
 composited over directly lit surfaces."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from usdfire.backend import MITSUBA_VARIANT
@@ -15,6 +17,15 @@ if not mi.variant():
 #: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
 AOV_CHANNELS = ("fire_r", "fire_g", "fire_b", "albedo_r", "albedo_g", "albedo_b",
                 "normal_x", "normal_y", "normal_z", "depth_hit", "alpha", "hit")
+
+
+@dataclass
+class StepCounts:
+    """Per-ray step counts of one render, for the benchmarks (``dr.sum`` them after it)."""
+
+    planned: object = None      #: samples each ray's march plans (mi.Float)
+    taken: object = None        #: samples the skipping march evaluated (mi.Float)
+    iterations: object = None   #: its loop iterations, evaluations and jumps (mi.Float)
 
 
 class LayeredFlamesIntegrator(mi.SamplingIntegrator):
@@ -66,7 +77,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
      * - skip_empty
        - |bool|
        - Empty-space skipping (default: yes): march only the box of occupied
-         cells of a coarse occupancy grid (:mod:`render.occupancy`) and jump
+         cells of a coarse occupancy grid (:mod:`usdfire.render.occupancy`) and jump
          over its empty cells. The samples kept are the same as without it,
          and the skipped ones are exactly zero, so the image is the same.
      * - occupancy_block
@@ -75,8 +86,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
     **What it computes.** Each camera ray is intersected with the scene's
     surfaces (distance t_s). The part of the ray inside the flame volume (the
-    box of every skeleton's bounding volume, see :mod:`render.field`) and inside
-    every :class:`render.volumes.EmissiveVolume`, cut at t_s, is marched with
+    box of every skeleton's bounding volume, see :mod:`usdfire.render.field`) and inside
+    every :class:`usdfire.render.volumes.EmissiveVolume`, cut at t_s, is marched with
     jittered steps. At a sample with flame field I and field-weighted
     normalised height u ∈ [0, 1] (0 at the flame roots, 1 at the tips), the
     *layer* is the innermost k with I ≥ θ_k (``fire:look:layerThresholds``
@@ -97,7 +108,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
     is exactly a function of the path lengths inside each layer, as in
     Beaudoin et al. 2001. Finally the surface radiance (emission + one
     emitter sample of direct lighting through the BSDF, which includes the
-    flame light points added by :func:`render.scene.flame_lights`; the
+    flame light points added by :func:`usdfire.render.scene.flame_lights`; the
     environment on a miss) is added times T. Volumes do not scatter
     (single scattering is not implemented).
 
@@ -147,10 +158,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             raise ValueError(f"layered_flames: 'occupancy_block' must be >= 1, got {self.occupancy_block}")
         self.occupancy = None        # render.occupancy.OccupancyGrid of the frame (skip_empty)
         self._occ_buffer = None
-        self.count_steps = False     # benchmarks only: keep the per-ray step counts
-        self.planned_steps = None
-        self.taken_steps = None      # benchmarks: samples evaluated by the skipping march
-        self.loop_iterations = None  # benchmarks: its loop iterations (evaluations + jumps)
+        #: the benchmarks' one seam: a :class:`StepCounts` keeps the per-ray step counts of the
+        #: next render (None, the default: nothing counted, the march compiles without it)
+        self.step_counts: StepCounts | None = None
         self.field = None
         self.volumes: list = []
         self.look = None
@@ -158,8 +168,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
     # ------------------------------------------------------------------ data
     def set_frame(self, field, look, volumes=(), ref_length: float | None = None) -> None:
-        """Attach one frame: a :class:`render.field.BakedField` (or None), the
-        :class:`render.scene.RenderLook`, a list of EmissiveVolume and the
+        """Attach one frame: a :class:`usdfire.render.field.BakedField` (or None), the
+        :class:`usdfire.render.scene.RenderLook`, a list of EmissiveVolume and the
         reference length ℓ (stage units; default: the median flame width, else
         8 voxels)."""
         self.field = None if (field is None or field.empty) else field
@@ -181,7 +191,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         self.occupancy = self._occ_buffer = None
         bounds = self._bounds()
         if self.skip_empty and bounds is not None and look is not None:
-            from render.occupancy import build_occupancy
+            from usdfire.render.occupancy import build_occupancy
             th_min = float(np.min(look.layer_thresholds)) if len(look.layer_thresholds) else np.inf
             og = build_occupancy(bounds, self.field, th_min, volumes, block=self.occupancy_block)
             if not og.empty:
@@ -263,8 +273,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         n = dr.select(march, dr.maximum(n, 1.0), 0.0)
         dt = dr.select(march, (t1 - t0) / dr.maximum(n, 1.0), 0.0)
         jitter = sampler.next_1d(active)
-        if dr.hint(self.count_steps, mode="scalar"):
-            self.planned_steps = n          # benchmarks: dr.sum() after the render
+        if dr.hint(self.step_counts is not None, mode="scalar"):
+            self.step_counts.planned = n
         return march, t0, n, dt, jitter
 
     def _medium_model(self):
@@ -279,6 +289,32 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         sig = [self._layer(self.layer_opacity, k) * inv_l for k in range(len(th))]
         return th, emit, sig
 
+    def _flame_sample(self, p):
+        """Flame field I and cooling colour cool(u) at world points p (I = 0
+        outside the field box); the look-independent half of a flame sample."""
+        fld = self.field
+        f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
+        f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
+        uvw = (p - f_lo) * f_inv
+        inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
+        val = fld.texture.eval(mi.Point3f(uvw), inside)
+        I = dr.select(inside, val[0], 0.0)
+        u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
+        return I, dr.lerp(mi.Color3f(1.0), mi.Color3f(*self.tip_color), self.cooling * u * dr.sqrt(u))
+
+    @staticmethod
+    def _volume_sample(p, vol):
+        """(σ_t, emission) at world points p of one entry of :attr:`volumes`
+        (0 outside its box)."""
+        lo, hi, ts, te, _ = vol
+        vlo = mi.ScalarPoint3f(lo.tolist())
+        vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
+        q = (p - vlo) * vinv
+        vin = dr.all((q >= 0.0) & (q <= 1.0))
+        sv = ts.eval(mi.Point3f(q), vin)
+        ev = te.eval(mi.Point3f(q), vin)
+        return dr.select(vin, sv[0], 0.0), dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
+
     def _point(self, p, th, emit, sig):
         """Medium at world points p: (σ_t, ε_fire, ε_other, inside a flame layer).
 
@@ -288,16 +324,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         e_fire = mi.Color3f(0.0)
         e_other = mi.Color3f(0.0)
         in_flame = mi.Bool(False)
-        fld = self.field
-        if fld is not None:
-            f_lo = mi.ScalarPoint3f(fld.bbox_min.tolist())
-            f_inv = mi.ScalarVector3f((1.0 / (fld.bbox_max - fld.bbox_min)).tolist())
-            uvw = (p - f_lo) * f_inv
-            inside = dr.all((uvw >= 0.0) & (uvw <= 1.0))
-            val = fld.texture.eval(mi.Point3f(uvw), inside)
-            I = dr.select(inside, val[0], 0.0)
-            u = dr.clip(val[1] / dr.maximum(I, 1e-12), 0.0, 1.0)
-            c = dr.lerp(mi.Color3f(1.0), mi.Color3f(*self.tip_color), self.cooling * u * dr.sqrt(u))
+        if self.field is not None:
+            I, c = self._flame_sample(p)
             e_l = mi.Color3f(0.0)
             s_l = mi.Float(0.0)
             done = mi.Bool(False)
@@ -309,16 +337,10 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             e_fire += e_l * c
             sigma += s_l
             in_flame = done
-        for lo, hi, ts, te, is_fire in self.volumes:     # unrolled over volumes
-            vlo = mi.ScalarPoint3f(lo.tolist())
-            vinv = mi.ScalarVector3f((1.0 / (hi - lo)).tolist())
-            q = (p - vlo) * vinv
-            vin = dr.all((q >= 0.0) & (q <= 1.0))
-            sv = ts.eval(mi.Point3f(q), vin)
-            ev = te.eval(mi.Point3f(q), vin)
-            sigma += dr.select(vin, sv[0], 0.0)
-            e = dr.select(vin, mi.Color3f(ev[0], ev[1], ev[2]), 0.0)
-            if is_fire:
+        for vol in self.volumes:                # unrolled over volumes
+            sv, e = self._volume_sample(p, vol)
+            sigma += sv
+            if vol[4]:
                 e_fire += e
             else:
                 e_other += e
@@ -379,14 +401,14 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         g_max = mi.ScalarVector3f(float(nx - 1), float(ny - 1), float(nz - 1))
         occ = self._occ_buffer
         inv_d = dr.rcp(ray.d)
-        taken = mi.Float(0.0)            # benchmarks (count_steps): samples evaluated,
+        taken = mi.Float(0.0)            # step_counts only: samples evaluated,
         iters = mi.Float(0.0)            # and loop iterations (evaluations + jumps)
         while dr.hint(march & (i < n), label="layered_flames_march_skip", max_iterations=-1):
             p = ray(t0 + (i + jitter) * dt)
             c = dr.clip(dr.floor((p - g_lo) * (1.0 / cell)), 0.0, g_max)
             idx = mi.UInt32(c[0]) + nx * (mi.UInt32(c[1]) + ny * mi.UInt32(c[2]))
             live = dr.gather(mi.Float, occ, idx, march) > 0.5
-            if dr.hint(self.count_steps, mode="scalar"):
+            if dr.hint(self.step_counts is not None, mode="scalar"):
                 taken += dr.select(live, 1.0, 0.0)
                 iters += 1.0
             if live:
@@ -399,9 +421,9 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
                 tx = dr.select(ray.d != 0, (far - ray.o) * inv_d, dr.inf)
                 t_exit = dr.minimum(dr.minimum(tx[0], tx[1]), tx[2])
                 i = dr.maximum(i + 1.0, dr.ceil((t_exit - t0) * inv_dt - jitter))
-        if dr.hint(self.count_steps, mode="scalar"):
-            self.taken_steps = taken
-            self.loop_iterations = iters
+        if dr.hint(self.step_counts is not None, mode="scalar"):
+            self.step_counts.taken = taken
+            self.step_counts.iterations = iters
         return L, T, Lf, covered
 
     def aov_names(self):

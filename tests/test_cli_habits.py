@@ -11,7 +11,7 @@ import usdfire
 import numpy as np
 import pytest
 
-from render.cli import frame_path
+from usdfire.render_job import frame_path
 from usdfire import exitcodes
 from usdfire.cli import build_parser, main
 from usdfire.frames import format_frame, frame_decimals, parse_frame_range
@@ -102,7 +102,8 @@ def test_vdb_file_names_follow_the_rule(fire_stage, tmp_path):
     codes = [1000.5, 1001.5, 1002.5]
     sink = UsdSink(out, frame_codes=codes)
     for i, c in enumerate(codes):
-        sink.volume("Smoke", c, {"density": Grid(np.full((2, 2, 2), i + 1.0, np.float32), 1.0, np.zeros(3))})
+        sink.volume("Smoke", c, {"density": Grid(data=np.full((2, 2, 2), i + 1.0, np.float32), voxel_size=1.0,
+                                                 origin=np.zeros(3))})
     out.commit()
     (cache,) = tmp_path.glob("fire_vdb.*")
     assert sorted(p.name for p in cache.glob("*.vdb")) == [

@@ -11,7 +11,7 @@ value goes), with its severity, the attribute it names, the function that
 finds it and the fix (:data:`FIXES`, by family). The few findings whose text
 is built elsewhere (a close-match suggestion, a UsdValidation finding passed
 through, the memory refusal, USD's own diagnostics) are listed by
-:func:`_built`, and the look's refusals come from the functions in :data:`RAISED`.
+:func:`_built`, and those of the helper functions in :data:`BUILDERS` are read from them.
 ``tests/test_messages.py`` checks that the committed file is the generated one,
 that every message the test suite sees matches a template, and (on a full run)
 that every template is produced by some test. Regenerate with
@@ -111,7 +111,7 @@ def _built() -> tuple[Entry, ...]:
 
 #: the findings whose text the call does not hold (see :func:`_built`), by the expression
 #: the call passes; a new one fails ``tests/test_messages.py`` until it is listed
-BUILT_EXPRESSIONS = ("s.message", "est.refusal()", "message", "p.message", "msg",
+BUILT_EXPRESSIONS = ("s.message", "est.refusal()", "message", "p.message", "msg", "bad",
                      "missing_target(prim.GetStage(), targets[0])", "missing_target(stage, targets[0])",
                      "missing_target(stage, target)")
 
@@ -185,29 +185,35 @@ def catalogue() -> list[Entry]:
         e = Entry(template, _severity(call), _name(call.args[1] if len(call.args) > 1 else None),
                   f"{module}:{function}", _fix(template))
         found.setdefault((e.template, e.severity, e.attribute), e)
-    for e in [*_built(), *_raised()]:
+    for e in [*_built(), *_built_by_functions()]:
         found.setdefault((e.template, e.severity, e.attribute), e)
     return sorted(found.values(), key=lambda e: (e.source, e.template, e.attribute, e.severity))
 
 
-#: functions whose ``raise ValueError(f"{where}: ...")`` texts become findings as they are
-#: (validate reports read_look's refusals with the prim path cut off)
-RAISED = (("usdfire.stage.look", "read_look"), ("usdfire.model", "validate"))
+#: functions that build a finding's text for the caller: the strings they return, and the
+#: second item of the (attribute, message) pairs they append, are templates too
+BUILDERS = (("usdfire.stage.validate_geometry", "first_out_of_range"), ("usdfire.stage.look", "look_problems"))
 
 
-def _raised() -> list[Entry]:
+def _built_by_functions() -> list[Entry]:
     out = []
-    for module, function in RAISED:
+    for module, function in BUILDERS:
         path = PACKAGE.joinpath(*module.split(".")[1:]).with_suffix(".py")
         for func in ast.walk(ast.parse(path.read_text())):
             if not (isinstance(func, ast.FunctionDef) and func.name == function):
                 continue
             for node in ast.walk(func):
-                if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call) and node.exc.args:
-                    template = _template(node.exc.args[0])
-                    if template and template.startswith(HOLE + ": "):
-                        template = template[len(HOLE) + 2:]
-                        out.append(Entry(template, "error", HOLE, f"{module}:{function}", _fix(template)))
+                texts = []
+                if isinstance(node, ast.Return) and node.value is not None:
+                    texts.append((HOLE, node.value))
+                elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                      and node.func.attr == "append" and node.args and isinstance(node.args[0], ast.Tuple)
+                      and len(node.args[0].elts) == 2):
+                    texts.append((_name(node.args[0].elts[0]), node.args[0].elts[1]))
+                for attribute, expr in texts:
+                    template = _template(expr)
+                    if template:
+                        out.append(Entry(template, "error", attribute, f"{module}:{function}", _fix(template)))
     return out
 
 

@@ -101,8 +101,8 @@ def _primvar(path, name, values, interp="vertex", indices=None):
 @pytest.mark.parametrize("values, interp, text", [
     ([1.0] * 24, "vertex", "24 values for 25 points (vertex interpolation)"),
     ([1.0] * 25, "uniform", "interpolation 'uniform' not supported (use vertex or constant)"),
-    ([1.0] * 24 + [float("nan")], "vertex", "non-finite value (NaN/inf)"),
-    ([1.0] * 24 + [1e9], "vertex", "value 1000000000.0 over "),
+    ([1.0] * 24 + [float("nan")], "vertex", "value nan at index 24 must be finite"),
+    ([1.0] * 24 + [1e9], "vertex", "value 1000000000.0 at index 24 must be finite and >= 0 and <= 1000"),
 ])
 def test_fuel_primvar(tmp_path, capsys, values, interp, text):
     p = _primvar(_plane(tmp_path), "primvars:fire:fuelDensity", values, interp)
@@ -148,9 +148,9 @@ def test_misspelt_fire_property_is_a_warning(tmp_path, capsys):
 
 def test_world_transform_not_finite(tmp_path, capsys, monkeypatch):
     p = _plane(tmp_path)
-    import usdfire.stage.validate as V
+    import usdfire.stage.validate_geometry as G
 
-    monkeypatch.setattr(V, "world_matrix", lambda prim: np.full((4, 4), np.nan))
+    monkeypatch.setattr(G, "_world_matrix", lambda prim: np.full((4, 4), np.nan))
     _check(capsys, p, "/World/Plane.xformOpOrder", "the world transform is not finite")
 
 
@@ -333,8 +333,9 @@ def _sim(path, name, value, type_name=None):
 
 @pytest.mark.parametrize("name, value, where, text", [
     ("fire:fluid:boundary", "bouncy", "fire:fluid:boundary", "value 'bouncy' is not one of ['fixed', 'periodic']"),
-    ("fire:flames:segments", 65, "fire:flames:segments", "value 65 not in "),
-    ("fire:fluid:resolution", Gf.Vec3i(2, 64, 64), "fire:fluid:resolution", "value (2, 64, 64): each must be in "),
+    ("fire:flames:segments", 65, "fire:flames:segments", "value 65 must be finite and in [1, 64]"),
+    ("fire:fluid:resolution", Gf.Vec3i(2, 64, 64), "fire:fluid:resolution",
+     "value (2, 64, 64) each component must be finite and in [8, 1024]"),
     ("fire:fluid:domainMin", Gf.Vec3d(0, 0, 0), "fire:fluid:domainMax",
      "fire:fluid:domainMin and domainMax must be authored together"),
 ])
@@ -363,30 +364,10 @@ def test_look(tmp_path, capsys, name, value, text):
     _check(capsys, p, f"/World/Fire.{name}", text)
 
 
-def test_look_colours_without_as_many_thresholds(tmp_path, capsys, monkeypatch):
-    # _check_look's own count check comes first; read_look's says the same for the API
-    import usdfire.stage.validate as V
-    from usdfire.stage.look import read_look
-
+def test_look_colours_without_as_many_thresholds(tmp_path, capsys):
     p = _sim(_plane(tmp_path), "fire:look:layerColors", Vt.Vec3fArray([Gf.Vec3f(1, 1, 1)] * 5))
-    st = Usd.Stage.Open(str(p))
-    with pytest.raises(ValueError, match=r"/World/Fire: fire:look:layerColors has 5 colours but "
-                                         r"fire:look:layerThresholds has 3 values \(no layerThresholds"):
-        read_look(st.GetPrimAtPath("/World/Fire"), validate=True)
-    # the look is checked by read_look itself in check (its message, without the path)
-    real = V._check_look
-
-    def through_read_look(sim, r):
-        r.bad.discard("fire:look:layerColors")
-        out = []
-        try:
-            read_look(sim, validate=True)
-        except ValueError as exc:
-            out.append(V.Problem(str(sim.GetPath()), "fire:look:layerColors",
-                                 str(exc).removeprefix(f"{sim.GetPath()}: ")))
-        return out or real(sim, r)
-    monkeypatch.setattr(V, "_check_look", through_read_look)
-    _check(capsys, p, "/World/Fire.fire:look:layerColors", "has 5 colours but fire:look:layerThresholds has 3")
+    _check(capsys, p, "/World/Fire.fire:look:layer", "3 thresholds for 5 colours of fire:look:layerColors "
+           "(need the same, >= 1) (no layerThresholds authored)")
 
 
 def test_two_simulations_warn_and_a_wrong_sim_path_is_refused(tmp_path, capsys):
@@ -413,10 +394,10 @@ def test_wind_type_not_known(tmp_path, capsys):
 def test_wind_direction_zero_in_world_space(tmp_path, capsys, monkeypatch):
     # a transform that keeps the prim finite and invertible for the check but maps the
     # direction to zero cannot be authored; the world-space test is reached by its matrix
-    import usdfire.stage.validate as V
+    import usdfire.stage.validate_fuel as V
 
     p = _sphere(tmp_path)
-    real = V._check_transform
+    real = V.check_transform
 
     def flat(prim, mpu, *, invertible):
         out, m = real(prim, mpu, invertible=invertible)
@@ -424,7 +405,7 @@ def test_wind_direction_zero_in_world_space(tmp_path, capsys, monkeypatch):
             m = m.copy()
             m[:3, 0] = 0.0       # x (the breeze's direction) to zero
         return out, m
-    monkeypatch.setattr(V, "_check_transform", flat)
+    monkeypatch.setattr(V, "check_transform", flat)
     _check(capsys, p, "/World/Fire/Breeze.fire:wind:direction", "is zero in world space")
 
 
@@ -493,7 +474,7 @@ def test_a_stage_usd_opens_as_nothing(tmp_path, capsys, monkeypatch):
 
 
 def test_a_validator_that_raises(tmp_path, capsys, monkeypatch):
-    import usdfire.stage.validate as V
+    import usdfire.stage.validate_usd as V
 
     p = _plane(tmp_path)
 
@@ -541,7 +522,8 @@ def test_a_value_that_does_not_convert(tmp_path, capsys, monkeypatch):
 
 def test_wedge_messages(tmp_path, capsys, monkeypatch):
     from usdfire.stage.validate import StageError
-    from usdfire.stage.wedge_layer import build_wedge_layer, find_simulation
+    from usdfire.stage.query import require_simulation as find_simulation
+    from usdfire.stage.wedge_layer import build_wedge_layer
 
     p = bad_scenes.plane_scene(tmp_path / "plane")
     st = Usd.Stage.Open(str(p))
@@ -549,24 +531,9 @@ def test_wedge_messages(tmp_path, capsys, monkeypatch):
         find_simulation(st, "/World/Nope")
     bare = Usd.Stage.CreateInMemory()
     with pytest.raises(StageError, match="no FireSimulation prim on the stage: nothing to vary"):
-        find_simulation(bare, None)
+        find_simulation(bare, None, ": nothing to vary")
     with pytest.raises(StageError, match="cannot open the stage's root layer"):
         build_wedge_layer(tmp_path / "gone.usda", tmp_path / "w.usda", "/World/Fire", {})
-
-
-def test_look_refusals_of_the_api(tmp_path):
-    """What Look.validate refuses that check's own look tests catch first (the API's answer)."""
-    import message_record
-    from usdfire.model import Look
-
-    for look, text in ((Look(layer_thresholds=np.array([8.0, -1.0, 4.0])),
-                        "fire:look:layerThresholds must be positive, got [8.0, -1.0, 4.0]"),
-                       (Look(layer_colors=np.ones((2, 3))),
-                        "fire:look:layerColors must be 3 colours >= 0, got shape (2, 3)")):
-        with pytest.raises(ValueError) as exc:
-            look.validate("/World/Fire")
-        assert str(exc.value) == f"/World/Fire: {text}"
-        message_record.note(text)
 
 
 def test_check_of_a_stage_opened_without_its_payloads_names_the_payload(tmp_path):
@@ -599,7 +566,8 @@ def test_wind_field_grid_that_is_not_in_the_file(tmp_path, capsys):
 def test_look_thresholds_and_colours_of_different_counts(tmp_path, capsys):
     p = _sim(_plane(tmp_path), "fire:look:layerColors", Vt.Vec3fArray([Gf.Vec3f(1, 1, 1)] * 2))
     p = _sim(p, "fire:look:layerThresholds", Vt.FloatArray([9.0, 5.0, 2.0]))
-    _check(capsys, p, "/World/Fire.fire:look:layerThresholds", "3 thresholds for 2 layer colours (need the same, >= 1)")
+    _check(capsys, p, "/World/Fire.fire:look:layerThresholds", "3 thresholds for 2 colours of "
+           "fire:look:layerColors (need the same, >= 1)")
 
 
 def test_mesh_without_points(tmp_path, capsys):

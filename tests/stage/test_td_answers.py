@@ -203,7 +203,7 @@ def test_info_prints_metres_with_the_stage_units_beside(tmp_path, capsys):
     assert "metersPerUnit=0.01 (cm)" in out
     # the 100 cm plane: 1 m, with its centimetres beside
     assert ("surface fuel /World/Plane: 25 vertices, 32 triangles, density 1..1, burn 4 s, combustible, "
-            "bounds [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0]] m = [[0.0, 0.0, 0.0], [100.0, 0.0, 100.0]] cm") in out
+            "static, bounds [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0]] m = [[0.0, 0.0, 0.0], [100.0, 0.0, 100.0]] cm") in out
     assert "projected [[0.5, 0.0, 0.5]] m = [[50.0, 0.0, 50.0]] cm" in out
 
 
@@ -223,7 +223,7 @@ def test_the_output_range_follows_the_simulation_when_the_stage_authors_none(tmp
 
 
 def test_frames_with_a_step_render_every_step_th_frame(tmp_path, capsys, monkeypatch):
-    import render.cli as rcli
+    import usdfire.render_job as rcli
 
     seen = []
     monkeypatch.setattr(rcli, "frame_tasks", lambda job, frames, **kw: seen.extend(frames) or [])

@@ -15,8 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-#: root width as a fraction of the flame length (``widths`` taper linearly to 0 at the tip)
-WIDTH_RATIO: float = 0.25
+from usdfire.render_model import WIDTH_RATIO   # the written widths' taper, shared with the renderer
 
 WindFn = Callable[[np.ndarray, float], np.ndarray]
 
@@ -32,8 +31,6 @@ def build_skeletons(roots: np.ndarray, lengths: np.ndarray, segments: int, wind:
     that enters the fuel is turned out of it at its length
     (:meth:`~usdfire.flames.collide.Collider.slide`).
     """
-    if segments < 1:
-        raise ValueError(f"fire:flames:segments = {segments!r} must be >= 1")
     roots = np.asarray(roots, dtype=np.float64).reshape(-1, 3)
     step = np.asarray(lengths, dtype=np.float64).reshape(-1, 1) / segments
     out = np.empty((roots.shape[0], segments + 1, 3))

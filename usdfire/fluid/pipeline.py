@@ -20,8 +20,9 @@ from typing import Callable
 
 import numpy as np
 
-from usdfire.fluid.grid import FluidGrid, GridSpec, grid_from_spec
-from usdfire.fluid.solver import FluidParams, FluidSolver
+from usdfire.fluid.grid import FluidGrid, grid_from_spec
+from usdfire.fluid.params import FluidRunParams
+from usdfire.fluid.solver import FluidSolver
 from usdfire.fluid.sources import Emitters
 from usdfire.model import OutputSink, SimInputs
 
@@ -43,19 +44,11 @@ class FluidResult:
     velocity: np.ndarray | None = None       #: final (nx, ny, nz, 3) stage units / s
 
 
-@dataclass(frozen=True)
-class FluidRunParams:
-    """What :func:`simulate` reads besides the stage inputs, built and checked by
-    :func:`usdfire.solver_params.fluid_params` from the ``fire:fluid:*`` settings."""
-
-    physics: FluidParams = field(default_factory=FluidParams)  #: the solver's coefficients
-    grid: GridSpec = field(default_factory=GridSpec)           #: resolution, boundary, domain
-    enabled: bool = True                                       #: ``fire:fluid:enabled``
-
-
 def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:
-    """World (min, max) over every surface and volume fuel, or None when there are none."""
+    """World (min, max) over every surface and volume fuel, or None when there are none;
+    a moving fuel counts with every pose of the run (the domain stays fixed in the world)."""
     pts = [f.points for f in inputs.fuels if f.points.size]
+    pts += [np.asarray(f.motion.bounds()) for f in inputs.fuels if f.motion is not None]
     for v in inputs.volumes:
         n = np.asarray(v.density.shape)
         corners = np.array([[i, j, k, 1.0] for i in (-0.5, n[0] - 0.5) for j in (-0.5, n[1] - 0.5)
@@ -82,7 +75,7 @@ def simulate(inputs: SimInputs, params: FluidRunParams, sink: OutputSink, emitte
              cfl: float = 2.0, max_substeps: int = 8, path: str = SMOKE_PATH) -> FluidResult | None:
     """Simulate smoke and heat over ``inputs.clock``; None when ``fire:fluid:enabled`` is false.
 
-    ``params``: :func:`usdfire.solver_params.fluid_params` (the checked
+    ``params``: :meth:`usdfire.fluid.params.FluidRunParams.from_settings` (the checked
     ``fire:fluid:*`` settings). The grid comes from ``params.grid``
     (:func:`usdfire.fluid.grid.grid_from_spec`) unless ``grid`` is given.
     """

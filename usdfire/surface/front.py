@@ -62,11 +62,25 @@ SEED_RADIUS = 0.25  #: initial circle radius (largest direction), times the seed
 
 
 @dataclass(frozen=True)
+class SeedWalk:
+    """What :meth:`FrontSolver.add_seed` walks to place a seed circle (stage units, seconds)."""
+
+    faces: np.ndarray        #: (K,) the seed face, once per circle vertex
+    points: np.ndarray       #: (K, 3) the seed point, once per circle vertex
+    directions: np.ndarray   #: (K, 3) unit directions in the face plane
+    distances: np.ndarray    #: (K,) how far each vertex walks: speed * tau0
+    face: int                #: the seed face (a non-degenerate neighbour of the authored one)
+    point: np.ndarray        #: (3,) the seed point projected into the face plane
+    t_ignite: float          #: when the seed ignites
+    speeds: np.ndarray       #: (K,) front speed along each direction at the seed
+
+
+@dataclass(frozen=True)
 class Seed:
     """A seed circle prepared by :meth:`FrontSolver.prepare_seed`: ``time`` (seconds)
-    is when it exists; ``parts`` are the walk inputs :meth:`FrontSolver.add_seed` uses."""
+    is when it exists; ``walk`` is what :meth:`FrontSolver.add_seed` walks."""
 
-    parts: tuple
+    walk: SeedWalk
     time: float
 
 
@@ -88,8 +102,13 @@ class FrontSolver:
     """Front state on one mesh plus the arrival-time field on its vertices."""
 
     def __init__(self, topo: MeshTopology, vertex_fuel: np.ndarray, speed: SpeedModel,
-                 t0: float = 0.0):
+                 t0: float = 0.0, pose=None):
+        """``pose``: None for a static fuel, else the posed surface of a moving one
+        (:class:`usdfire.surface.posed.PosedSurface`): the front then walks ``topo``
+        (the start pose) as (face, barycentric) points, and its speed is measured on
+        the pose at the current time (see :meth:`_speed`)."""
         self.topo = topo
+        self.pose = pose
         self.fuel = np.asarray(vertex_fuel, dtype=np.float64)   #: F = rho * O per vertex
         # uniform fuel (the common case): F at a front vertex needs no interpolation
         self._fuel_uniform = (float(self.fuel[0]) if self.fuel.size and
@@ -156,14 +175,29 @@ class FrontSolver:
         cuts = np.nonzero(self.loop[1:] != self.loop[:-1])[0] + 1
         return np.split(self.pos, cuts)
 
-    def curves(self) -> tuple[np.ndarray, np.ndarray]:
-        """(points (P, 3), counts (C,)) of every closed polyline with >= 3 vertices."""
+    def curves(self, t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(points (P, 3), counts (C,)) of every closed polyline with >= 3 vertices;
+        with a ``pose`` and a time ``t`` (seconds) the points are posed at t."""
         if self.n == 0:
             return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
         counts = np.bincount(self.loop)
         keep = counts[self.loop] >= 3
         c = counts[counts >= 3]
+        if self.pose is not None and t is not None:
+            return self.pose.place(self.face[keep], self.pos[keep], t), c.astype(np.int64)
         return self.pos[keep].copy(), c.astype(np.int64)
+
+    def _speed(self, fuel: np.ndarray, face: np.ndarray, pos: np.ndarray, dirs: np.ndarray,
+               t: float) -> np.ndarray:
+        """|v| in units of ``topo`` per second at (face, pos) moving along ``dirs``.
+
+        On a moving fuel the law is evaluated on the posed surface at ``t`` (position,
+        outward normal, the wind relative to the surface's own velocity) and the
+        posed normal speed is turned into the distance to walk on ``topo``."""
+        if self.pose is None:
+            return self.speed_model.speed(fuel, pos, dirs, t)
+        x, n, stretch, u = self.pose.speed_terms(face, pos, dirs, t)
+        return self.speed_model.speed(fuel, x, n, t, surface_velocity=u) / stretch
 
     # ------------------------------------------------------------------ physics
     def normals(self) -> np.ndarray:
@@ -190,7 +224,7 @@ class FrontSolver:
             fuel = np.full(self.n, self._fuel_uniform)
         else:
             fuel = fuel_term_at(self.topo, self.fuel, self.face, self.pos)
-        s = self.speed_model.speed(fuel, self.pos, nrm, self.t)
+        s = self._speed(fuel, self.face, self.pos, nrm, self.t)
         s[self.pinned] = 0.0
         return s
 
@@ -213,12 +247,6 @@ class FrontSolver:
         rate = s / self.topo.h[self.face]
         m = float(rate.max()) if rate.size else 0.0
         return CFL / m if m > 0 else np.inf
-
-    def ignite(self, face: int, point: np.ndarray, t_ignite: float) -> float:
-        """:meth:`prepare_seed`, kept for :meth:`add_seed` without argument; returns
-        the time the seed's circle exists at (inf when nothing can burn there)."""
-        self._pending = self.prepare_seed(face, point, t_ignite)
-        return self._pending.time if self._pending is not None else np.inf
 
     def prepare_seed(self, face: int, point: np.ndarray, t_ignite: float) -> "Seed | None":
         """A small circle around ``point`` on ``face``, ready to be added with
@@ -246,15 +274,19 @@ class FrontSolver:
         ff = np.full(SEED_VERTICES, f)
         pp = np.broadcast_to(p, (SEED_VERTICES, 3))
         fuel = fuel_term_at(topo, self.fuel, ff, pp)
-        s = self.speed_model.speed(fuel, pp, d, t_ignite)
+        s = self._speed(fuel, ff, pp, d, t_ignite)
         if not np.any(s > 0):
             return None
         tau0 = SEED_RADIUS * topo.h[f] / s.max()
-        return Seed((ff, pp.copy(), d, s * tau0, f, p, t_ignite, s), float(t_ignite + tau0))
+        walk_in = SeedWalk(faces=ff, points=pp.copy(), directions=d, distances=s * tau0, face=f, point=p,
+                           t_ignite=float(t_ignite), speeds=s)
+        return Seed(walk=walk_in, time=float(t_ignite + tau0))
 
-    def add_seed(self, seed: "Seed | None" = None) -> None:
-        """Add a prepared seed's circle (default: the one of the last :meth:`ignite`)."""
-        ff, pp, d, dist, f, p, t_ig, s = (seed if seed is not None else self._pending).parts
+    def add_seed(self, seed: Seed) -> None:
+        """Add a seed's circle prepared by :meth:`prepare_seed`."""
+        w = seed.walk
+        ff, pp, d, dist, f, p, t_ig, s = (w.faces, w.points, w.directions, w.distances, w.face, w.point,
+                                          w.t_ignite, w.speeds)
         f2, p2, d2, st, _ = walk(self.topo, ff, pp, d, dist)
         # corners of the seed face inside the circle: planar distance / speed
         corner_v = self.topo.tri[f]
