@@ -111,7 +111,7 @@ def _built() -> tuple[Entry, ...]:
 
 #: the findings whose text the call does not hold (see :func:`_built`), by the expression
 #: the call passes; a new one fails ``tests/test_messages.py`` until it is listed
-BUILT_EXPRESSIONS = ("s.message", "est.refusal()", "message", "p.message", "msg", "bad",
+BUILT_EXPRESSIONS = ("s.message", "est.refusal()", "message", "p.message", "msg", "bad", "*bad", "*f",
                      "missing_target(prim.GetStage(), targets[0])", "missing_target(stage, targets[0])",
                      "missing_target(stage, target)")
 
@@ -169,7 +169,8 @@ def sites() -> list[tuple[str, str, ast.Call, ast.AST]]:
                         and node.func.id in CONSTRUCTORS):
                     continue
                 msg = node.args[2] if len(node.args) > 2 else next(
-                    (k.value for k in node.keywords if k.arg == "message"), None)
+                    (k.value for k in node.keywords if k.arg == "message"),
+                    next((a for a in node.args if isinstance(a, ast.Starred)), None))
                 if msg is not None:
                     out.append((module, func.name, node, msg))
     return out
@@ -192,7 +193,8 @@ def catalogue() -> list[Entry]:
 
 #: functions that build a finding's text for the caller: the strings they return, and the
 #: second item of the (attribute, message) pairs they append, are templates too
-BUILDERS = (("usdfire.stage.validate_geometry", "first_out_of_range"), ("usdfire.stage.look", "look_problems"))
+BUILDERS = (("usdfire.stage.validate_geometry", "first_out_of_range"), ("usdfire.stage.look", "look_problems"),
+            ("usdfire.stage.posed", "topology_problem"))
 
 
 def _built_by_functions() -> list[Entry]:
@@ -204,7 +206,10 @@ def _built_by_functions() -> list[Entry]:
                 continue
             for node in ast.walk(func):
                 texts = []
-                if isinstance(node, ast.Return) and node.value is not None:
+                if isinstance(node, ast.Return) and isinstance(node.value, ast.Tuple) \
+                        and len(node.value.elts) == 2:            # (attribute, message)
+                    texts.append((_name(node.value.elts[0]), node.value.elts[1]))
+                elif isinstance(node, ast.Return) and node.value is not None:
                     texts.append((HOLE, node.value))
                 elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
                       and node.func.attr == "append" and node.args and isinstance(node.args[0], ast.Tuple)

@@ -593,3 +593,35 @@ def test_prim_translated_far_from_the_origin(tmp_path, capsys):
     p = _edit(_plane(tmp_path), lambda st: UsdGeom.Xformable(st.GetPrimAtPath("/World/Plane"))
               .AddTranslateOp().Set(Gf.Vec3d(3e7, 0, 0)))
     _check(capsys, p, "/World/Plane.xformOp:translate", "the prim sits 3e+07 m from the origin (over 1e+07 m)")
+
+
+# -- fuels over time ---------------------------------------------------------------------
+def test_volume_fuel_with_an_animated_transform(tmp_path, capsys):
+    def fn(st):
+        op = UsdGeom.Xformable(st.GetPrimAtPath("/World/Log")).AddTranslateOp()
+        op.Set(Gf.Vec3d(0, 0, 0), 1.0)
+        op.Set(Gf.Vec3d(0.5, 0, 0), 3.0)
+    p = _edit(_volume(tmp_path), fn)
+    _check(capsys, p, "/World/Log.xformOpOrder", "a volume fuel whose transform is animated is not supported")
+
+
+def test_moving_mesh_burnt_as_a_volume(tmp_path, capsys):
+    def fn(st):
+        op = UsdGeom.Xformable(st.GetPrimAtPath("/World/Ball")).AddRotateYOp()
+        op.Set(0.0, 1.0)
+        op.Set(90.0, 4.0)
+        st.GetPrimAtPath("/World/Ball").GetAttribute("fire:fuel:voxelSize").Set(0.05)
+    p = _edit(_sphere(tmp_path), fn)
+    _check(capsys, p, "/World/Ball.fire:fuel:voxelSize", "mesh cannot be burnt as a volume (voxel fuels do not "
+           "deform or move); set it to 0 to burn its surface")
+
+
+def test_mesh_whose_point_count_changes(tmp_path, capsys):
+    def fn(st):
+        pts = UsdGeom.Mesh(st.GetPrimAtPath("/World/Plane")).GetPointsAttr()
+        grid = list(pts.Get())
+        pts.Set(Vt.Vec3fArray(grid), 1.0)
+        pts.Set(Vt.Vec3fArray(grid + [Gf.Vec3f(2, 0, 2)]), 3.0)
+    p = _edit(_plane(tmp_path), fn)
+    _check(capsys, p, "/World/Plane.points", "has 26 points at frame 3 but 25 at the start (1); a fuel's "
+           "topology must stay fixed over the run")
