@@ -46,7 +46,9 @@ def _blob(n: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- usdfire
 class Usdfire:
+    """usdfire's step with plain CG: the same algorithm and iteration count as Taichi's."""
     name = "usdfire"
+    multigrid = False
 
     def __init__(self, n: int, cg_iters: int = CG_ITERS):
         from usdfire.fluid.grid import FluidGrid
@@ -54,7 +56,8 @@ class Usdfire:
         self.grid = FluidGrid(shape=(n, n, n), h=1.0 / n, lo=(0.0, 0.0, 0.0), boundary="fixed")
         params = FluidParams(viscosity=0.0, buoyancy=BETA, cooling=0.0, ambient=AMBIENT,
                              gravity=(0.0, -9.81, 0.0), scheme="semi-lagrangian", trace="euler",
-                             pressure_tol=0.0, pressure_max_iter=cg_iters)
+                             pressure_tol=0.0, pressure_max_iter=cg_iters,
+                             pressure_multigrid=self.multigrid)
         self.solver = FluidSolver(self.grid, params)
         b = _blob(n)
         self.solver.set_scalars(density=b, temperature=AMBIENT + HOT * b)
@@ -74,6 +77,13 @@ class Usdfire:
         t = adv.advect_scalar(g, s.temperature, s.u, DT, "semi-lagrangian", "euler")
         dr.eval(u, d, t)
         dr_sync()
+
+
+class UsdfireMG(Usdfire):
+    """usdfire's default solver: CG preconditioned by a multigrid V-cycle, ``CG_ITERS`` iterations
+    (far more converged than plain CG after as many; a separate comparison)."""
+    name = "usdfire"
+    multigrid = True
 
 
 # --------------------------------------------------------------------------- taichi
@@ -324,6 +334,51 @@ def _measure(tool_cls, n: int, warmup: int, repeat: int, prep_steps: int) -> lis
     return rows
 
 
+def _interleaved_steps(n: int, warmup: int, repeat: int, prep_steps: int = 2) -> list[dict]:
+    """usdfire (plain CG), Taichi and usdfire (MG-PCG) steps timed in interleaved rounds
+    (one step of each per round, the machine's load shared alike); ratios per round.
+
+    Rows: ``fluid-step`` (usdfire plain CG vs Taichi: the same algorithm, same
+    iteration count) and ``fluid-step-mgpcg`` (usdfire's default MG-PCG vs the
+    same Taichi steps), each with the per-round ratios' median in the notes.
+    """
+    tools = {"cg": Usdfire(n), "taichi": Taichi(n), "mg": UsdfireMG(n)}
+    for t in tools.values():
+        for _ in range(prep_steps + warmup):
+            t.step()
+    times = {k: [] for k in tools}
+    for _ in range(repeat):
+        for k, t in tools.items():
+            t0 = time.perf_counter()
+            t.step()
+            times[k].append(time.perf_counter() - t0)
+    import statistics
+    med = {k: statistics.median(v) for k, v in times.items()}
+    spread = {k: (max(v) - min(v)) / med[k] if med[k] > 0 and len(v) > 1 else 0.0 for k, v in times.items()}
+    ratio = {k: statistics.median(a / b for a, b in zip(times["taichi"], times[k])) for k in ("cg", "mg")}
+    kernel = f"smoke step (SL advect + buoyancy + {CG_ITERS} CG iters)"
+    rows = []
+    for k, grp, what in (("cg", "fluid-step", "plain CG"), ("taichi", "fluid-step", "MatrixFreeCG"),
+                         ("mg", "fluid-step-mgpcg", "multigrid-preconditioned CG (usdfire's default)")):
+        note = f"{what}; CG iters/step {tools[k].iters}; median of {repeat} interleaved rounds"
+        if k != "taichi":
+            note += f"; Taichi/usdfire per round, median: {ratio[k]:.2f}"
+        rows.append({"kernel": kernel, "size": f"{n}^3", "throughput": n ** 3 / med[k] / 1e6,
+                     "unit": "Mcell/s", "seconds": med[k], "spread": spread[k], "repeat": repeat,
+                     "times": times[k], "peak_mem_mb": None, "bound_fraction": None,
+                     "tool": tools[k].name, "group": grp, "notes": note})
+    # the same Taichi steps again as the MG-PCG comparison's peer
+    rows.append(dict(rows[1], group="fluid-step-mgpcg", notes=rows[1]["notes"] + " (same steps as above)"))
+    sa = timeit_stats(tools["cg"].advect, warmup=1, repeat=max(repeat, 2))
+    st = timeit_stats(tools["taichi"].advect, warmup=1, repeat=max(repeat, 2))
+    for k, s_ in (("cg", sa), ("taichi", st)):
+        rows.append({"kernel": "SL advection (3 face comps + 2 scalars)", "size": f"{n}^3",
+                     "throughput": n ** 3 / s_["median"] / 1e6, "unit": "Mcell/s", "seconds": s_["median"],
+                     "spread": s_["spread"], "repeat": len(s_["times"]), "peak_mem_mb": None,
+                     "bound_fraction": None, "tool": tools[k].name, "group": "fluid-advect", "notes": ""})
+    return rows
+
+
 def _failed(tool_cls, n, what, exc) -> dict:
     return {"kernel": f"fluid {what}", "size": f"{n}^3", "throughput": None, "unit": "Mcell/s",
             "seconds": None, "peak_mem_mb": None, "bound_fraction": None, "tool": tool_cls.name,
@@ -331,27 +386,38 @@ def _failed(tool_cls, n, what, exc) -> dict:
             "notes": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}"}
 
 
-def run(quick: bool = False) -> list[dict]:
-    """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³."""
-    sizes = [64] if quick else [64, 128]
+def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
+    """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³.
+
+    usdfire and Taichi are timed interleaved (:func:`_interleaved_steps`) at every
+    size first; PhiFlow (minutes per 128³ step) after them, as the time left allows.
+    """
+    sizes = sizes or ([64] if quick else [64, 128])
     rows = []
     for n in sizes:
-        for tool_cls in (Usdfire, Taichi, PhiFlow):
-            slow = tool_cls is PhiFlow
-            if slow and n > 64 and quick:
-                continue
-            warm, rep = (1, 2) if slow else (2, 3 if quick else 5)
-            if slow and n >= 128:
-                warm, rep = 1, 1
-            # rough cost (2 loaded cores): PhiFlow ~10 s per 64^3 step, usdfire/Taichi ~1.5 s
-            need = (40.0 if slow else 6.0) * (n / 64) ** 3 * (warm + rep + 1) / 3
-            if time_left() < need:
-                rows.append(skipped_row("fluid step", f"{n}^3", need, tool=tool_cls.name, group="fluid-step"))
-                continue
-            try:
-                rows += _measure(tool_cls, n, warm, rep, prep_steps=(0 if n >= 128 else 1) if slow else 2)
-            except Exception as exc:  # one peer failing must not hide the others
-                rows.append(_failed(tool_cls, n, "step", exc))
+        warm, rep, prep = (2, 3 if quick else 5, 2) if n <= 64 else (1, 3, 1)
+        # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three, x8 per doubling
+        need = 3.0 * (n / 64) ** 3 * (warm + rep + prep + 1)
+        if time_left() < need:
+            rows.append(skipped_row("fluid step", f"{n}^3", need, tool="usdfire", group="fluid-step"))
+            continue
+        try:
+            rows += _interleaved_steps(n, warm, rep, prep)
+        except Exception as exc:  # one peer failing must not hide the others
+            rows.append(_failed(Taichi, n, "step", exc))
+    for n in sizes:
+        if n > 64 and quick:
+            continue
+        warm, rep = (1, 2) if n < 128 else (1, 1)
+        # rough cost (2 loaded cores): PhiFlow ~10 s per 64^3 step
+        need = 40.0 * (n / 64) ** 3 * (warm + rep + 1) / 3
+        if time_left() < need:
+            rows.append(skipped_row("fluid step", f"{n}^3", need, tool=PhiFlow.name, group="fluid-step"))
+            continue
+        try:
+            rows += _measure(PhiFlow, n, warm, rep, prep_steps=0 if n >= 128 else 1)
+        except Exception as exc:  # one peer failing must not hide the others
+            rows.append(_failed(PhiFlow, n, "step", exc))
     return rows
 
 

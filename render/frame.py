@@ -82,6 +82,24 @@ def reference_length(fs: FrameScene, baked) -> float | None:
     return None
 
 
+def set_flame_light_power(fs: FrameScene, baked, integ, ref_length: float | None, scale: float = 1.0) -> None:
+    """Give the flame lights of ``fs`` (:func:`usdfire.render.scene.flame_lights`: placed and
+    weighted per flame) the flames' intensity as the integrator renders them
+    (:func:`usdfire.render.units.flame_field_intensity` of the baked field, × ``scale``),
+    shared in their weights' proportion."""
+    keys = [k for k in fs.scene_dict if k.startswith("flame_light_")]
+    if baked is None or baked.empty or not keys or not ref_length:
+        return
+    from usdfire.render.units import flame_field_intensity
+
+    total = scale * flame_field_intensity(baked, fs.look, ref_length, integ.layer_emission,
+                                          integ.layer_opacity, integ.cooling, integ.tip_color)
+    w = np.array([np.mean(fs.scene_dict[k]["intensity"]["value"]) for k in keys])
+    share = w / max(float(w.sum()), 1e-30)
+    for k, f in zip(keys, share):
+        fs.scene_dict[k]["intensity"] = {"type": "rgb", "value": [float(c) for c in total * f]}
+
+
 #: one frame's records, or a function giving them at any time code (motion blur)
 FrameSource = Union[RenderFrame, Callable[[float], RenderFrame]]
 
@@ -104,7 +122,6 @@ def _render_film(source, time, resolution, spp, volumes, integrator_props, seed,
     fs.scene_dict["sensor"]["sampler"]["sample_count"] = int(spp)
     if rfilter:
         fs.scene_dict["sensor"]["film"]["rfilter"] = {"type": rfilter}
-    scene = mi.load_dict(fs.scene_dict)
     baked = bake(fs.flames, field_params(fs.look), max_voxels=max_voxels) if len(fs.flames) else None
     props = {"type": "layered_flames"}
     props.update(integrator_props or {})
@@ -112,8 +129,15 @@ def _render_film(source, time, resolution, spp, volumes, integrator_props, seed,
         props["aovs"] = True
     integ = mi.load_dict(props)
     vols = volumes(time) if callable(volumes) else volumes
-    integ.set_frame(baked, fs.look, vols, reference_length(fs, baked))
+    ref = reference_length(fs, baked)
+    set_flame_light_power(fs, baked, integ, ref, flame_light_scale)
+    scene = mi.load_dict(fs.scene_dict)
+    integ.set_frame(baked, fs.look, vols, ref)
     img = np.array(mi.render(scene, integrator=integ, spp=int(spp), seed=seed), dtype=np.float32)
+    if fs.exposure_scale != 1.0:          # the camera's exposure scales what it records: beauty and fire
+        img[..., :3] *= fs.exposure_scale
+        if aovs:
+            img[..., 3:6] *= fs.exposure_scale
     return img if aovs else img[..., :3]
 
 

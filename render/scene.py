@@ -29,11 +29,13 @@ What is translated (world transforms applied, at ``time``):
   never) and ``fire:fuel:burnDuration`` (seconds, default 4), the burnt
   fraction b = clamp((t − t_ign) / (burnDuration · fps), 0, 1) blends the
   vertex colour from its base colour to ``CHAR_COLOR``.
-* **Lights** (``UsdLux``, radiance = intensity · 2^exposure · color):
-  DistantLight → ``directional`` (irradiance, along the prim's −Z);
-  SphereLight → ``sphere`` area light of that radius (``point`` with that
-  intensity if radius 0 or ``treatAsPoint``); RectLight → ``rectangle`` area
-  light emitting along −Z; DomeLight → ``constant`` environment.
+* **Lights** (``UsdLux`` as the schema defines them, radiance in nits):
+  :mod:`usdfire.render.lights` (DistantLight as a far disc of its angle, Sphere, Disk,
+  Rect, Cylinder area lights, DomeLight as a constant or latlong environment);
+  one warning per light for what the renderer cannot do, and one for a stage
+  without lights.
+* **Instances**: native instances and PointInstancers as one Mitsuba
+  ``shapegroup`` per prototype and one ``instance`` per copy (:mod:`usdfire.render.instances`).
 * **Flames**: the ``Flames`` BasisCurves of each ``FireSimulation`` prim
   (fallback: any BasisCurves whose path ends in ``/Flames``), with the sim
   prim's ``fire:look:*`` attributes, read by
@@ -50,11 +52,13 @@ import mitsuba as mi
 
 from usdfire.render.field import FlameSkeletons
 from usdfire.render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
+from usdfire.render.lights import light_dict, no_light_warning, set_sampling_weights
 from usdfire.render.subdivision import refine_cage
+from usdfire.render.units import RenderUnits, flame_radiance
 from usdfire.model import Look
 from usdfire.render_model import CameraData, LightData, MeshData, RenderFrame, ShapeData
 
-CHAR_COLOR = np.array([0.025, 0.02, 0.018])
+from usdfire.render.picture_mesh import CHAR_COLOR, picture_mesh  # noqa: F401  (CHAR_COLOR re-exported)
 
 
 def pick_variant(variant: str | None, force_scalar: bool) -> str:
@@ -120,6 +124,7 @@ class FrameScene:
     bounds: tuple[np.ndarray, np.ndarray]          #: world bbox of the geometry
     camera_path: str = ""
     prim_keys: dict = field(default_factory=dict)  #: prim path -> key in scene_dict
+    exposure_scale: float = 1.0                    #: the camera's linear exposure, applied to the film
 
 
 def sensor_dict(cam: CameraData | None, res, bounds, up_axis: str = "Y") -> tuple[dict, str]:
@@ -144,30 +149,41 @@ def sensor_dict(cam: CameraData | None, res, bounds, up_axis: str = "Y") -> tupl
             "to_world": _to_world(M), "film": film}, cam.path
 
 
-def mesh_shape(mesh: MeshData, time: float, fps: float) -> tuple[object, np.ndarray]:
-    """(mi.Mesh, (V, 3) world points) of a mesh record: subdivided, coloured, charred."""
-    P, tris, M = mesh.points, mesh.tris, mesh.to_world
-    color = colors_of(mesh.color, mesh.color_scope)
-    attrs = {"color": color} if not isinstance(color, tuple) else {"st": color[1]}
-    if mesh.ignition is not None:
-        attrs["char"] = char_fraction(mesh.ignition, float(time), mesh.burn_duration, fps)
-    # subdivision surfaces: refine the cage (positions and the per-vertex values) for the picture
-    P, tris, attrs = refine_cage(mesh.path, P, tris, mesh.scheme, attrs)
-    Pw = _xf(P, M)
-    color = color[0].sample(attrs["st"]) if isinstance(color, tuple) else attrs["color"]
-    if "char" in attrs:
-        b = np.clip(attrs["char"], 0.0, 1.0)[:, None]
-        color = color * (1.0 - b) + CHAR_COLOR * b
+def mesh_shape(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
+               exposure: float = 0.0) -> tuple[object, np.ndarray]:
+    """(mi.Mesh, (V, 3) world points) of a mesh record: subdivided, smooth-shaded,
+    charred along the front to within ``detail`` stage units, embers emitting
+    (:mod:`render.picture_mesh`)."""
+    pm = picture_mesh(mesh, time, fps, detail, exposure)
+    Pw, tris = pm.points, pm.tris
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "twosided", "bsdf": {
         "type": "diffuse", "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}}})
-    m = mi.Mesh(mesh.path, len(Pw), len(tris), props, False, False)
+    if pm.ember is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+            "type": "mesh_attribute", "name": "vertex_ember"}})
+    m = mi.Mesh(mesh.path, len(Pw), len(tris), props, True, False)
     params = mi.traverse(m)
     params["vertex_positions"] = mi.Float(Pw.astype(np.float32).ravel())
+    params["vertex_normals"] = mi.Float(pm.normals.astype(np.float32).ravel())
     params["faces"] = mi.UInt32(tris.astype(np.uint32).ravel())
     params.update()
-    m.add_attribute("vertex_color", 3, mi.Float(np.clip(color, 0, 1).astype(np.float32).ravel()))
+    m.add_attribute("vertex_color", 3, mi.Float(pm.color.astype(np.float32).ravel()))
+    if pm.ember is not None:
+        m.add_attribute("vertex_ember", 3, mi.Float(pm.ember.astype(np.float32).ravel()))
     return m, Pw
+
+
+def pixel_footprint(cam: CameraData | None, resolution, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The size of one pixel (stage units) at the nearest point of the box [lo, hi]
+    seen from ``cam`` (no camera: the box diagonal / 1000); the char refinement's detail."""
+    diag = float(np.linalg.norm(hi - lo))
+    if cam is None or not np.all(np.isfinite(lo)):
+        return diag / 1000.0
+    eye = cam.to_world[:3, 3]
+    near = np.clip(eye, lo, hi)
+    dist = max(float(np.linalg.norm(near - eye)), cam.near, 1e-6)
+    return 2.0 * dist * np.tan(np.radians(cam.fov_x) / 2.0) / max(int(resolution[0]), 1)
 
 
 def shape_dict(shape: ShapeData) -> tuple[dict, np.ndarray]:
@@ -179,25 +195,9 @@ def shape_dict(shape: ShapeData) -> tuple[dict, np.ndarray]:
     return d, _xf(np.array([[-1, -1, -1], [1, 1, 1.0]]), shape.to_world)
 
 
-def light_dict(light: LightData) -> dict:
-    """The Mitsuba emitter (or emitting shape) of a light record."""
-    M, L = light.to_world, light.radiance
-    if light.kind == "distant":
-        dirn = M[:3, :3] @ np.array([0, 0, -1.0])
-        return {"type": "directional", "direction": (dirn / np.linalg.norm(dirn)).tolist(),
-                "irradiance": _rgb(L)}
-    if light.kind == "sphere":
-        if light.treat_as_point or light.radius <= 0:
-            return {"type": "point", "position": M[:3, 3].tolist(), "intensity": _rgb(L)}
-        return {"type": "sphere", "center": M[:3, 3].tolist(), "radius": light.radius,
-                "emitter": {"type": "area", "radiance": _rgb(L)}}
-    if light.kind == "rect":
-        S = np.diag([0.5 * light.width, -0.5 * light.height, -1.0, 1.0])   # rotate 180° about X: normal → −Z
-        return {"type": "rectangle", "to_world": _to_world(M @ S),
-                "emitter": {"type": "area", "radiance": _rgb(L)}}
-    if light.kind == "dome":
-        return {"type": "constant", "radiance": _rgb(L)}
-    raise ValueError(f"{light.path}: unknown light kind {light.kind!r}")
+def shape_of(item, time: float, fps: float):
+    """(Mitsuba mesh or shape dict, (N, 3) points) of a MeshData or ShapeData record."""
+    return mesh_shape(item, time, fps) if isinstance(item, MeshData) else shape_dict(item)
 
 
 def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
@@ -205,10 +205,17 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     """Point emitters that let flames light the scene.
 
     Each skeleton gets light at 40 % of its arc length (the bright body of a
-    flame), intensity ∝ its length d: I = scale · look.intensity · d · c_mid
-    (W/sr, c_mid the middle layer colour). Lights closer than two flame
-    lengths are merged (power summed) until at most ``max_lights`` remain, which
-    keeps the variance of emitter sampling low.
+    flame), of the intensity its emission as rendered gives
+    (:meth:`usdfire.render.units.RenderUnits.flame_intensity`): I = scale · L · w · d,
+    L the flame body's radiance (:func:`usdfire.render.units.flame_radiance`), w its
+    width (the curve's, else d · the simulation's root width ratio) and d its
+    length, both stage units, so the irradiance I / r² is the same in any
+    unit. Lights closer than two flame lengths are merged (power summed) until
+    at most ``max_lights`` remain, which keeps the variance of emitter sampling low. A merged light
+    sits at the member light nearest the cell's power-weighted centre: the centre
+    itself of flames standing round a convex fuel lies inside or just on its
+    surface, where a point light's 1/r² fall-off makes a pixel-sized spot
+    thousands of times too bright.
     """
     n = len(flames)
     if n == 0 or scale <= 0 or look.intensity <= 0:
@@ -227,7 +234,11 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     j = np.clip(j, off[ok], off[ok] + flames.counts[ok] - 2)
     t = np.clip((target - cs[j]) / np.maximum(cs[j + 1] - cs[j], 1e-12), 0, 1)
     pos = P[j] + t[:, None] * (P[j + 1] - P[j])
-    power = scale * look.intensity * d[ok]
+    from usdfire.render_model import WIDTH_RATIO
+
+    w = flames.widths[ok] if flames.widths is not None else np.zeros(ok.size)
+    w = np.where(w > 0, w, d[ok] * WIDTH_RATIO)
+    power = scale * RenderUnits.flame_intensity(np.ones((ok.size, 1)), w, d[ok])[:, 0]
     # merge lights on a coarse grid (cell = 2 median flame lengths, grown until
     # at most max_lights cells): power summed, position power-weighted
     cell = 2.0 * float(np.median(d[ok]))
@@ -240,11 +251,17 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
         cell *= 1.5
     m = inv.max() + 1
     pw = np.bincount(inv, weights=power, minlength=m)
-    pos = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
-    pos = pos / np.maximum(pw, 1e-30)[:, None]
+    mean = np.stack([np.bincount(inv, weights=power * pos[:, c], minlength=m) for c in range(3)], 1)
+    mean = mean / np.maximum(pw, 1e-30)[:, None]
+    gap = np.einsum("ij,ij->i", pos - mean[inv], pos - mean[inv])
+    order = np.lexsort((gap, inv))                  # by cell, nearest to its centre first
+    first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
+    member = np.empty((m, 3))
+    member[inv[first]] = pos[first]
+    pos = member
     power = pw
-    mid = look.layer_colors[min(1, len(look.layer_colors) - 1)]
-    return [{"type": "point", "position": p.tolist(), "intensity": _rgb(mid * w)}
+    body = flame_radiance(look)
+    return [{"type": "point", "position": p.tolist(), "intensity": _rgb(body * w)}
             for p, w in zip(pos, power)]
 
 
@@ -259,11 +276,14 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
     hi = np.full(3, -np.inf)
     n = 0
     keys: dict = {}
+    lights = []
     for path, item in frame.prims:
         key = f"s{n:04d}"
         keys[path] = key
         if isinstance(item, MeshData):
-            m, Pw = mesh_shape(item, frame.time, frame.fps)
+            Pl = _xf(item.points, item.to_world)
+            detail = pixel_footprint(frame.camera, resolution, Pl.min(0), Pl.max(0))
+            m, Pw = mesh_shape(item, frame.time, frame.fps, detail, frame.look.exposure)
             d[key] = m
             lo = np.minimum(lo, Pw.min(0)); hi = np.maximum(hi, Pw.max(0))
             n += 1
@@ -272,18 +292,33 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
             lo = np.minimum(lo, c.min(0)); hi = np.maximum(hi, c.max(0))
             n += 1
         elif isinstance(item, LightData):
-            d[key] = light_dict(item)
+            lights.append((key, item))
             n += 1
+    if frame.instances:
+        from usdfire.render.instances import instance_entries
+
+        entries, ilo, ihi = instance_entries(frame.instances, lambda item: shape_of(item, frame.time, frame.fps))
+        d.update(entries)
+        lo, hi = np.minimum(lo, ilo), np.maximum(hi, ihi)
     fl = flames if flames is not None else skeletons(frame.flames)
     look = frame.look
     if len(fl):
         lo = np.minimum(lo, fl.points.min(0)); hi = np.maximum(hi, fl.points.max(0))
     if not np.all(np.isfinite(lo)):
         lo, hi = -np.ones(3), np.ones(3)
+    center, radius = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+    for key, item in lights:
+        emitter = light_dict(item, center, radius)
+        if emitter is not None:
+            d[key] = emitter
+    if not any(item.kind != "unsupported" for _, item in lights):
+        no_light_warning(len(fl) > 0)
     for i, L in enumerate(flame_lights(fl, look, flame_light_scale, max_flame_lights)):
         d[f"flame_light_{i:04d}"] = L
+    set_sampling_weights(d, [k for k, _ in lights if k in d] + [k for k in d if k.startswith("flame_light_")],
+                         center, radius)
     sensor, cam_path = sensor_dict(frame.camera, resolution, (lo, hi), frame.up_axis)
     sensor["sampler"] = {"type": "independent", "sample_count": 4}
     d["sensor"] = sensor
     return FrameScene(d, fl, look, (lo, hi), cam_path,
-                      {p: k for p, k in keys.items() if k in d})
+                      {p: k for p, k in keys.items() if k in d}, frame.exposure_scale)

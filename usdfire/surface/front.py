@@ -48,9 +48,11 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from usdfire.fields.speed import SpeedModel
+from usdfire.surface.front_kernels import walk    # Dr.Jit for many points, numpy otherwise
 from usdfire.surface.isolines import extract_isoline
 from usdfire.surface.topology import MeshTopology, fuel_term_at
-from usdfire.surface.walk import BORDER, project_to_face, walk
+from usdfire.surface.vectors import cross_rows, segment_lengths, unit
+from usdfire.surface.walk import BORDER, project_to_face
 
 SPACING_MAX = 0.4   #: insert a vertex where a segment is longer than this * h
 SPACING_MIN = 0.1   #: remove a vertex where a segment is shorter than this * h
@@ -84,20 +86,6 @@ class Seed:
     time: float
 
 
-def _unit(v):
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-300)
-
-
-def _cross(a, b):
-    """Row-wise cross product of (N, 3) arrays (cheaper than np.cross for many rows)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
 class FrontSolver:
     """Front state on one mesh plus the arrival-time field on its vertices."""
 
@@ -122,6 +110,10 @@ class FrontSolver:
         self.dirv = np.zeros((0, 3))
         self.pinned = np.zeros(0, dtype=bool)
         self.loop = np.zeros(0, dtype=np.int64)
+        #: (F,) the length the front's vertex spacing, sub-step and seed size follow
+        #: (stage units): the face's h, capped by the pipeline on coarse meshes so a
+        #: front smaller than a face is still resolved
+        self.spacing_h = topo.h
         self.vertex_steps = 0
         self.repairs = 0
         self.full_repairs = 0         #: repairs that fell back to the whole-mesh isoline
@@ -207,7 +199,7 @@ class FrontSolver:
         tau = np.take(pos, nxt, axis=0)
         tau -= np.take(pos, prv, axis=0)
         fn = np.take(self.topo.normal, self.face, axis=0)
-        c = _cross(tau, fn)          # = (tau projected to the face) x N; |c| = |projected tau|
+        c = cross_rows(tau, fn)          # = (tau projected to the face) x N; |c| = |projected tau|
         ln = np.sqrt(np.einsum("ij,ij->i", c, c))
         bad = ln <= 1e-300
         ln[bad] = 1.0
@@ -244,7 +236,7 @@ class FrontSolver:
         if self.n == 0:
             return np.inf
         _, s = self._normals_speeds()
-        rate = s / self.topo.h[self.face]
+        rate = s / self.spacing_h[self.face]
         m = float(rate.max()) if rate.size else 0.0
         return CFL / m if m > 0 else np.inf
 
@@ -266,7 +258,7 @@ class FrontSolver:
             f = int(nb[0])
         th = 2 * np.pi * np.arange(SEED_VERTICES) / SEED_VERTICES
         c = topo.corners[f]
-        u = _unit(c[1] - c[0])
+        u = unit(c[1] - c[0])
         w = np.cross(topo.normal[f], u)
         d = np.cos(th)[:, None] * u + np.sin(th)[:, None] * w
         p = np.asarray(point, dtype=np.float64)
@@ -277,7 +269,7 @@ class FrontSolver:
         s = self._speed(fuel, ff, pp, d, t_ignite)
         if not np.any(s > 0):
             return None
-        tau0 = SEED_RADIUS * topo.h[f] / s.max()
+        tau0 = SEED_RADIUS * self.spacing_h[f] / s.max()
         walk_in = SeedWalk(faces=ff, points=pp.copy(), directions=d, distances=s * tau0, face=f, point=p,
                            t_ignite=float(t_ignite), speeds=s)
         return Seed(walk=walk_in, time=float(t_ignite + tau0))
@@ -528,8 +520,8 @@ class FrontSolver:
                 return
             prv, nxt = self._links()
             if ln is None:
-                ln = _seg_lengths(self.pos, nxt)
-                hf = np.take(topo.h, self.face)
+                ln = segment_lengths(self.pos, nxt)
+                hf = np.take(self.spacing_h, self.face)
             long = ln > SPACING_MAX * hf
             if not long.any():
                 break
@@ -542,7 +534,7 @@ class FrontSolver:
             ln = ln.copy()
             ln[i] = np.sqrt(np.einsum("ij,ij->i", sa, sa))
             ln_new = np.sqrt(np.einsum("ij,ij->i", sb, sb))
-            d2 = _unit(self.dirv[i] + self.dirv[nxt[i]])
+            d2 = unit(self.dirv[i] + self.dirv[nxt[i]])
             pin2 = (self.pinned[i] & self.pinned[nxt[i]]) | (st == BORDER)
             # new vertex after each i (i ascending): it lands at i + 1 + rank
             new_at = i + 1 + np.arange(i.size)
@@ -557,7 +549,7 @@ class FrontSolver:
                 return out
             loop_i = self.loop[i]
             ln = merged(ln, ln_new)
-            hf = merged(hf, np.take(topo.h, f2))
+            hf = merged(hf, np.take(self.spacing_h, f2))
             self.pos = merged(self.pos, p2)
             self.face = merged(self.face, f2)
             self.dirv = merged(self.dirv, d2)
@@ -568,8 +560,8 @@ class FrontSolver:
                 return
             prv, nxt = self._links()
             if ln is None:
-                ln_prev = _seg_lengths(self.pos, prv)
-                hf = np.take(topo.h, self.face)
+                ln_prev = segment_lengths(self.pos, prv)
+                hf = np.take(self.spacing_h, self.face)
             else:
                 ln_prev = np.take(ln, prv)       # |pos[i] - pos[prv[i]]| from the last pass
             ln = None
@@ -589,10 +581,3 @@ class FrontSolver:
                 self._take(~small)
                 self._renumber()
                 self.fill_holes()
-
-
-def _seg_lengths(pos: np.ndarray, other: np.ndarray) -> np.ndarray:
-    """|pos[other[i]] - pos[i]| for every front vertex i (stage units)."""
-    seg = np.take(pos, other, axis=0)
-    seg -= pos
-    return np.sqrt(np.einsum("ij,ij->i", seg, seg))

@@ -23,14 +23,10 @@ import numpy as np
 
 from usdfire.model import MeshMotion
 from usdfire.surface.topology import MeshTopology
+from usdfire.surface.vectors import unit
 
 #: smallest stretch (Jm . n) a step is divided by (a face folded flat by the pose)
 MIN_STRETCH = 1e-3
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
 
 
 class PosedSurface:
@@ -80,7 +76,7 @@ class PosedSurface:
         tau = np.cross(N0, dirs)
         Jtau = np.einsum("nk,nkd->nd", np.einsum("nkd,nd->nk", grad, tau), corners)
         Jm = np.einsum("nk,nkd->nd", np.einsum("nkd,nd->nk", grad, dirs), corners)
-        Nt = _unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
-        n = _unit(np.cross(Jtau, Nt))
+        Nt = unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+        n = unit(np.cross(Jtau, Nt))
         stretch = np.maximum(np.einsum("nd,nd->n", Jm, n), MIN_STRETCH)
         return x, n, stretch, u
