@@ -105,7 +105,8 @@ def _finite(path: str, name: str, v) -> None:
         a = np.asarray(v, dtype=np.float64)
     except (TypeError, ValueError):
         return
-    ok = np.isfinite(a) | (np.isposinf(a) if name == "primvars:fire:ignitionTime" else False)
+    never = name in ("primvars:fire:ignitionTime", "primvars:fire:ignitionTimeLattice")   # +inf = never (outputs.md)
+    ok = np.isfinite(a) | (np.isposinf(a) if never else False)
     assert ok.all(), f"{path}.{name}: non-finite value written"
 
 
