@@ -1,5 +1,8 @@
-"""Shared fixtures: small stages built with the authoring API."""
+"""Shared fixtures: small stages built with the authoring API; every finding the suite sees
+is recorded for the message catalogue's test (``tests/test_messages.py``, run last)."""
 from __future__ import annotations
+
+from pathlib import Path
 
 import pytest
 
@@ -19,3 +22,14 @@ def fire_stage(tmp_path):
     add_simulation(stage, "/World/Fire", spread_speed=0.1, end_time=5)
     stage.GetRootLayer().Save()
     return path
+
+
+# -- the message catalogue's record (tests/message_record.py) ------------------------
+import message_record  # noqa: E402
+
+message_record.install()
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The catalogue's test runs after every other test; note whether the run is whole."""
+    message_record.order_and_note(config, items, Path(__file__).parent)

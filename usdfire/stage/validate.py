@@ -29,7 +29,8 @@ import usdfire  # noqa: F401
 from usdfire import tokens as T
 from usdfire.stage import typed
 from usdfire.stage.problems import Problem, StageError, errors
-from usdfire.stage.query import participants, simulation_prims
+from usdfire.stage.query import participants, relationship_targets, simulation_prims, world_matrix
+from usdfire.stage.reference_checks import seed_problems, subset_fuel_problem, unloaded_problem
 from usdfire.stage.validate_fuel import check_fuel, check_ignition, check_wind, instance_note, is_surface_fuel
 from usdfire.stage.validate_metadata import check_layers, check_metadata
 from usdfire.stage.validate_simulation import check_run_bounds, check_simulation
@@ -78,19 +79,28 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
         out += check_simulation(stage, sim)
     fuels, ignitions, winds = participants(stage, sim)
     for p in fuels:
-        if not p.HasAPI(T.FIRE_FUEL_API):
+        if p.IsInstanceProxy() and any(q.path == str(p.GetPath()) for q in out):
+            continue    # the instancing answer is said (usdfire.stage.instancing), and only it
+        if unloaded_problem(p) is not None:
+            out.append(unloaded_problem(p))
+        elif subset_fuel_problem(p) is not None:
+            out.append(subset_fuel_problem(p))
+        elif not p.HasAPI(T.FIRE_FUEL_API):
             out.append(Problem(str(p.GetPath()), "apiSchemas",
                                f"listed in fire:fuels but has no FireFuelAPI{instance_note(p)}"))
         else:
             out += check_fuel(p, mpu)
-    if not fuels:
+    burnable = [p for p in fuels if p.HasAPI(T.FIRE_FUEL_API) and not p.IsInstanceProxy()]
+    listed = relationship_targets(sim, T.SIM_FUELS) if sim else []
+    if not fuels and not (listed and not any(stage.GetPrimAtPath(t) for t in listed)):  # else: each named
         out.append(Problem(str(sim.GetPath()) if sim else "/", T.SIM_FUELS,
                            "no active prim with FireFuelAPI on the stage"))
-    elif all(typed.get(p, T.FUEL_COMBUSTIBLE) is False for p in fuels if p.HasAPI(T.FIRE_FUEL_API)):
+    elif burnable and all(typed.get(p, T.FUEL_COMBUSTIBLE) is False for p in burnable):
         out.append(Problem(str(fuels[0].GetPath()), T.FUEL_COMBUSTIBLE,
                            "every fuel is non-combustible: nothing can burn"))
     for p in ignitions:
-        out += check_ignition(stage, p, mpu)
+        found = check_ignition(stage, p, mpu)
+        out += found or seed_problems(stage, p, mpu, world_matrix(p))
     if fuels and not ignitions:
         out.append(Problem(str(sim.GetPath()) if sim else "/", T.SIM_IGNITIONS,
                            "no FireIgnition: nothing will ignite", "warning"))

@@ -13,6 +13,7 @@ from usdfire import tokens as T
 from usdfire.stage import typed
 from usdfire.stage.problems import Problem
 from usdfire.stage.query import relationship_targets
+from usdfire.stage.reference_checks import missing_target
 from usdfire.stage.validate_geometry import check_mesh, check_transform, check_volume
 from usdfire.stage.validate_reader import PropertyReader
 
@@ -60,7 +61,7 @@ def check_ignition(stage: Usd.Stage, prim: Usd.Prim, mpu: float) -> list[Problem
     else:
         target = stage.GetPrimAtPath(targets[0])
         if not target:
-            out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} does not exist"))
+            out.append(Problem(path, T.IGNITION_TARGET, missing_target(stage, targets[0])))
         elif not target.IsActive():
             out.append(Problem(path, T.IGNITION_TARGET, f"target {targets[0]} is inactive (active = false)"))
         elif not target.HasAPI(T.FIRE_FUEL_API):
@@ -106,7 +107,8 @@ def check_wind(prim: Usd.Prim, mpu: float) -> list[Problem]:
     r.check_ranges()
     xf, m = check_transform(prim, mpu, invertible=True)
     out += xf
-    if m is not None and d is not None and T.WIND_DIRECTION not in r.bad and np.all(np.isfinite(d)):
+    if m is not None and d is not None and T.WIND_DIRECTION not in r.bad and np.all(np.isfinite(d)) \
+            and np.linalg.norm(d) != 0:     # a zero vector is reported as such above
         if np.linalg.norm(d @ m[:3, :3].T) == 0:
             out.append(Problem(path, T.WIND_DIRECTION, "is zero in world space"))
     if kind == "field" and T.WIND_FILE not in r.bad:

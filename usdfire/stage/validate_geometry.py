@@ -12,8 +12,10 @@ from pxr import Usd, UsdGeom, UsdVol
 from usdfire import limits, ranges
 from usdfire import tokens as T
 from usdfire.stage import typed
+from usdfire.stage.grid_checks import fuel_grid_problems
 from usdfire.stage.problems import Problem
 from usdfire.stage.query import relationship_targets
+from usdfire.stage.reference_checks import missing_target
 from usdfire.stage.query import world_matrix as _world_matrix
 from usdfire.stage.validate_reader import PropertyReader
 
@@ -170,7 +172,7 @@ def check_volume(prim: Usd.Prim, reader: PropertyReader, mpu: float) -> list[Pro
                               f"volume fuel has no field named {field_name!r} ({T.FUEL_DENSITY_FIELD})")]
     field = prim.GetStage().GetPrimAtPath(targets[0])
     if not field or not field.IsActive():
-        return out + [Problem(path, f"field:{field_name}", f"target {targets[0]} does not exist")]
+        return out + [Problem(path, f"field:{field_name}", missing_target(prim.GetStage(), targets[0]))]
     if not field.IsA(UsdVol.OpenVDBAsset):
         return out + [Problem(path, f"field:{field_name}", f"target {targets[0]} is a "
                                                            f"{field.GetTypeName() or 'typeless prim'}, "
@@ -204,7 +206,7 @@ def check_volume(prim: Usd.Prim, reader: PropertyReader, mpu: float) -> list[Pro
     if not (math.isfinite(h) and h * mpu >= limits.MIN_FUEL_EXTENT_M / 100):
         return [Problem(fpath, "filePath", f"the grid {grid_name!r} has voxels {h * mpu:.3g} m wide in "
                                            f"world space: check the prim's scale and the VDB's transform")]
-    return []
+    return fuel_grid_problems(asset.resolvedPath, fpath, str(grid_name))
 
 
 def first_out_of_range(name: str, values) -> str | None:

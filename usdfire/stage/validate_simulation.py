@@ -13,6 +13,7 @@ from usdfire import limits
 from usdfire import tokens as T
 from usdfire.stage.problems import Problem
 from usdfire.stage.query import relationship_targets
+from usdfire.stage.reference_checks import missing_target
 from usdfire.stage.validate_reader import PropertyReader
 
 
@@ -55,7 +56,7 @@ def check_simulation(stage: Usd.Stage, sim: Usd.Prim) -> list[Problem]:
         for target in relationship_targets(sim, rel_name):
             p = stage.GetPrimAtPath(target)
             if not p:
-                out.append(Problem(path, rel_name, f"target {target} does not exist"))
+                out.append(Problem(path, rel_name, missing_target(stage, target)))
             elif not p.IsActive():
                 out.append(Problem(path, rel_name, f"target {target} is inactive (active = false): "
                                                    "not simulated", "warning"))

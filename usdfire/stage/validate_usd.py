@@ -41,7 +41,7 @@ def _validation_findings(stage: Usd.Stage) -> list[tuple[str, str, str]]:
         if err.GetName() == "CompositionError" or "Composition" in vname:
             message += missing_format_note(err.GetMessage())
         out.append((path, vname, message))
-    return out
+    return sorted(out)       # the validators run in parallel: their order is not the stage's
 
 
 def _in_scope(path: str, validator: str, scope) -> bool:
