@@ -64,19 +64,26 @@ class Estimate:
     def over_memory(self) -> bool:
         return self.available_bytes is not None and self.memory_bytes > self.available_bytes
 
+    #: what the numbers are of ("" for a run, " per frame" for a render) and the way out
+    per = ""
+    advice = ("lower the resolution (fire:fluid:resolution, fire:fuel:voxelSize, the VDB's voxel size) "
+              "or the frame range, or run with --force")
+
+    def _head(self, avail: str) -> str:
+        return (f"preflight: ~{_size(self.memory_bytes)} estimated for {self.frames} frames "
+                f"({avail} available; plus ~{_size(BASE_BYTES)} for the process)")
+
+    def _part(self, s: SolverEstimate) -> str:
+        return f"  {s.name}: ~{_size(s.memory_bytes)}, work {s.work:.3g} ({s.detail})"
+
     def lines(self) -> list[str]:
         avail = "unknown" if self.available_bytes is None else _size(self.available_bytes)
-        out = [f"preflight: ~{_size(self.memory_bytes)} estimated for {self.frames} frames "
-               f"({avail} available; plus ~{_size(BASE_BYTES)} for the process)"]
-        out += [f"  {s.name}: ~{_size(s.memory_bytes)}, work {s.work:.3g} ({s.detail})" for s in self.solvers]
-        return out
+        return [self._head(avail)] + [self._part(s) for s in self.solvers]
 
     def refusal(self) -> str:
         parts = ", ".join(f"{s.name} ~{_size(s.memory_bytes)}" for s in self.solvers)
-        return (f"estimated memory ~{_size(self.memory_bytes)} ({parts}) exceeds the "
-                f"{_size(self.available_bytes or 0)} this machine has available; lower the resolution "
-                "(fire:fluid:resolution, fire:fuel:voxelSize, the VDB's voxel size) or the frame range, "
-                "or run with --force")
+        return (f"estimated memory{self.per} ~{_size(self.memory_bytes)} ({parts}) exceeds the "
+                f"{_size(self.available_bytes or 0)} this machine has available; {self.advice}")
 
 
 def _size(n: float) -> str:

@@ -21,6 +21,9 @@ No ``pxr`` here: the counts come in from :func:`usdfire.stage.render_counts.rend
 from __future__ import annotations
 
 from usdfire.preflight import BASE_BYTES, Estimate, SolverEstimate, _size
+# subdivision levels of a smooth cage and the triangle cap per mesh: the renderer's own
+from usdfire.render.subdivision import DEFAULT_LEVELS as SUBDIV_LEVELS
+from usdfire.render.subdivision import MAX_TRIANGLES as SUBDIV_MAX_TRIANGLES
 
 #: one refined triangle in Mitsuba (float32 positions/colour, uint32 faces, BVH) plus the
 #: trimesh/numpy refinement temporaries (float64); measured ~250 B (24 expanded copies of a
@@ -38,9 +41,6 @@ FILM_BYTES_PER_CHANNEL = 16
 #: one sample of the wavefront (ray, sampler and march-loop state); 320×180 at 4 and 16 spp
 #: (0.23e6 and 0.92e6 samples) peaked within 1 MB of each other, so < 2 B; kept conservative
 BYTES_PER_SAMPLE = 32
-#: subdivision levels of a smooth cage and the triangle cap per mesh (render.subdivision)
-SUBDIV_LEVELS = 2
-SUBDIV_MAX_TRIANGLES = 500_000
 
 
 def refined_triangles(cage_triangles: int, smooth: bool = True) -> int:
@@ -62,18 +62,15 @@ class RenderEstimate(Estimate):
     def parts(self) -> list[SolverEstimate]:
         return self.solvers
 
-    def lines(self) -> list[str]:
-        avail = "unknown" if self.available_bytes is None else _size(self.available_bytes)
-        out = [f"render preflight: ~{_size(self.memory_bytes)} estimated per frame, {self.frames} frame(s) "
-               f"({avail} available; plus ~{_size(BASE_BYTES)} for the process)"]
-        out += [f"  {p.name}: ~{_size(p.memory_bytes)} ({p.detail})" for p in self.parts]
-        return out
+    per = " per frame"
+    advice = "lower --resolution or --spp, make repeated props instanceable, or run with --force"
 
-    def refusal(self) -> str:
-        parts = ", ".join(f"{p.name} ~{_size(p.memory_bytes)}" for p in self.parts)
-        return (f"estimated memory per frame ~{_size(self.memory_bytes)} ({parts}) exceeds the "
-                f"{_size(self.available_bytes or 0)} this machine has available; lower --resolution or "
-                "--spp, make repeated props instanceable, or run with --force")
+    def _head(self, avail: str) -> str:
+        return (f"render preflight: ~{_size(self.memory_bytes)} estimated per frame, {self.frames} frame(s) "
+                f"({avail} available; plus ~{_size(BASE_BYTES)} for the process)")
+
+    def _part(self, p: SolverEstimate) -> str:
+        return f"  {p.name}: ~{_size(p.memory_bytes)} ({p.detail})"
 
 
 def estimate_render(*, frames: int, mesh_triangles: list[int], smooth: list[bool], copies: int,
