@@ -97,19 +97,26 @@ def expand_lattice(n_vertices: int, tris: np.ndarray, lattice: ArrivalLattice,
     return W, new_tris, T
 
 
-def refine_front(W, tris: np.ndarray, T: np.ndarray, P: np.ndarray, time: float, detail: float):
+def refine_front(W, tris: np.ndarray, T: np.ndarray, P: np.ndarray, time: float, detail: float,
+                 cage=None, band=None):
     """Split the triangles the front at ``time`` crosses until their edges are ≤ ``detail``.
 
     W (N, V) weights of the vertices, P (N, 3) their positions, T (N,) their arrival
-    (time codes, NEVER = never). Returns (W, tris, T, P) of the refined mesh."""
+    (time codes, NEVER = never). ``cage`` (a :class:`render.cage_arrival.CageArrival`
+    of the subdivision surface ``P``, ``tris``): a midpoint takes the arrival at its
+    closest cage point instead of its edge's mean. ``band`` (T,): triangles longer than
+    it are split whatever their corners say (the front may cross between them).
+    Returns (W, tris, T, P) of the refined mesh."""
     tris = np.asarray(tris, dtype=np.int64)
+    band = np.full(len(tris), np.inf) if band is None else np.asarray(band, dtype=np.float64)
+    fine = float(detail) if detail > 0 else np.inf
     added = 0
     for _ in range(24):
         t3 = T[tris]
         cross = (t3.min(axis=1) <= time) & (t3.max(axis=1) > time) & (t3.max(axis=1) < NEVER)
         c = P[tris]
         edge = np.linalg.norm(c - np.roll(c, 1, axis=1), axis=2).max(axis=1)
-        split = np.flatnonzero(cross & (edge > detail))
+        split = np.flatnonzero((cross & (edge > fine)) | (edge > band))
         if split.size == 0 or added + 3 * split.size > MAX_REFINED_TRIANGLES:
             break
         added += 3 * split.size
@@ -124,8 +131,9 @@ def refine_front(W, tris: np.ndarray, T: np.ndarray, P: np.ndarray, time: float,
                                   (np.repeat(np.arange(len(ue)), 2), ue.reshape(-1))),
                                  shape=(len(ue), n0))
         W = sparse.vstack([W, half @ W]).tocsr()
-        P = np.vstack([P, 0.5 * (P[ue[:, 0]] + P[ue[:, 1]])])
-        T = np.r_[T, 0.5 * (T[ue[:, 0]] + T[ue[:, 1]])]
+        pm = 0.5 * (P[ue[:, 0]] + P[ue[:, 1]])
+        P = np.vstack([P, pm])
+        T = np.r_[T, 0.5 * (T[ue[:, 0]] + T[ue[:, 1]]) if cage is None else cage.at(pm)]
         S = len(split)
         m01, m12, m20 = mid[inv[:S]], mid[inv[S:2 * S]], mid[inv[2 * S:]]
         a, b, cc = s[:, 0], s[:, 1], s[:, 2]
@@ -134,6 +142,7 @@ def refine_front(W, tris: np.ndarray, T: np.ndarray, P: np.ndarray, time: float,
         keep = np.ones(len(tris), dtype=bool)
         keep[split] = False
         tris = np.concatenate([tris[keep], new])
+        band = np.r_[band[keep], np.tile(band[split], 4)]
     return W, tris, T, P
 
 
@@ -153,16 +162,26 @@ def burn_look(T: np.ndarray, time: float, fps: float, burn_duration: float, expo
 
 
 def burn_mesh(P: np.ndarray, tris: np.ndarray, arrival: np.ndarray | None,
-              lattice: ArrivalLattice | None, time: float, detail: float):
+              lattice: ArrivalLattice | None, time: float, detail: float, cage=None):
     """(W, tris, T, P) of the picture mesh of one fuel: lattice sub-triangles (if any),
     refined along the front at ``time``. ``arrival`` (V,) per-vertex time codes
-    (inf = never) or None; ``lattice`` in time codes or None."""
+    (inf = never) or None; ``lattice`` in time codes or None; ``cage`` the
+    :class:`render.cage_arrival.CageArrival` of a refined subdivision surface
+    (``P``, ``tris`` its refined mesh): the arrival is read on the cage at every
+    vertex, and triangles over cage faces the front crosses are split down to the
+    lattice spacing (``arrival`` is then unused)."""
     P = np.asarray(P, dtype=np.float64)
     V = len(P)
+    band = None
     if lattice is not None and lattice.level > 1 and lattice.n_faces == len(tris):
         # only the faces the front crosses at ``time`` need the lattice's detail
         lo, hi = lattice.face_range()
         W, tris2, T = expand_lattice(V, tris, lattice, (lo <= time) & (hi > time))
+    elif cage is not None:
+        W = sparse.identity(V, format="csr")
+        tris2 = np.asarray(tris, dtype=np.int64)
+        T, vface = cage.at(P, with_face=True)
+        band = cage.band(float(time), vface, tris2)
     elif arrival is not None:
         W = sparse.identity(V, format="csr")
         tris2 = np.asarray(tris, dtype=np.int64)
@@ -170,6 +189,6 @@ def burn_mesh(P: np.ndarray, tris: np.ndarray, arrival: np.ndarray | None,
     else:
         return sparse.identity(V, format="csr"), np.asarray(tris), None, P
     P2 = W @ P
-    if detail > 0:
-        W, tris2, T, P2 = refine_front(W, tris2, T, P2, float(time), float(detail))
+    if detail > 0 or cage is not None:
+        W, tris2, T, P2 = refine_front(W, tris2, T, P2, float(time), float(detail), cage, band)
     return W, tris2, T, P2

@@ -8,7 +8,10 @@ Order of the steps (each in its own module):
    vertices split where their corners' normals differ;
 3. char and embers (:mod:`render.char`): the lattice sub-triangles and a
    refinement along the front at the frame's time, so the char edge is the
-   front to within ``detail`` (stage units).
+   front to within ``detail`` (stage units). On a refined subdivision surface
+   every vertex and every midpoint of the front refinement reads the cage's
+   arrival lattice at its closest point on the cage (:mod:`render.cage_arrival`),
+   while positions and smooth normals are the refined surface's.
 
 Returns plain arrays; :func:`render.scene.mesh_shape` makes the Mitsuba mesh.
 """
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usdfire.render.cage_arrival import CageArrival
 from usdfire.render.char import NEVER, burn_look, burn_mesh
 from usdfire.render.materials import colors_of
 from usdfire.render.shading_normals import (CREASE_ANGLE_DEG, smooth_corner_normals,
@@ -45,6 +49,18 @@ def _xf(points: np.ndarray, M: np.ndarray) -> np.ndarray:
     return points @ M[:3, :3].T + M[:3, 3]
 
 
+def _cage_arrival(mesh: MeshData) -> CageArrival:
+    """The :class:`CageArrival` of a refined cage: its arrival lattice, or the
+    per-vertex ignition time linear on the cage's triangles where none was written
+    (fine cages)."""
+    lat = mesh.ignition_lattice
+    if lat is not None and np.asarray(lat[1]).shape[0] == len(mesh.tris):
+        lattice = ArrivalLattice(int(lat[0]), np.asarray(lat[1], dtype=np.float64))
+    else:
+        lattice = ArrivalLattice.from_vertices(mesh.tris, mesh.ignition, 1)
+    return CageArrival(mesh.points, mesh.tris, lattice)
+
+
 def picture_mesh(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
                  exposure: float = 0.0) -> PictureMesh:
     """The picture mesh of ``mesh`` at time code ``time`` (see the module doc)."""
@@ -53,13 +69,12 @@ def picture_mesh(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
     textured = isinstance(color, tuple)
     attrs = {"st": color[1]} if textured else {"color": color}
     arrival = None if mesh.ignition is None else np.asarray(mesh.ignition, dtype=np.float64)
-    refined = mesh.scheme in SMOOTH_SCHEMES
-    if arrival is not None and refined:
-        attrs["arrival"] = np.where(np.isfinite(arrival), arrival, NEVER)
     P, tris, attrs = refine_cage(mesh.path, P, tris, mesh.scheme, attrs)
-    refined = refined and len(tris) != len(mesh.tris)
-    if refined and "arrival" in attrs:
-        arrival = attrs.pop("arrival")
+    refined = mesh.scheme in SMOOTH_SCHEMES and len(tris) != len(mesh.tris)
+    cage = None
+    if refined and arrival is not None:
+        # the refined surface reads the cage's arrival where it is, not by its masks
+        cage, arrival = _cage_arrival(mesh), None
     base = color[0].sample(attrs["st"]) if textured else attrs["color"]
     # shading normals, in the mesh's local space
     if refined:                      # a smooth limit surface: one normal per vertex
@@ -75,8 +90,8 @@ def picture_mesh(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
     if mesh.ignition_lattice is not None and not refined:
         lattice = ArrivalLattice(int(mesh.ignition_lattice[0]), np.asarray(mesh.ignition_lattice[1]))
     ember = None
-    if arrival is not None or lattice is not None:
-        W, tris, T, P = burn_mesh(P, tris, arrival, lattice, float(time), detail)
+    if arrival is not None or lattice is not None or cage is not None:
+        W, tris, T, P = burn_mesh(P, tris, arrival, lattice, float(time), detail, cage)
         if T is not None:
             base = W @ base
             N = W @ N

@@ -2,7 +2,8 @@
 
 * :func:`quad_scene` — a 2 m floor of two triangles (Y up, metres, 24 fps),
   FireFuelAPI on it, one ignition at its centre at time code 1, a camera
-  looking straight down: no mesh vertex is within 1.4 m of the fire.
+  looking straight down: no mesh vertex is within 1.4 m of the fire (drawn as
+  authored, or as a subdivision surface with ``scheme=None``).
 * :func:`van_scene` — a van-like box of 4.6 × 1.8 × 2 m made of six large
   quads, ignited on the roof.
 """
@@ -31,12 +32,13 @@ def _stage(path, end: int) -> Usd.Stage:
     return st
 
 
-def _mesh(st, path, points, counts, indices, color=(0.55, 0.5, 0.42)):
+def _mesh(st, path, points, counts, indices, color=(0.55, 0.5, 0.42), scheme="none"):
     m = UsdGeom.Mesh.Define(st, path)
     m.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(np.asarray(points, np.float32)))
     m.GetFaceVertexCountsAttr().Set(Vt.IntArray(list(counts)))
     m.GetFaceVertexIndicesAttr().Set(Vt.IntArray(list(indices)))
-    m.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
+    if scheme is not None:            # None: unauthored, USD's fallback catmullClark
+        m.GetSubdivisionSchemeAttr().Set(scheme)
     m.CreateDisplayColorAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*color)]))
     prim = m.GetPrim()
     prim.ApplyAPI("FireFuelAPI")
@@ -74,11 +76,12 @@ def _light_and_camera(st, eye, target, up=(0, 0, -1)):
     UsdLux.DomeLight.Define(st, "/World/Sky").CreateIntensityAttr(1.0)
 
 
-def quad_scene(path, end: int = 37):
-    """A 2 m two-triangle quad at y = 0 centred on the origin, ignited at its centre."""
+def quad_scene(path, end: int = 37, scheme="none"):
+    """A 2 m two-triangle quad at y = 0 centred on the origin, ignited at its centre;
+    ``scheme`` its subdivisionScheme (None: left unauthored, i.e. catmullClark)."""
     st = _stage(path, end)
     P = [(-1, 0, -1), (1, 0, -1), (1, 0, 1), (-1, 0, 1)]
-    _mesh(st, "/World/Floor", P, [3, 3], [0, 3, 2, 0, 2, 1])
+    _mesh(st, "/World/Floor", P, [3, 3], [0, 3, 2, 0, 2, 1], scheme=scheme)
     _fire(st, "/World/Floor", (0.0, 0.0, 0.0), end)
     _light_and_camera(st, (0, 3.2, 0), (0, 0, 0))
     st.GetRootLayer().Save()

@@ -78,10 +78,10 @@ def test_quad_lattice_written_and_per_vertex_kept(quad):
     assert ig.shape == (4,) and np.all(np.isinf(ig))    # no vertex reached in 1.5 s
 
 
-def test_quad_top_view_char_disc_is_the_front(quad):
-    """Rendered from above at 1.5 s (frame 37, flames left out so the floor is seen),
-    the charred disc's radius matches the front's within 10 % and its edge is round
-    (radius std / mean ≤ 5 %)."""
+def _char_disc(stage, png=None):
+    """(edge radius (48,) of the charred region around the centre per 7.5° sector,
+    front radius) of a 200-pixel top view at 1.5 s (frame 37, flames left out so the
+    floor is seen); the picture is written to ``png`` when given."""
     import mitsuba as mi
 
     import usdfire.render.integrator  # noqa: F401  (registers layered_flames)
@@ -89,12 +89,14 @@ def test_quad_top_view_char_disc_is_the_front(quad):
     from usdfire.stage.render_read import read_frame
 
     res = 200
-    frame = read_frame(quad, 37.0, None, with_flames=False)
+    frame = read_frame(stage, 37.0, None, with_flames=False)
     frame.flames = None
     fs = scene_from_frame(frame, (res, res))
     integ = mi.load_dict({"type": "layered_flames"})
     integ.set_frame(None, fs.look, (), None)
     img = np.array(mi.render(mi.load_dict(fs.scene_dict), integrator=integ, spp=8))[..., :3]
+    if png is not None:
+        mi.util.write_bitmap(str(png), img)
     from scipy import ndimage
 
     # 8 spp of dome light leave dark speckles on the floor: a 5-pixel median, then the
@@ -115,8 +117,26 @@ def test_quad_top_view_char_disc_is_the_front(quad):
     for a0, a1 in zip(bins[:-1], bins[1:]):
         m = charred & (ang >= a0) & (ang < a1)
         edge.append(rad[m].max())
-    edge = np.array(edge)
-    r_front = np.linalg.norm(_front(quad, 37)[:, [0, 2]], axis=1).mean()
+    return np.array(edge), np.linalg.norm(_front(stage, 37)[:, [0, 2]], axis=1).mean()
+
+
+def test_quad_top_view_char_disc_is_the_front(quad):
+    """Rendered from above at 1.5 s, the charred disc's radius matches the front's
+    within 10 % and its edge is round (radius std / mean ≤ 5 %)."""
+    edge, r_front = _char_disc(quad)
+    assert abs(edge.mean() - r_front) <= 0.1 * r_front, (edge.mean(), r_front)
+    assert edge.std() / edge.mean() <= 0.05, edge.std() / edge.mean()
+
+
+def test_subdivided_quad_char_disc_is_the_front(tmp_path):
+    """The same quad with subdivisionScheme left unauthored (USD's fallback
+    catmullClark): the renderer draws its Loop refinement, and the char read on the
+    cage's lattice is still the front's disc, within the same 10 % and 5 % (the flat
+    cage refines to the same plane, so the picture's geometry is the quad's)."""
+    stage = _simulate(tmp_path, lambda p: quad_scene(p, scheme=None))
+    floor = stage.GetPrimAtPath("/World/Floor")
+    assert not floor.GetAttribute("subdivisionScheme").HasAuthoredValue()
+    edge, r_front = _char_disc(stage, tmp_path / "subdivided_quad.png")
     assert abs(edge.mean() - r_front) <= 0.1 * r_front, (edge.mean(), r_front)
     assert edge.std() / edge.mean() <= 0.05, edge.std() / edge.mean()
 
