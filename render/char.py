@@ -180,7 +180,7 @@ def burn_mesh(P: np.ndarray, tris: np.ndarray, arrival: np.ndarray | None,
     elif cage is not None:
         W = sparse.identity(V, format="csr")
         tris2 = np.asarray(tris, dtype=np.int64)
-        T, vface = cage.at(P, with_face=True)
+        T, vface = cage.at(P, with_face=True, cached=True)
         band = cage.band(float(time), vface, tris2)
     elif arrival is not None:
         W = sparse.identity(V, format="csr")
