@@ -30,6 +30,8 @@ NEVER = 1e30
 #: cage faces with the nearest centroids tried per point (besides those around the
 #: nearest cage vertex) when looking for its closest cage point
 CANDIDATES = 8
+#: (point, candidate triangle) pairs measured at once (~200 bytes each while measured)
+MAX_PAIRS = 1_000_000
 
 #: projections of refined vertices kept between frames (the cage and its refinement
 #: are the same every frame of a still mesh; only the front's midpoints change)
@@ -70,11 +72,18 @@ class CageArrival:
         faces around the nearest cage vertex (trimesh's exact query walks an R-tree
         per point, ~100 µs each: too slow for every frame), then trimesh's vectorised
         point-triangle distance picks the closest."""
-        import trimesh
-
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if len(points) == 0:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+        # a bounded number of (point, triangle) pairs at once: a pole of high valence
+        # gives every nearby point many candidates
+        step = max(1, MAX_PAIRS // (CANDIDATES + self._ring.shape[1]))
+        parts = [self._project(points[i:i + step]) for i in range(0, len(points), step)]
+        return np.concatenate([f for f, _ in parts]), np.concatenate([b for _, b in parts])
+
+    def _project(self, points: np.ndarray):
+        import trimesh
+
         k = min(CANDIDATES, len(self.cage_tris))
         _, near = self._centroids.query(points, k=k)
         _, vert = self._vertices.query(points, k=1)

@@ -64,3 +64,24 @@ def test_subdivided_char_keeps_smooth_refined_normals():
     cos = np.sum(pm.normals * radial, axis=1)
     assert cos.min() >= np.cos(np.radians(6.0)), np.degrees(np.arccos(cos.min()))
     assert pm.ember is not None and np.all(np.isfinite(pm.ember))
+
+
+def test_cage_projection_is_the_closest_point():
+    """The candidate search finds cage points no farther than trimesh's exact
+    proximity query (to 1e-12 m, rounding) for the vertices of the Loop refinement
+    and for points scattered 0.2 off the refined surface."""
+    from usdfire.render.cage_arrival import CageArrival
+    from usdfire.render.subdivision import refine
+
+    mesh, ico = _ball()
+    P2, _, _ = refine(mesh.points, mesh.tris, 2)
+    rng = np.random.default_rng(5)
+    q = np.vstack([P2, P2 * (1.0 + rng.uniform(-0.2, 0.2, (len(P2), 1)))])
+    cage = CageArrival(mesh.points, mesh.tris, ArrivalLattice(LEVEL, mesh.ignition_lattice[1]))
+    face, bary = cage.project(q)
+    ours = np.einsum("nk,nkd->nd", bary, mesh.points[mesh.tris[face]])
+    exact, _, _ = trimesh.proximity.closest_point(ico, q)
+    d_ours = np.linalg.norm(ours - q, axis=1)
+    d_exact = np.linalg.norm(exact - q, axis=1)
+    assert np.all(d_ours <= d_exact + 1e-12), (d_ours - d_exact).max()
+    assert np.all(bary >= -1e-9)
