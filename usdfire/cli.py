@@ -94,7 +94,8 @@ def describe(inputs) -> list[str]:
                      f"{f.motion_kind}, bounds {both([lo, hi])}")
     for v in sorted(inputs.volumes, key=lambda v: v.path):
         lines.append(f"volume fuel {v.path}: grid {v.density.shape}, voxel {both(v.voxel_size, 4)}, "
-                     f"isovalue {v.isovalue:g}, {'combustible' if v.combustible else 'NON-combustible'}")
+                     f"isovalue {v.isovalue:g}, {'combustible' if v.combustible else 'NON-combustible'}, "
+                     f"{v.motion_kind}")
     for ig in sorted(inputs.ignitions, key=lambda i: i.path):
         lines.append(f"ignition {ig.path} -> {ig.target}: {len(ig.points)} seed(s) "
                      f"at t={ig.time:g} s after the start, "

@@ -102,6 +102,43 @@ class MeshMotion:
 
 
 @dataclass
+class RigidMotion:
+    """A volume fuel's rigid pose over the run, relative to its pose at the start.
+
+    ``matrices[k]`` (4x4, column-vector convention) maps a world point of the
+    start pose (stage units) to where the stage's local-to-world puts it at
+    ``times[k]`` (seconds since the start, strictly increasing; ``matrices[0]``
+    is the identity when ``times[0]`` is 0). Between samples the matrix is
+    linear in time per entry (the rule :class:`MeshMotion` uses per vertex),
+    held outside the span. ``kind`` is "transformed".
+    """
+
+    kind: str
+    times: np.ndarray     #: (S,) float64 seconds, S >= 1
+    matrices: np.ndarray  #: (S, 4, 4) float64
+
+    def matrix_at(self, t: float) -> np.ndarray:
+        """(4, 4) start pose -> world at ``t`` seconds."""
+        ts = self.times
+        if t <= ts[0] or ts.size == 1:
+            return self.matrices[0]
+        if t >= ts[-1]:
+            return self.matrices[-1]
+        k = int(np.searchsorted(ts, t, side="right")) - 1
+        w = float((t - ts[k]) / (ts[k + 1] - ts[k]))
+        return self.matrices[k] + w * (self.matrices[k + 1] - self.matrices[k])
+
+    def rate_at(self, t: float) -> np.ndarray:
+        """(4, 4) d(matrix)/dt at ``t`` seconds (1/s; 0 outside the span): the world
+        velocity of a start-pose point x is ``rate_at(t) @ (x, 1)``."""
+        ts = self.times
+        if ts.size < 2 or t < ts[0] or t > ts[-1]:
+            return np.zeros((4, 4))
+        k = min(int(np.searchsorted(ts, t, side="right")) - 1, ts.size - 2)
+        return (self.matrices[k + 1] - self.matrices[k]) / (ts[k + 1] - ts[k])
+
+
+@dataclass
 class FuelMesh:
     """A surface fuel: a world-space triangle mesh with per-vertex fuel properties.
 
@@ -156,6 +193,12 @@ class FuelVolume:
     combustible: bool = True
     field_path: str = ""       #: the OpenVDBAsset the density came from
     file_path: str = ""        #: resolved .vdb file
+    #: rigid pose over the run (None: static); ``index_to_world`` is then the pose at t = 0 s
+    motion: RigidMotion | None = None
+
+    @property
+    def motion_kind(self) -> str:
+        return self.motion.kind if self.motion is not None else "static"
 
     @property
     def voxel_size(self) -> np.ndarray:

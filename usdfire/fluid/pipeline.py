@@ -54,6 +54,9 @@ def fuel_bounds(inputs: SimInputs) -> tuple[np.ndarray, np.ndarray] | None:
         corners = np.array([[i, j, k, 1.0] for i in (-0.5, n[0] - 0.5) for j in (-0.5, n[1] - 0.5)
                             for k in (-0.5, n[2] - 0.5)])
         pts.append((corners @ v.index_to_world.T)[:, :3])
+        if v.motion is not None:        # every rigid pose of the run
+            posed = np.einsum("sij,nj->sni", v.motion.matrices, corners @ v.index_to_world.T)
+            pts.append(posed[..., :3].reshape(-1, 3))
     if not pts:
         return None
     allp = np.concatenate(pts, axis=0)

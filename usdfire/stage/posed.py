@@ -185,24 +185,21 @@ def sim_range(stage: Usd.Stage, sim: Usd.Prim | None) -> tuple[float, float]:
 
 def motion_problems(fuel_prims, start: float, end: float) -> list[Problem]:
     """Fuels that cannot move the way they do over [start, end]: a mesh whose topology
-    changes, a moving mesh burnt as a volume, a volume fuel with an animated transform."""
+    changes, and the volume fuels :func:`usdfire.stage.rigid.volume_motion_problems`
+    refuses (deforming ones, ones moving differently from each other)."""
+    from usdfire.stage.rigid import volume_motion_problems
     from usdfire.stage.typed import get
 
-    out = []
+    out, volumes = [], []
     for prim in fuel_prims:
         path = str(prim.GetPath())
         if not prim.IsA(UsdGeom.Mesh):
-            if transform_animated(prim):
-                out.append(Problem(path, "xformOpOrder", "a volume fuel whose transform is animated "
-                                   "is not supported (the voxel grid would stay where it is at the "
-                                   "start): burn it where it stands, or give it a static transform"))
+            volumes.append(prim)
             continue
         bad = topology_problem(prim, start, end)
         if bad is not None:
             out.append(Problem(path, *bad))
             continue
-        kind = motion_kind(prim)
-        if kind != "static" and float(get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
-            out.append(Problem(path, T.FUEL_VOXEL_SIZE, f"a {kind} mesh cannot be burnt as a volume "
-                               "(voxel fuels do not deform or move); set it to 0 to burn its surface"))
-    return out
+        if float(get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
+            volumes.append(prim)
+    return out + volume_motion_problems(volumes, start, end)

@@ -150,8 +150,9 @@ def _closest_on_mesh(fuel: FuelMesh, pts: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code: float,
-                  fps: float) -> Ignition:
-    """Seeds to world space, then projected onto their target (meshes; volumes keep them)."""
+                  fps: float, volumes: dict[str, FuelVolume] | None = None) -> Ignition:
+    """Seeds to world space, then projected onto their target (meshes; volumes keep them,
+    carried to the start pose of a moving volume, where the voxel fire burns it)."""
     target = str(relationship_targets(prim, T.IGNITION_TARGET)[0])
     local = np.asarray(_get(prim, T.IGNITION_POINTS), dtype=np.float64).reshape(-1, 3)
     t = _get(prim, T.IGNITION_TIME)
@@ -175,6 +176,10 @@ def read_ignition(prim: Usd.Prim, fuels: dict[str, FuelMesh], default_time_code:
         surf, faces = _closest_on_mesh(fuels[target], world)
     else:
         surf, faces = world.copy(), np.full(len(world), -1, dtype=np.int64)
+        vol = (volumes or {}).get(target)
+        if vol is not None and vol.motion is not None:
+            back = np.linalg.inv(vol.motion.matrix_at((t - default_time_code) / fps))
+            surf = transform_points(back, world)
     # seconds since the simulation's start (default_time_code), see usdfire.model.FrameClock
     return Ignition(path=str(prim.GetPath()), target=target, points=world, surface_points=surf,
                     faces=faces, time=(t - default_time_code) / fps)
@@ -329,7 +334,7 @@ def _moving_fuels(fuel_prims, settings: Settings) -> tuple[dict, float]:
     moving, nbytes = {}, 0.0
     for p in fuel_prims:
         kind = motion_kind(p) if p.IsA(UsdGeom.Mesh) else "static"
-        if kind != "static":
+        if kind != "static" and not float(_get(p, T.FUEL_VOXEL_SIZE) or 0.0) > 0:   # rigid: stage.rigid
             n = len(local_points(p, start))
             moving[str(p.GetPath())] = (p, kind)
             nbytes += 24.0 * n * len(sample_codes(p, kind, start, end, n))
@@ -379,6 +384,7 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
     if est.over_memory and not force:
         raise StageError([Problem(settings.path or "/", "", est.refusal())])
     from usdfire.stage.posed import read_motion
+    from usdfire.stage.rigid import read_rigid_motion
 
     for path, (prim, _kind) in moving.items():     # the posed surfaces, once the memory is known
         meshes[path].motion = read_motion(prim, settings.start_time_code, settings.end_time_code,
@@ -393,9 +399,14 @@ def read_with_estimate(source: str | Path | Usd.Stage, sim_path: str | None = No
             else:
                 fuels.append(meshes[path])
         else:
-            volumes.append(read_volume(prim))
+            volumes.append(read_volume(prim, Usd.TimeCode(settings.start_time_code)))
+        if path not in meshes or voxel_sizes[path] > 0:
+            volumes[-1].motion = read_rigid_motion(prim, settings.start_time_code,
+                                                   settings.end_time_code,
+                                                   settings.time_codes_per_second)
     by_path = {f.path: f for f in fuels}
-    ignitions = [read_ignition(p, by_path, settings.start_time_code, info.time_codes_per_second)
+    ignitions = [read_ignition(p, by_path, settings.start_time_code, info.time_codes_per_second,
+                               {v.path: v for v in volumes})
                  for p in ignition_prims]
     winds = [read_wind(p, info, settings.seed + i, settings.start_time_code)
              for i, p in enumerate(wind_prims)]

@@ -24,10 +24,16 @@ the simulation grid), ``Particles`` (widths, ``fire:age`` s,
 written frame are also kept in ``VoxelResult.particle_frames`` (one
 :class:`usdfire.voxel.particles.ParticleFrame` per frame, float32 copies) so the
 smoke/heat solver can use them as emitters (:mod:`usdfire.sources`).
+
+Volume fuels on an animated transform burn in their start pose (the fuel
+frame, :mod:`usdfire.voxel.moving`): the wind is the world wind relative to
+the moving fuel, turned into that frame, and every output (the ``Burn``
+grids, front points, particles and the particle frames handed to the smoke
+solver) is carried to the world by the fuel's pose at its frame.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.ndimage import map_coordinates
@@ -41,6 +47,7 @@ from usdfire.voxel import front as fr
 from usdfire.voxel import particles as pt
 from usdfire.fields.distance import compute_distance, update_distance
 from usdfire.voxel.domain import ISO, VoxelDomain, build_domain
+from usdfire.voxel.moving import FuelFrame, shared_motion
 from usdfire.voxel.params import VoxelParams
 from usdfire.voxel.wind import LBMWind
 
@@ -55,7 +62,8 @@ class VoxelResult:
     lbm_steps: int = 0
     max_wind: float = 0.0              #: largest |u| seen, stage units/s
     #: one per written frame, in clock order: the flame particles then (world
-    #: positions in stage units, velocities in stage units/s, temperatures in K)
+    #: positions in stage units, velocities in stage units/s, temperatures in K;
+    #: a moving fuel's particles carried to the world by its pose then)
     particle_frames: list[pt.ParticleFrame] = field(default_factory=list)
 
 
@@ -125,8 +133,15 @@ def simulate(inputs: SimInputs, params: VoxelParams, sink: OutputSink) -> VoxelR
     speed_model = SpeedModel.from_params(prm.spread, inputs)
     g = np.asarray(inputs.gravity, float)
     times = clock.seconds
-    u_inf = _uniform_wind(inputs, float(times[0]))
-    wind_peak = max([np.linalg.norm(_uniform_wind(inputs, float(t))) for t in times] + [0.0])
+    frame = FuelFrame(shared_motion(dom.volumes))
+    centre = dom.to_world(0.5 * (np.array(shape) - 1))
+
+    def free_stream(t):
+        """The lattice's free stream: the unbounded uniform winds relative to the fuel."""
+        return frame.relative_free_stream(_uniform_wind(inputs, t), centre, t)
+
+    u_inf = free_stream(float(times[0]))
+    wind_peak = max([np.linalg.norm(free_stream(float(t))) for t in times] + [0.0])
     speed_scale = max(wind_peak, prm.buoyant_speed / mpu)
     lbm = LBMWind(shape, h, dom.solid(), u_inf, g, speed_scale, tau=prm.tau,
                   u_lat_max=prm.u_lattice_max, buoyancy=prm.buoyancy)
@@ -136,7 +151,8 @@ def simulate(inputs: SimInputs, params: VoxelParams, sink: OutputSink) -> VoxelR
         """LBM wind + the local winds (stage units/s) at fractional voxel indices (N, 3)."""
         u = lbm.sample(idx)
         if local and idx.shape[0]:
-            u = u + _local_wind(local, dom.to_world(idx), t_now)
+            x = frame.to_world(dom.to_world(idx), t_now)
+            u = u + frame.vec_to_frame(_local_wind(local, x, t_now), t_now)
         return u
 
     grid_world = dom.to_world(np.indices(shape).reshape(3, -1).T) if local else None
@@ -173,11 +189,12 @@ def simulate(inputs: SimInputs, params: VoxelParams, sink: OutputSink) -> VoxelR
         nsub = int(np.clip(np.ceil(span * s_cap / (0.5 * h)), 1 if span > 0 else 0,
                            prm.max_substeps))
         if local:       # the heat field's share of the local winds, once per frame
-            local_grid = _local_wind(local, grid_world, t_now).reshape(shape + (3,))
+            local_grid = frame.vec_to_frame(_local_wind(local, frame.to_world(grid_world, t_now),
+                                                        t_now), t_now).reshape(shape + (3,))
         for _ in range(nsub):
             dt = span / nsub
             # 1. wind
-            lbm.set_free_stream(_uniform_wind(inputs, t_now))
+            lbm.set_free_stream(free_stream(t_now))
             excess = np.where(dom.solid(), 0.0, (T - prm.t_ambient) / prm.t_ambient)
             lbm.set_heat(excess.astype(np.float32))
             res.lbm_steps += lbm.advance(dt)
@@ -234,16 +251,28 @@ def simulate(inputs: SimInputs, params: VoxelParams, sink: OutputSink) -> VoxelR
             d_ref = dom.material.copy()
             lbm.set_solid(dom.solid())
         res.max_wind = max(res.max_wind, float(np.abs(lbm.velocity).max(initial=0.0)))
-        _write_frame(sink, float(code), dom, front, parts, prm, h)
+        world_parts = _particles_in_world(parts, frame, t_end)
+        _write_frame(sink, float(code), dom, front, world_parts, prm, h, frame, t_end)
         res.front_counts.append(len(front))
         res.particle_counts.append(len(parts))
-        res.particle_frames.append(pt.snapshot(parts, t_end, float(code), prm.t_ambient,
+        res.particle_frames.append(pt.snapshot(world_parts, t_end, float(code), prm.t_ambient,
                                                prm.t_flame))
     return res
 
 
+def _particles_in_world(parts: pt.Particles, frame: FuelFrame, t: float) -> pt.Particles:
+    """``parts`` (fuel frame, velocities relative to the fuel) as the world sees them at t."""
+    if frame.motion is None:
+        return parts
+    x = parts.pos.reshape(-1, 3)
+    return replace(parts, pos=frame.to_world(x, t),
+                   vel=frame.vec_to_world(parts.vel.reshape(-1, 3), t) + frame.velocity(x, t))
+
+
 def _write_frame(sink: OutputSink, code: float, dom: VoxelDomain, front: fr.FrontPoints,
-                 parts: pt.Particles, prm: VoxelParams, h: float) -> None:
+                 parts: pt.Particles, prm: VoxelParams, h: float, frame: FuelFrame,
+                 t: float) -> None:
+    """One written frame; ``parts`` already in the world, the rest carried there by ``frame``."""
     vox = np.clip(np.rint(front.pos).astype(np.int64), 0, np.array(dom.shape) - 1) \
         if len(front) else np.zeros((0, 3), np.int64)
     fowner = dom.owner[vox[:, 0], vox[:, 1], vox[:, 2]] if len(front) else np.zeros(0, np.int16)
@@ -252,10 +281,11 @@ def _write_frame(sink: OutputSink, code: float, dom: VoxelDomain, front: fr.Fron
             data = np.where(dom.owner == k, dom.material, 0.0) * (v.isovalue / ISO)
         else:
             data = dom.share[k] * (v.isovalue / ISO)
-        sink.volume(burn_path(v.path, v.name), code, {"density": dom.grid(data)})
+        sink.volume(burn_path(v.path, v.name), code, {"density": frame.place_grid(dom.grid(data), t)})
         if v.combustible:
             sel = fowner == k
-            sink.points(front_points_path(v.path, v.name), code, dom.to_world(front.pos[sel]),
+            sink.points(front_points_path(v.path, v.name), code,
+                        frame.to_world(dom.to_world(front.pos[sel]), t),
                         widths=0.5 * h)            # one constant width (guides)
     life_left = np.clip(1.0 - parts.age / np.maximum(parts.life, 1e-9), 0.0, 1.0)
     sink.points("Particles", code, parts.pos.copy(), widths=(1.0 + life_left) * h,

@@ -1,0 +1,109 @@
+"""Volume fuels on animated transforms: their rigid pose over the run, and what is refused.
+
+A volume fuel (a ``UsdVol.Volume`` fuel, or a mesh fuel burnt as a volume with
+``fire:fuel:voxelSize`` > 0) is burnt by the voxel fire on a grid fixed to the
+fuel: the fire runs in the fuel's pose at the start, and its outputs are
+carried to the world by :class:`usdfire.model.RigidMotion` (start pose ->
+world at each time), read here from the prim's local-to-world
+(``ComputeLocalToWorldTransform``, every ancestor's animated ops included),
+sampled like a transformed surface fuel (:data:`usdfire.stage.posed.SUBSAMPLES`
+per frame, exact at the samples).
+
+Refused, naming the prim: a volume whose density changes over time (a VDB
+sequence: its field's ``filePath`` is time-sampled), a voxelised mesh whose
+``points`` are time-sampled or skinned (it deforms), and volume fuels that move
+differently from each other (all volume fuels of a simulation burn on one grid,
+which can follow one rigid motion only).
+"""
+from __future__ import annotations
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdVol
+
+from usdfire import tokens as T
+from usdfire.model import RigidMotion
+from usdfire.stage.problems import Problem
+from usdfire.stage.query import world_matrix
+
+#: two volume fuels move together when their relative poses agree to this fraction of
+#: a stage unit per matrix entry (float noise of composed transforms, not motion)
+SAME_MOTION = 1e-9
+
+
+def density_animated(prim: Usd.Prim) -> str | None:
+    """The field prim path of a Volume fuel whose density ``filePath`` is time-sampled, else None."""
+    from usdfire.stage.typed import get
+
+    name = get(prim, T.FUEL_DENSITY_FIELD) or "density"
+    field_path = UsdVol.Volume(prim).GetFieldPath(str(name))
+    field = prim.GetStage().GetPrimAtPath(field_path) if field_path else None
+    if field and field.IsA(UsdVol.OpenVDBAsset):
+        if UsdVol.OpenVDBAsset(field).GetFilePathAttr().ValueMightBeTimeVarying():
+            return str(field.GetPath())
+    return None
+
+
+def frame_codes(start: float, end: float) -> np.ndarray:
+    """The written frames' time codes over [start, end]."""
+    return start + np.arange(int(np.floor(end - start + 1e-9)) + 1, dtype=np.float64)
+
+
+def relative_matrices(prim: Usd.Prim, codes: np.ndarray, start: float) -> np.ndarray:
+    """(S, 4, 4): the start pose -> the pose at each code (column vectors)."""
+    inv0 = np.linalg.inv(world_matrix(prim, start))
+    return np.stack([world_matrix(prim, float(c)) @ inv0 for c in codes])
+
+
+def read_rigid_motion(prim: Usd.Prim, start: float, end: float, fps: float) -> RigidMotion | None:
+    """The rigid pose of a volume fuel over [start, end] (time codes), or None when static."""
+    from usdfire.stage.posed import SUBSAMPLES, transform_animated
+
+    if not transform_animated(prim):
+        return None
+    frames = frame_codes(start, end)
+    codes = (frames[:-1, None] + np.arange(SUBSAMPLES)[None, :] / SUBSAMPLES).ravel()
+    codes = np.r_[codes, frames[-1:]]
+    return RigidMotion(kind="transformed", times=(codes - start) / float(fps),
+                       matrices=relative_matrices(prim, codes, start))
+
+
+def volume_motion_problems(volume_prims, start: float, end: float) -> list[Problem]:
+    """Volume fuels that cannot move the way they do over [start, end] (see the module doc).
+
+    ``volume_prims``: the fuels the voxel fire burns (Volume prims and meshes with
+    ``fire:fuel:voxelSize`` > 0), in the order the reader takes them.
+    """
+    from usdfire.stage.posed import motion_kind, transform_animated
+
+    out = []
+    for prim in volume_prims:
+        path = str(prim.GetPath())
+        if prim.IsA(UsdGeom.Mesh):
+            kind = motion_kind(prim)
+            if kind in ("deforming", "skinned"):
+                out.append(Problem(path, T.FUEL_VOXEL_SIZE, f"a {kind} mesh cannot be burnt as a "
+                                   "volume (voxel fuels move only rigidly, with their transform); "
+                                   "set it to 0 to burn its surface"))
+        elif (field := density_animated(prim)) is not None:
+            out.append(Problem(path, T.FUEL_DENSITY_FIELD, f"its density field {field} has a "
+                               "time-sampled filePath (a deforming volume); the voxel fire burns "
+                               "one density grid that moves only rigidly, with the prim's "
+                               "transform: point the field at one .vdb file"))
+    if out or not any(transform_animated(p) for p in volume_prims):
+        return out
+    codes = frame_codes(start, end)
+    ref = None
+    for prim in volume_prims:
+        rel = relative_matrices(prim, codes, start)
+        if ref is None:
+            ref = (str(prim.GetPath()), rel)
+            continue
+        bad = np.flatnonzero(np.abs(rel - ref[1]).max(axis=(1, 2)) > SAME_MOTION)
+        if bad.size:
+            out.append(Problem(str(prim.GetPath()), "xformOpOrder",
+                               f"moves differently from the volume fuel {ref[0]} (from frame "
+                               f"{codes[bad[0]]:g}); all volume fuels burn on one voxel grid that "
+                               "follows one rigid motion: give them the same animated parent, or "
+                               "burn them in separate simulations"))
+    return out
+
