@@ -47,24 +47,16 @@ def test_prim_translated_far_from_the_origin(tmp_path, capsys):
 
 
 # -- fuels over time ---------------------------------------------------------------------
-def test_volume_fuel_with_an_animated_transform(tmp_path, capsys):
+def test_deforming_mesh_burnt_as_a_volume(tmp_path, capsys):
     def fn(st):
-        op = UsdGeom.Xformable(st.GetPrimAtPath("/World/Log")).AddTranslateOp()
-        op.Set(Gf.Vec3d(0, 0, 0), 1.0)
-        op.Set(Gf.Vec3d(0.5, 0, 0), 3.0)
-    p = _edit(_volume(tmp_path), fn)
-    _check(capsys, p, "/World/Log.xformOpOrder", "a volume fuel whose transform is animated is not supported")
-
-
-def test_moving_mesh_burnt_as_a_volume(tmp_path, capsys):
-    def fn(st):
-        op = UsdGeom.Xformable(st.GetPrimAtPath("/World/Ball")).AddRotateYOp()
-        op.Set(0.0, 1.0)
-        op.Set(90.0, 4.0)
+        pts = UsdGeom.Mesh(st.GetPrimAtPath("/World/Ball")).GetPointsAttr()
+        rest = pts.Get()
+        pts.Set(rest, 1.0)
+        pts.Set(Vt.Vec3fArray([Gf.Vec3f(p) * 1.2 for p in rest]), 4.0)
         st.GetPrimAtPath("/World/Ball").GetAttribute("fire:fuel:voxelSize").Set(0.05)
     p = _edit(_sphere(tmp_path), fn)
-    _check(capsys, p, "/World/Ball.fire:fuel:voxelSize", "mesh cannot be burnt as a volume (voxel fuels do not "
-           "deform or move); set it to 0 to burn its surface")
+    _check(capsys, p, "/World/Ball.fire:fuel:voxelSize", "a deforming mesh cannot be burnt as a volume "
+           "(voxel fuels move only rigidly, with their transform); set it to 0 to burn its surface")
 
 
 def test_mesh_whose_point_count_changes(tmp_path, capsys):

@@ -9,16 +9,17 @@ world at each time), read here from the prim's local-to-world
 sampled like a transformed surface fuel (:data:`usdfire.stage.posed.SUBSAMPLES`
 per frame, exact at the samples).
 
-Refused, naming the prim: a volume whose density changes over time (a VDB
-sequence: its field's ``filePath`` is time-sampled), a voxelised mesh whose
-``points`` are time-sampled or skinned (it deforms), and volume fuels that move
-differently from each other (all volume fuels of a simulation burn on one grid,
-which can follow one rigid motion only).
+Refused, naming the prim: a voxelised mesh whose ``points`` are time-sampled
+or skinned (it deforms), and volume fuels that move differently from each
+other (all volume fuels of a simulation burn on one grid, which can follow one
+rigid motion only). A deforming ``Volume`` (a VDB sequence: its density
+field's ``filePath`` time-sampled) is refused by the geometry checks
+(:mod:`usdfire.stage.validate_geometry`).
 """
 from __future__ import annotations
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdVol
+from pxr import Usd, UsdGeom
 
 from usdfire import tokens as T
 from usdfire.model import RigidMotion
@@ -28,19 +29,6 @@ from usdfire.stage.query import world_matrix
 #: two volume fuels move together when their relative poses agree to this fraction of
 #: a stage unit per matrix entry (float noise of composed transforms, not motion)
 SAME_MOTION = 1e-9
-
-
-def density_animated(prim: Usd.Prim) -> str | None:
-    """The field prim path of a Volume fuel whose density ``filePath`` is time-sampled, else None."""
-    from usdfire.stage.typed import get
-
-    name = get(prim, T.FUEL_DENSITY_FIELD) or "density"
-    field_path = UsdVol.Volume(prim).GetFieldPath(str(name))
-    field = prim.GetStage().GetPrimAtPath(field_path) if field_path else None
-    if field and field.IsA(UsdVol.OpenVDBAsset):
-        if UsdVol.OpenVDBAsset(field).GetFilePathAttr().ValueMightBeTimeVarying():
-            return str(field.GetPath())
-    return None
 
 
 def frame_codes(start: float, end: float) -> np.ndarray:
@@ -84,11 +72,6 @@ def volume_motion_problems(volume_prims, start: float, end: float) -> list[Probl
                 out.append(Problem(path, T.FUEL_VOXEL_SIZE, f"a {kind} mesh cannot be burnt as a "
                                    "volume (voxel fuels move only rigidly, with their transform); "
                                    "set it to 0 to burn its surface"))
-        elif (field := density_animated(prim)) is not None:
-            out.append(Problem(path, T.FUEL_DENSITY_FIELD, f"its density field {field} has a "
-                               "time-sampled filePath (a deforming volume); the voxel fire burns "
-                               "one density grid that moves only rigidly, with the prim's "
-                               "transform: point the field at one .vdb file"))
     if out or not any(transform_animated(p) for p in volume_prims):
         return out
     codes = frame_codes(start, end)
