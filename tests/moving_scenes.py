@@ -12,7 +12,11 @@
 * :func:`nested`: an asset in metres referenced into a centimetre stage under a
   x100 ``Asset`` Xform, the fuel, its ignition and the FireSimulation all inside
   the asset (``animated=True``: the ancestor also translates and turns);
-* :func:`changing_topology`: a plane whose ``faceVertexIndices`` change at frame 5.
+* :func:`changing_topology`: a plane whose ``faceVertexIndices`` change at frame 5;
+* :func:`voxel_box`: a box burnt as a volume (``fire:fuel:voxelSize``) on an
+  animated ``Cart`` Xform (translating 0.6 m; ``turn=True``: also turning 60
+  degrees about Y), ignited on one face (``deform=True``: the box's ``points``
+  are also time-sampled, which a volume fuel cannot follow).
 
 Fire attributes are authored as raw properties (``ApplyAPI`` + attribute names),
 the way a DCC exporter writes them.
@@ -242,5 +246,30 @@ def changing_topology(path: Path, frames: int = 8, change_at: float = 5) -> Path
     _fuel(mesh.GetPrim())
     _ignite(stage, "/World/Fire/Ignite", "/World/Sheet", [(0.5, 0.0, 0.5)])
     _sim(stage, "/World/Fire", ["/World/Sheet"], 1, frames, **{"fire:spread:speed": 0.1})
+    stage.GetRootLayer().Save()
+    return path
+
+
+def voxel_box(path: Path, frames: int = 6, turn: bool = False, deform: bool = False) -> Path:
+    """The voxel box on its cart (see the module doc), 0.4 m across, voxels of 0.04 m."""
+    start, end = 1, frames
+    stage = _stage(path, start, end)
+    cart = UsdGeom.Xform.Define(stage, "/World/Cart")
+    move = cart.AddTranslateOp()
+    spin = cart.AddRotateYOp() if turn else None
+    for k in range(frames):
+        move.Set(Gf.Vec3d(0.6 * k / (frames - 1), 0.2, 0.0), start + k)
+        if spin is not None:
+            spin.Set(60.0 * k / (frames - 1), start + k)
+    mesh = _mesh(stage, "/World/Cart/Crate", trimesh.creation.box(extents=(0.4, 0.4, 0.4)))
+    _fuel(mesh.GetPrim(), burn=4.0)
+    mesh.GetPrim().GetAttribute("fire:fuel:voxelSize").Set(0.04)
+    if deform:
+        rest = np.asarray(mesh.GetPointsAttr().Get(), np.float32)
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(rest), start)
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(rest * 1.3), end)
+    _ignite(stage, "/World/Cart/Ignite", "/World/Cart/Crate", [(0.2, 0.0, 0.0)])
+    _sim(stage, "/World/Fire", ["/World/Cart/Crate"], start, end,
+         **{"fire:spread:speed": 0.4, "fire:seed": 3})
     stage.GetRootLayer().Save()
     return path
