@@ -181,25 +181,3 @@ def sim_range(stage: Usd.Stage, sim: Usd.Prim | None) -> tuple[float, float]:
     end = get(sim, T.SIM_END) if sim is not None else None
     return (float(stage.GetStartTimeCode()) if start is None else float(start),
             float(stage.GetEndTimeCode()) if end is None else float(end))
-
-
-def motion_problems(fuel_prims, start: float, end: float) -> list[Problem]:
-    """Fuels that cannot move the way they do over [start, end]: a mesh whose topology
-    changes, and the volume fuels :func:`usdfire.stage.rigid.volume_motion_problems`
-    refuses (deforming ones, ones moving differently from each other)."""
-    from usdfire.stage.rigid import volume_motion_problems
-    from usdfire.stage.typed import get
-
-    out, volumes = [], []
-    for prim in fuel_prims:
-        path = str(prim.GetPath())
-        if not prim.IsA(UsdGeom.Mesh):
-            volumes.append(prim)
-            continue
-        bad = topology_problem(prim, start, end)
-        if bad is not None:
-            out.append(Problem(path, *bad))
-            continue
-        if float(get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
-            volumes.append(prim)
-    return out + volume_motion_problems(volumes, start, end)

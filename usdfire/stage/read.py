@@ -324,8 +324,9 @@ def _surface_area(fuel: FuelMesh) -> float:
 def _moving_fuels(fuel_prims, settings: Settings) -> tuple[dict, float]:
     """({path: (prim, kind)} of the fuel meshes that move over the run, bytes their pose
     tables will take); StageError for the ones that cannot move that way
-    (:func:`usdfire.stage.posed.motion_problems`)."""
-    from usdfire.stage.posed import local_points, motion_kind, motion_problems, sample_codes
+    (:func:`usdfire.stage.rigid.motion_problems`)."""
+    from usdfire.stage.posed import local_points, motion_kind, sample_codes
+    from usdfire.stage.rigid import motion_problems
 
     start, end = settings.start_time_code, settings.end_time_code
     problems = motion_problems(fuel_prims, start, end)

@@ -1,4 +1,5 @@
-"""Volume fuels on animated transforms: their rigid pose over the run, and what is refused.
+"""Fuels over the run: what cannot move the way it does (:func:`motion_problems`), and
+the rigid pose of volume fuels on animated transforms.
 
 A volume fuel (a ``UsdVol.Volume`` fuel, or a mesh fuel burnt as a volume with
 ``fire:fuel:voxelSize`` > 0) is burnt by the voxel fire on a grid fixed to the
@@ -14,7 +15,8 @@ or skinned (it deforms), and volume fuels that move differently from each
 other (all volume fuels of a simulation burn on one grid, which can follow one
 rigid motion only). A deforming ``Volume`` (a VDB sequence: its density
 field's ``filePath`` time-sampled) is refused by the geometry checks
-(:mod:`usdfire.stage.validate_geometry`).
+(:mod:`usdfire.stage.validate_geometry`); a surface fuel whose topology changes
+by :func:`motion_problems` (:func:`usdfire.stage.posed.topology_problem`).
 """
 from __future__ import annotations
 
@@ -90,3 +92,24 @@ def volume_motion_problems(volume_prims, start: float, end: float) -> list[Probl
                                "burn them in separate simulations"))
     return out
 
+
+def motion_problems(fuel_prims, start: float, end: float) -> list[Problem]:
+    """Fuels that cannot move the way they do over [start, end]: a mesh whose topology
+    changes, and the volume fuels :func:`volume_motion_problems`
+    refuses (deforming ones, ones moving differently from each other)."""
+    from usdfire.stage.posed import topology_problem
+    from usdfire.stage.typed import get
+
+    out, volumes = [], []
+    for prim in fuel_prims:
+        path = str(prim.GetPath())
+        if not prim.IsA(UsdGeom.Mesh):
+            volumes.append(prim)
+            continue
+        bad = topology_problem(prim, start, end)
+        if bad is not None:
+            out.append(Problem(path, *bad))
+            continue
+        if float(get(prim, T.FUEL_VOXEL_SIZE) or 0.0) > 0:
+            volumes.append(prim)
+    return out + volume_motion_problems(volumes, start, end)

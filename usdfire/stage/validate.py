@@ -108,7 +108,8 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
         out += check_wind(p, mpu)
     out += check_run_bounds(stage, sim, any(is_surface_fuel(p) for p in fuels))
     if not errors(out):               # fuels that cannot move the way they do over the run
-        from usdfire.stage.posed import motion_problems, sim_range
+        from usdfire.stage.posed import sim_range
+        from usdfire.stage.rigid import motion_problems
 
         out += motion_problems([p for p in fuels if p.HasAPI(T.FIRE_FUEL_API)], *sim_range(stage, sim))
     return scoped_validation(stage, sim, strict) + out
