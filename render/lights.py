@@ -75,7 +75,8 @@ def no_light_warning(has_flames: bool) -> None:
               "(author a DomeLight or DistantLight to light it)")
 
 
-def _rgb(c) -> dict:
+def rgb(c) -> dict:
+    """A Mitsuba ``rgb`` texture dict of a colour (3 floats)."""
     return {"type": "rgb", "value": [float(x) for x in c]}
 
 
@@ -101,7 +102,7 @@ def _rotation(M: np.ndarray) -> np.ndarray:
 
 
 def _area(L: np.ndarray, texture: str = "") -> dict:
-    return {"type": "area", "radiance": _scaled_bitmap(texture, L) if texture else _rgb(L)}
+    return {"type": "area", "radiance": _scaled_bitmap(texture, L) if texture else rgb(L)}
 
 
 def _scaled_bitmap(path: str, L: np.ndarray) -> dict:
@@ -117,7 +118,7 @@ def distant_dict(light: LightData, center: np.ndarray, radius: float) -> dict:
     dirn = dirn / np.linalg.norm(dirn)
     L = light.radiance
     if light.angle <= 0.0:
-        return {"type": "directional", "direction": dirn.tolist(), "irradiance": _rgb(L)}
+        return {"type": "directional", "direction": dirn.tolist(), "irradiance": rgb(L)}
     angle = light.angle
     if angle > MAX_DISTANT_ANGLE:
         warn_once(light.path, f"inputs:angle = {angle:g}° is drawn as {MAX_DISTANT_ANGLE:g}° (a disc)")
@@ -144,7 +145,7 @@ def light_dict(light: LightData, center=np.zeros(3), radius: float = 1.0) -> dic
     if light.kind == "sphere":
         r = light.radius * float(abs(np.linalg.det(M[:3, :3]))) ** (1.0 / 3.0)
         if light.treat_as_point:
-            return {"type": "point", "position": M[:3, 3].tolist(), "intensity": _rgb(light.point_intensity)}
+            return {"type": "point", "position": M[:3, 3].tolist(), "intensity": rgb(light.point_intensity)}
         if r <= 0:
             warn_once(light.path, "inputs:radius is 0 and treatAsPoint is off: a sphere of no area emits nothing")
             return None
@@ -168,7 +169,7 @@ def light_dict(light: LightData, center=np.zeros(3), radius: float = 1.0) -> dic
         return {"type": "cylinder", "to_world": _xform(M @ R @ S), "emitter": _area(L)}
     if light.kind == "dome":
         if not light.texture:
-            return {"type": "constant", "radiance": _rgb(L)}
+            return {"type": "constant", "radiance": rgb(L)}
         R = _rotation(M) @ (POLE_Z if light.pole == "Z" else np.eye(4))
         bmp = mi.Bitmap(light.texture).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32,
                                                srgb_gamma=False)

@@ -52,7 +52,7 @@ import mitsuba as mi
 
 from usdfire.render.field import FlameSkeletons
 from usdfire.render.materials import DEFAULT_GREY, colors_of  # noqa: F401  (DEFAULT_GREY re-exported)
-from usdfire.render.lights import light_dict, no_light_warning, set_sampling_weights
+from usdfire.render.lights import light_dict, no_light_warning, rgb, set_sampling_weights
 from usdfire.render.subdivision import refine_cage
 from usdfire.render.units import RenderUnits, flame_radiance
 from usdfire.model import Look
@@ -91,10 +91,6 @@ def _xf(points: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 def _to_world(M: np.ndarray) -> "mi.ScalarTransform4f":
     return mi.ScalarTransform4f(M.tolist())
-
-
-def _rgb(c) -> dict:
-    return {"type": "rgb", "value": [float(x) for x in c]}
 
 
 def char_fraction(ignition_codes: np.ndarray, time_code: float, burn_duration_s: float,
@@ -191,7 +187,7 @@ def shape_dict(shape: ShapeData) -> tuple[dict, np.ndarray]:
     color = colors_of(shape.color, shape.color_scope)
     col = (color[0].sample(color[1]) if isinstance(color, tuple) else color)[0]
     d = {"type": shape.kind, "to_world": _to_world(shape.to_world),
-         "bsdf": {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": _rgb(col)}}}
+         "bsdf": {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": rgb(col)}}}
     return d, _xf(np.array([[-1, -1, -1], [1, 1, 1.0]]), shape.to_world)
 
 
@@ -261,7 +257,7 @@ def flame_lights(flames: FlameSkeletons, look: Look, scale: float = 1.0,
     pos = member
     power = pw
     body = flame_radiance(look)
-    return [{"type": "point", "position": p.tolist(), "intensity": _rgb(body * w)}
+    return [{"type": "point", "position": p.tolist(), "intensity": rgb(body * w)}
             for p, w in zip(pos, power)]
 
 

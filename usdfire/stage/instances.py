@@ -32,10 +32,7 @@ from pxr import Usd, UsdGeom
 
 from usdfire.render_model import InstanceGroup
 from usdfire.stage.lights import is_light
-
-
-def _mat(m) -> np.ndarray:
-    return np.array(m, dtype=np.float64).T
+from usdfire.stage.query import world_matrix
 
 
 def _drawn_below(prim, root, tc) -> bool:
@@ -57,7 +54,7 @@ def _drawn_below(prim, root, tc) -> bool:
 def prototype_prims(root, tc, read_item) -> tuple[list, list]:
     """([(path, record)], [relative light paths]) of the drawable prims below ``root``
     (a prototype root), each record's ``to_world`` relative to ``root``."""
-    inv = np.linalg.inv(_mat(UsdGeom.Xformable(root).ComputeLocalToWorldTransform(tc))) \
+    inv = np.linalg.inv(world_matrix(root, tc)) \
         if root.IsA(UsdGeom.Xformable) else np.eye(4)
     prims, lights = [], []
     it = iter(Usd.PrimRange(root, Usd.TraverseInstanceProxies()))
@@ -115,7 +112,7 @@ class InstanceReader:
         if not proto:
             return
         g = self._group(proto)
-        self._add(g, _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(self.tc)), [str(prim.GetPath())])
+        self._add(g, world_matrix(prim, self.tc), [str(prim.GetPath())])
         for rel in self._lights.get(g.key, []):
             proxy = prim.GetStage().GetPrimAtPath(prim.GetPath().AppendPath(rel))
             if proxy:
@@ -139,7 +136,7 @@ class InstanceReader:
             raise ValueError(f"{prim.GetPath()}.protoIndices: values must be in [0, {len(targets) - 1}], "
                              f"got {int(idx.min())}..{int(idx.max())}")
         mask = np.asarray(pi.ComputeMaskAtTime(self.tc) or [True] * len(idx), dtype=bool)
-        W = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(self.tc))
+        W = world_matrix(prim, self.tc)
         local = np.array(xf, dtype=np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)   # row → column vectors
         world = W[None] @ local
         stage = prim.GetStage()

@@ -30,7 +30,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdLux
+from pxr import Usd, UsdLux
+
+from usdfire.stage.query import world_matrix
 
 #: light types that are read as a kind of LightData (UsdLux schema class → kind)
 KINDS = ((UsdLux.DistantLight, "distant"), (UsdLux.SphereLight, "sphere"), (UsdLux.DiskLight, "disk"),
@@ -39,10 +41,6 @@ KINDS = ((UsdLux.DistantLight, "distant"), (UsdLux.SphereLight, "sphere"), (UsdL
 #: light prims the renderer cannot draw (read only to be named in a warning)
 UNDRAWN = ((UsdLux.PortalLight, "portal light"), (UsdLux.GeometryLight, "geometry light"),
            (UsdLux.PluginLight, "plugin light"))
-
-
-def _mat(m) -> np.ndarray:
-    return np.array(m, dtype=np.float64).T
 
 
 def _get(attr, tc):
@@ -176,7 +174,7 @@ def read_light(prim, tc, up_axis: str = "Y") -> "LightData | None":
         if label is None:
             return None
         return LightData(path, "unsupported", np.eye(4), np.zeros(3), unsupported=(f"{label} (not drawn)",))
-    M = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(tc))
+    M = world_matrix(prim, tc)
     L = emission(prim, tc)
     normalize = bool(_get(UsdLux.LightAPI(prim).GetNormalizeAttr(), tc))
     out = LightData(path, kind, M, L, unsupported=unsupported_features(prim, tc))
