@@ -27,7 +27,8 @@ RES = (96, 64)
 
 
 def run(quick: bool = False) -> list[dict]:
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "fit"))
+    tests = Path(__file__).resolve().parent.parent / "tests"
+    sys.path[:0] = [str(tests / "fit"), str(tests)]     # fit_scene and the usd_helpers it uses
     from fit_scene import write_look_layer, write_scene     # the fit tests' scene
 
     from usdfire.cli import main

@@ -17,6 +17,7 @@ import numpy as np
 
 from typing import Callable, Union
 
+from usdfire.render.lights import rgb
 from usdfire.render.scene import FrameScene, ensure_variant, scene_from_frame
 from usdfire.render.field import FieldParams, bake
 from usdfire.render_model import WIDTH_RATIO, RenderFrame
@@ -97,7 +98,7 @@ def set_flame_light_power(fs: FrameScene, baked, integ, ref_length: float | None
     w = np.array([np.mean(fs.scene_dict[k]["intensity"]["value"]) for k in keys])
     share = w / max(float(w.sum()), 1e-30)
     for k, f in zip(keys, share):
-        fs.scene_dict[k]["intensity"] = {"type": "rgb", "value": [float(c) for c in total * f]}
+        fs.scene_dict[k]["intensity"] = rgb(total * f)
 
 
 #: one frame's records, or a function giving them at any time code (motion blur)

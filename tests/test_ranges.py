@@ -13,6 +13,7 @@ from usdfire.model import Settings
 from usdfire.plugin.generate import SCHEMA_SOURCE
 from usdfire.ranges import NON_NEGATIVE, POSITIVE, RANGES, Range, simulation_scalars
 from usdfire.solver_params import spread_params
+from usd_helpers import new_stage
 from usdfire.stage.problems import errors
 from usdfire.stage.read import read
 from usdfire.stage.validate import check
@@ -110,14 +111,7 @@ def _prim_of(name: str) -> str:
 
 def _scene(name: str, value) -> Usd.Stage:
     """fire_stage's shape, built with plain pxr, plus a wind; ``name`` authored as ``value``."""
-    stage = Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(5)
-    stage.SetTimeCodesPerSecond(24)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
+    stage = new_stage()
     mesh = UsdGeom.Mesh.Define(stage, "/World/Plane")
     n = 5
     pts = [(i / (n - 1), 0.0, j / (n - 1)) for j in range(n) for i in range(n)]

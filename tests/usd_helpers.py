@@ -27,13 +27,18 @@ def make_grid_mesh(stage, path, n=4, size=1.0, quads=True):
     return mesh
 
 
-def new_stage(path=None, meters_per_unit=1.0, up="Y"):
+def new_stage(path=None, meters_per_unit=1.0, up="Y", end=5, frames_per_second=None):
+    """A stage (in memory, or a new file at ``path``) with upAxis, metersPerUnit, 24 time
+    codes per second, frames 1..``end``, a ``/World`` Xform as default prim; with
+    ``frames_per_second`` that metadata too."""
     stage = Usd.Stage.CreateNew(str(path)) if path else Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, up)
     UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
     stage.SetTimeCodesPerSecond(24)
+    if frames_per_second is not None:
+        stage.SetFramesPerSecond(frames_per_second)
     stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(5)
+    stage.SetEndTimeCode(end)
     world = UsdGeom.Xform.Define(stage, "/World")
     stage.SetDefaultPrim(world.GetPrim())
     return stage

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 import usdfire  # noqa: F401  (registers the usdFire schema before any stage exists)
+from usd_helpers import new_stage
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, Vt
 
 #: the look a target is rendered with (intensity and all three layer colours changed)
@@ -31,14 +32,7 @@ def _skeletons(seed: int, n: int = 7):
 
 def write_scene(path: str | Path) -> str:
     """Write the scene to ``path`` (.usda); returns the path."""
-    st = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(st, 1.0)
-    st.SetTimeCodesPerSecond(24.0)
-    st.SetStartTimeCode(1)
-    st.SetEndTimeCode(2)
-    world = UsdGeom.Xform.Define(st, "/World")
-    st.SetDefaultPrim(world.GetPrim())
+    st = new_stage(path, end=2)
     floor = UsdGeom.Mesh.Define(st, "/World/Floor")
     floor.GetPointsAttr().Set(Vt.Vec3fArray([(-2, 0, -2), (2, 0, -2), (2, 0, 2), (-2, 0, 2)]))
     floor.GetFaceVertexCountsAttr().Set([4])

@@ -13,6 +13,7 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, Vt
 
 import usdfire  # noqa: F401  (registers the schema before any stage exists)
+from usd_helpers import new_stage
 
 SPEED = 0.4           #: fire:spread:speed, m/s
 DENSITY = 400.0       #: fire:flames:density, flames per m²
@@ -20,16 +21,7 @@ LIFETIME = 0.1        #: fire:flames:lifetime, s (short: the live count follows 
 
 
 def _stage(path, end: int) -> Usd.Stage:
-    st = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(st, 1.0)
-    st.SetTimeCodesPerSecond(24.0)
-    st.SetFramesPerSecond(24.0)
-    st.SetStartTimeCode(1)
-    st.SetEndTimeCode(end)
-    world = UsdGeom.Xform.Define(st, "/World")
-    st.SetDefaultPrim(world.GetPrim())
-    return st
+    return new_stage(path, end=end, frames_per_second=24.0)
 
 
 def _mesh(st, path, points, counts, indices, color=(0.55, 0.5, 0.42), scheme="none"):

@@ -192,8 +192,7 @@ def front_width(fuel) -> float:
     """Width (stage units) of a fuel's front curves in a viewer: 0.4 % of the mesh's
     bounding-box diagonal (world space), so a metre-sized mesh in cm and in m shows
     the same line; > 0 for any mesh with extent."""
-    pts = np.asarray(fuel.points, dtype=np.float64).reshape(-1, 3)
-    diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.0
+    diag = _diagonal(fuel.points)
     motion = getattr(fuel, "motion", None)
     if motion is not None:            # the largest pose (a growing mesh), not its travel
         ext = motion.points.max(axis=1) - motion.points.min(axis=1)
