@@ -171,13 +171,3 @@ def topology_problem(prim: Usd.Prim, start: float, end: float) -> tuple[str, str
                                    f"but {n0} at the start ({start:g}); a fuel's topology must "
                                    "stay fixed over the run")
     return None
-
-
-def sim_range(stage: Usd.Stage, sim: Usd.Prim | None) -> tuple[float, float]:
-    """(start, end) time codes of the run: the FireSimulation's, else the stage's."""
-    from usdfire.stage.typed import get
-
-    start = get(sim, T.SIM_START) if sim is not None else None
-    end = get(sim, T.SIM_END) if sim is not None else None
-    return (float(stage.GetStartTimeCode()) if start is None else float(start),
-            float(stage.GetEndTimeCode()) if end is None else float(end))

@@ -33,7 +33,7 @@ from usdfire.stage.query import participants, relationship_targets, simulation_p
 from usdfire.stage.reference_checks import seed_problems, subset_fuel_problem, unloaded_problem
 from usdfire.stage.validate_fuel import check_fuel, check_ignition, check_wind, instance_note, is_surface_fuel
 from usdfire.stage.validate_metadata import check_layers, check_metadata
-from usdfire.stage.validate_simulation import check_run_bounds, check_simulation
+from usdfire.stage.validate_simulation import check_run_bounds, check_simulation, frame_range
 from usdfire.stage.validate_usd import scoped_validation, usd_validation_problems
 
 __all__ = ["Problem", "StageError", "check", "errors", "usd_validation_problems"]
@@ -108,8 +108,7 @@ def check(stage: Usd.Stage, sim_path: str | None = None, strict: bool = False) -
         out += check_wind(p, mpu)
     out += check_run_bounds(stage, sim, any(is_surface_fuel(p) for p in fuels))
     if not errors(out):               # fuels that cannot move the way they do over the run
-        from usdfire.stage.posed import sim_range
         from usdfire.stage.rigid import motion_problems
 
-        out += motion_problems([p for p in fuels if p.HasAPI(T.FIRE_FUEL_API)], *sim_range(stage, sim))
+        out += motion_problems([p for p in fuels if p.HasAPI(T.FIRE_FUEL_API)], *frame_range(stage, sim))
     return scoped_validation(stage, sim, strict) + out
