@@ -28,7 +28,17 @@ REPO = BENCH_DIR.parent
 
 #: per-module wall-clock limit, seconds (also capped by the remaining --budget)
 MODULE_LIMIT = {"quick": 150.0, "full": 260.0}
-DEFAULT_BUDGET = {"quick": 240.0, "full": 870.0}
+#: full-mode limits of the modules whose largest cases need more (the 256³ smoke
+#: step against Taichi, the 256³ and 1M-triangle scaling rows)
+FULL_MODULE_LIMIT = {"bench.peers_fluid": 480.0, "bench.peers_scaling": 360.0}
+DEFAULT_BUDGET = {"quick": 240.0, "full": 1800.0}
+
+
+def module_limit(module: str, mode: str) -> float:
+    """The wall-clock limit of ``module`` in ``mode`` ("quick" or "full"), seconds."""
+    if mode == "full":
+        return FULL_MODULE_LIMIT.get(module, MODULE_LIMIT[mode])
+    return MODULE_LIMIT[mode]
 
 
 # --------------------------------------------------------------------------- discovery
@@ -196,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="small sizes, fewer repeats (~3 min)")
     ap.add_argument("--only", default=None, help="comma-separated module names or substrings (e.g. fluid,peers_lbm)")
     ap.add_argument("--out", default=str(BENCH_DIR / "out"), help="output folder (default bench/out)")
-    ap.add_argument("--budget", type=float, default=None, help="whole-run time limit, s (default 870 full, 200 quick)")
+    ap.add_argument("--budget", type=float, default=None, help="whole-run time limit, s (default 1800 full, 240 quick)")
     ap.add_argument("--list", action="store_true", help="list the modules and exit")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--rows", default=None, help=argparse.SUPPRESS)
@@ -235,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         if left < 10:
             rows.append(failed_row(m, f"skipped: the run's time budget ({budget:.0f}s) was used up"))
             continue
-        limit = min(MODULE_LIMIT[mode], left)
+        limit = min(module_limit(m, mode), left)
         print(f"[bench] {m} (limit {limit:.0f}s) ...", flush=True)
         env[common.DEADLINE_ENV] = repr(time.time() + limit - 5.0)
         r, meta = run_module(m, a.quick, limit, env, backend)

@@ -334,15 +334,20 @@ def _measure(tool_cls, n: int, warmup: int, repeat: int, prep_steps: int) -> lis
     return rows
 
 
-def _interleaved_steps(n: int, warmup: int, repeat: int, prep_steps: int = 2) -> list[dict]:
+def _interleaved_steps(n: int, warmup: int, repeat: int, prep_steps: int = 2,
+                       multigrid: bool = True) -> list[dict]:
     """usdfire (plain CG), Taichi and usdfire (MG-PCG) steps timed in interleaved rounds
     (one step of each per round, the machine's load shared alike); ratios per round.
 
     Rows: ``fluid-step`` (usdfire plain CG vs Taichi: the same algorithm, same
     iteration count) and ``fluid-step-mgpcg`` (usdfire's default MG-PCG vs the
     same Taichi steps), each with the per-round ratios' median in the notes.
+    ``multigrid=False`` leaves the MG-PCG side out (its 96 V-cycles cost ~5× a
+    plain CG step, too long at 256³ for the module's time limit).
     """
-    tools = {"cg": Usdfire(n), "taichi": Taichi(n), "mg": UsdfireMG(n)}
+    tools = {"cg": Usdfire(n), "taichi": Taichi(n)}
+    if multigrid:
+        tools["mg"] = UsdfireMG(n)
     for t in tools.values():
         for _ in range(prep_steps + warmup):
             t.step()
@@ -355,11 +360,14 @@ def _interleaved_steps(n: int, warmup: int, repeat: int, prep_steps: int = 2) ->
     import statistics
     med = {k: statistics.median(v) for k, v in times.items()}
     spread = {k: (max(v) - min(v)) / med[k] if med[k] > 0 and len(v) > 1 else 0.0 for k, v in times.items()}
-    ratio = {k: statistics.median(a / b for a, b in zip(times["taichi"], times[k])) for k in ("cg", "mg")}
+    ratio = {k: statistics.median(a / b for a, b in zip(times["taichi"], times[k]))
+             for k in tools if k != "taichi"}
     kernel = f"smoke step (SL advect + buoyancy + {CG_ITERS} CG iters)"
     rows = []
     for k, grp, what in (("cg", "fluid-step", "plain CG"), ("taichi", "fluid-step", "MatrixFreeCG"),
                          ("mg", "fluid-step-mgpcg", "multigrid-preconditioned CG (usdfire's default)")):
+        if k not in tools:
+            continue
         note = f"{what}; CG iters/step {tools[k].iters}; median of {repeat} interleaved rounds"
         if k != "taichi":
             note += f"; Taichi/usdfire per round, median: {ratio[k]:.2f}"
@@ -367,8 +375,8 @@ def _interleaved_steps(n: int, warmup: int, repeat: int, prep_steps: int = 2) ->
                      "unit": "Mcell/s", "seconds": med[k], "spread": spread[k], "repeat": repeat,
                      "times": times[k], "peak_mem_mb": None, "bound_fraction": None,
                      "tool": tools[k].name, "group": grp, "notes": note})
-    # the same Taichi steps again as the MG-PCG comparison's peer
-    rows.append(dict(rows[1], group="fluid-step-mgpcg", notes=rows[1]["notes"] + " (same steps as above)"))
+    if multigrid:   # the same Taichi steps again as the MG-PCG comparison's peer
+        rows.append(dict(rows[1], group="fluid-step-mgpcg", notes=rows[1]["notes"] + " (same steps as above)"))
     sa = timeit_stats(tools["cg"].advect, warmup=1, repeat=max(repeat, 2))
     st = timeit_stats(tools["taichi"].advect, warmup=1, repeat=max(repeat, 2))
     for k, s_ in (("cg", sa), ("taichi", st)):
@@ -387,26 +395,29 @@ def _failed(tool_cls, n, what, exc) -> dict:
 
 
 def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
-    """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³.
+    """Side-by-side rows; ``quick``: 64³ for every tool, PhiFlow skipped at 128³;
+    full: 64³, 128³ and 256³ (at 256³ plain CG against Taichi only, 3 rounds).
 
     usdfire and Taichi are timed interleaved (:func:`_interleaved_steps`) at every
     size first; PhiFlow (minutes per 128³ step) after them, as the time left allows.
     """
-    sizes = sizes or ([64] if quick else [64, 128])
+    sizes = sizes or ([64] if quick else [64, 128, 256])
     rows = []
     for n in sizes:
-        warm, rep, prep = (2, 3 if quick else 5, 2) if n <= 64 else (1, 3, 1)
-        # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three, x8 per doubling
-        need = 3.0 * (n / 64) ** 3 * (warm + rep + prep + 1)
+        warm, rep, prep = (2, 3 if quick else 5, 2) if n <= 64 else (1, 3, 1) if n <= 128 else (1, 3, 0)
+        multigrid = n <= 128
+        # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three (~1.2 s without
+        # the MG-PCG side), x8 per doubling; plus setup and the advection timings
+        need = (3.0 if multigrid else 1.2) * (n / 64) ** 3 * (warm + rep + prep + 1)
         if time_left() < need:
             rows.append(skipped_row("fluid step", f"{n}^3", need, tool="usdfire", group="fluid-step"))
             continue
         try:
-            rows += _interleaved_steps(n, warm, rep, prep)
+            rows += _interleaved_steps(n, warm, rep, prep, multigrid=multigrid)
         except Exception as exc:  # one peer failing must not hide the others
             rows.append(_failed(Taichi, n, "step", exc))
     for n in sizes:
-        if n > 64 and quick:
+        if (n > 64 and quick) or n > 128:     # PhiFlow: ~10 min per 256^3 step
             continue
         warm, rep = (1, 2) if n < 128 else (1, 1)
         # rough cost (2 loaded cores): PhiFlow ~10 s per 64^3 step
