@@ -30,7 +30,7 @@ REPO = BENCH_DIR.parent
 MODULE_LIMIT = {"quick": 150.0, "full": 260.0}
 #: full-mode limits of the modules whose largest cases need more (the 256³ smoke
 #: step against Taichi, the 256³ and 1M-triangle scaling rows)
-FULL_MODULE_LIMIT = {"bench.peers_fluid": 480.0, "bench.peers_scaling": 360.0}
+FULL_MODULE_LIMIT = {"bench.peers_fluid": 540.0, "bench.peers_scaling": 360.0}
 DEFAULT_BUDGET = {"quick": 240.0, "full": 1800.0}
 
 

@@ -406,9 +406,9 @@ def run(quick: bool = False, sizes: list[int] | None = None) -> list[dict]:
     for n in sizes:
         warm, rep, prep = (2, 3 if quick else 5, 2) if n <= 64 else (1, 3, 1) if n <= 128 else (1, 3, 0)
         multigrid = n <= 128
-        # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three (~1.2 s without
-        # the MG-PCG side), x8 per doubling; plus setup and the advection timings
-        need = (3.0 if multigrid else 1.2) * (n / 64) ** 3 * (warm + rep + prep + 1)
+        # rough cost on 2 loaded cores: ~3 s per 64^3 round of the three, x8 per doubling;
+        # without the MG-PCG side ~40 s per 256^3 round; plus setup and the advection timings
+        need = (3.0 if multigrid else 0.6) * (n / 64) ** 3 * (warm + rep + prep + 1)
         if time_left() < need:
             rows.append(skipped_row("fluid step", f"{n}^3", need, tool="usdfire", group="fluid-step"))
             continue
