@@ -63,6 +63,7 @@ Float64 = _mod.Float64
 Int = _mod.Int
 UInt = _mod.UInt
 UInt32 = _mod.UInt32
+UInt64 = _mod.UInt64
 Bool = _mod.Bool
 Array3f = _mod.Array3f
 Array3i = _mod.Array3i

@@ -1,0 +1,193 @@
+"""Dr.Jit kernels of the front step, over all front vertices at once.
+
+The pieces of :meth:`usdfire.surface.front.FrontSolver.step` written on Dr.Jit
+arrays (float64, stage units, seconds), each mirroring its numpy reference
+operation by operation so that the two agree to round-off:
+
+* :func:`links` -- prev/next index inside each closed polyline, from the
+  polyline id of every vertex (polylines are contiguous runs);
+* :func:`normals` -- outward unit normals, (τ x N) / |τ x N|, τ the central
+  difference along the polyline (the last direction where that vanishes);
+* :func:`speeds` -- |v| of :class:`usdfire.fields.speed.SpeedModel`: fuel term,
+  wind (sampled by the caller) and slope factor, 0 for pinned vertices;
+* :func:`stamp` -- arrival times of unreached mesh vertices the moved front
+  vertices passed (nearest moved vertex by a scatter-min, exact ties to the
+  lowest candidate, as the reference);
+* :func:`dead` -- vertices inside ground that burnt clearly earlier;
+* :func:`insert_after` / :func:`take` -- the resampling's layout changes, by an
+  exclusive prefix sum (insertion keeps every new vertex right after the vertex
+  whose segment it splits) and ``dr.compress`` (removal), so loop order holds.
+
+Sizes change from step to step and are never baked into a kernel: every
+per-step scalar (time, sub-step, last index) enters as ``dr.opaque``, so each
+kernel is traced once per process and then found in the kernel cache.
+"""
+from __future__ import annotations
+
+from usdfire.backend import Bool, Float64, Int, UInt32, UInt64, dr
+from usdfire.fields.speed import EXPONENT_CLAMP
+
+V3 = tuple  # (Float64, Float64, Float64)
+
+
+def g3(table: Float64, idx) -> V3:
+    """Row ``idx`` of a flat (R, 3) float64 table."""
+    return tuple(dr.gather(Float64, table, idx * 3 + c) for c in range(3))
+
+
+def gv(v: V3, idx) -> V3:
+    """Rows ``idx`` of a vector held as three arrays."""
+    return tuple(dr.gather(Float64, c, idx) for c in v)
+
+
+def dot(a: V3, b: V3) -> Float64:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def sub(a: V3, b: V3) -> V3:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def cross(a: V3, b: V3) -> V3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def unit(v: V3) -> V3:
+    """v / |v| (the zero vector where |v| <= 1e-300), as :func:`usdfire.surface.vectors.unit`."""
+    n = dr.sqrt(dot(v, v))
+    ok = n > 1e-300
+    d = dr.select(ok, n, 1.0)
+    return tuple(dr.select(ok, c / d, 0.0) for c in v)
+
+
+def links(loop: Int, last: Int, n_loops: int) -> tuple[Int, Int]:
+    """(prv, nxt) of every vertex in its closed polyline; ``last`` = opaque n - 1."""
+    n = dr.width(loop)
+    i = dr.arange(Int, n)
+    before = dr.gather(Int, loop, dr.maximum(i - 1, 0))
+    after = dr.gather(Int, loop, dr.minimum(i + 1, last))
+    is_start = (i == 0) | (before != loop)
+    is_end = (i == last) | (after != loop)
+    start = dr.zeros(Int, n_loops)
+    end = dr.zeros(Int, n_loops)
+    dr.scatter(start, i, loop, is_start)
+    dr.scatter(end, i, loop, is_end)
+    nxt = dr.select(is_end, dr.gather(Int, start, loop), i + 1)
+    prv = dr.select(is_start, dr.gather(Int, end, loop), i - 1)
+    return prv, nxt
+
+
+def seg_len(x: V3, other: Int) -> Float64:
+    """|x[other[i]] - x[i]| (:func:`usdfire.surface.vectors.segment_lengths`)."""
+    s = sub(gv(x, other), x)
+    return dr.sqrt(dot(s, s))
+
+
+def normals(normal: Float64, x: V3, dirv: V3, face: Int, prv: Int, nxt: Int) -> V3:
+    """Outward unit normals (:meth:`FrontSolver.normals`)."""
+    tau = sub(gv(x, nxt), gv(x, prv))
+    c = cross(tau, g3(normal, face))
+    ln = dr.sqrt(dot(c, c))
+    bad = ln <= 1e-300
+    ln = dr.select(bad, 1.0, ln)
+    return tuple(dr.select(bad, dirv[k], c[k] / ln) for k in range(3))
+
+
+def bary(grad: Float64, gref: Float64, face: Int, x: V3) -> V3:
+    """Barycentric coordinates of x in ``face`` (:meth:`MeshTopology.barycentric`)."""
+    return tuple(dot(g3(grad, face * 3 + j), x) - dr.gather(Float64, gref, face * 3 + j) for j in range(3))
+
+
+def clipped_bary(grad, gref, face, x) -> V3:
+    """Barycentrics clipped at 0 and renormalised (the fuel term's and the kill test's)."""
+    lam = tuple(dr.maximum(b, 0.0) for b in bary(grad, gref, face, x))
+    s = dr.maximum(lam[0] + lam[1] + lam[2], 1e-300)
+    return tuple(b / s for b in lam)
+
+
+def fuel_at(grad, gref, tri: Int, fuel: Float64, face: Int, x: V3) -> Float64:
+    """F = rho * O interpolated at x (:func:`usdfire.surface.topology.fuel_term_at`)."""
+    lam = clipped_bary(grad, gref, face, x)
+    f = [dr.gather(Float64, fuel, dr.gather(Int, tri, face * 3 + j)) for j in range(3)]
+    return lam[0] * f[0] + lam[1] * f[1] + lam[2] * f[2]
+
+
+def speeds(model, fuel: Float64, nrm: V3, pinned: Bool, wind: V3 | None) -> Float64:
+    """|v| (stage units/s) as :meth:`SpeedModel.speed`; ``wind`` the user wind sampled at the
+    vertices (None without one). Pinned vertices get 0."""
+    expo = dr.zeros(Float64, dr.width(pinned))
+    if model.wind_factor > 0 and wind is not None:
+        expo = expo + model.wind_factor * dot(wind, nrm) / model.wind_ref
+    if model.up is not None and model.slope_factor > 0:
+        up = [float(u) for u in model.up]
+        expo = expo + model.slope_factor * (nrm[0] * up[0] + nrm[1] * up[1] + nrm[2] * up[2])
+    fac = dr.exp(dr.clip(expo, -EXPONENT_CLAMP, EXPONENT_CLAMP))
+    s = model.base * dr.maximum(fuel, 0.0) * fac
+    return dr.select(pinned, 0.0, s)
+
+
+def stamp(near6: Int, points: Float64, arrival: Float64, best: Float64, first: UInt64,
+          gen: UInt64, face: Int, p: V3, dirv: V3, s: Float64, moved: Bool,
+          t: Float64, t_floor: Float64) -> None:
+    """Stamp unreached mesh vertices the moved vertices passed (:meth:`FrontSolver._stamp`).
+
+    Candidates are the 6 vertices of ``near6`` around each moved vertex's face (flat
+    index k = 6 * vertex + slot, the reference's order). ``best`` (V,) is scratch kept
+    at +inf between calls; ``first`` (V,) holds generation-tagged keys
+    ``gen << 32 | ~k`` so that a scatter-max picks the lowest k of this call without
+    clearing it (``gen`` grows by one per call)."""
+    n = dr.width(face)
+    k = dr.arange(UInt32, 6 * n)
+    owner = Int(k // 6)
+    slot = Int(k) - owner * 6
+    f = dr.gather(Int, face, owner)
+    v = dr.gather(Int, near6, f * 6 + slot)
+    m = dr.gather(Bool, moved, owner) & dr.isinf(dr.gather(Float64, arrival, v))
+    rel = sub(g3(points, v), gv(p, owner))
+    r = dot(rel, rel)
+    dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
+    dr.eval(v, m, r)
+    win = m & (r == dr.gather(Float64, best, v))
+    key = (gen << 32) | UInt64(~k)
+    dr.scatter_reduce(dr.ReduceOp.Max, first, key, v, win)
+    dr.eval(win)
+    keep = win & (dr.gather(UInt64, first, v) == key)
+    dsg = dot(rel, gv(dirv, owner))
+    sv = dr.gather(Float64, s, owner)
+    T = t + dr.select(sv > 0, dsg / dr.select(sv > 0, sv, 1.0), 0.0)
+    dr.scatter(arrival, dr.minimum(dr.maximum(T, t_floor), t), v, keep & (dsg < 0))
+    dr.scatter(best, dr.inf, v, m)
+
+
+def dead(grad, gref, tri: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
+         s: Float64, t: Float64, margin: float) -> Bool:
+    """Vertices inside ground burnt more than ``margin`` edge lengths earlier (:meth:`FrontSolver._dead`)."""
+    Tc = [dr.gather(Float64, arrival, dr.gather(Int, tri, face * 3 + j)) for j in range(3)]
+    full = dr.isfinite(Tc[0] + Tc[1] + Tc[2]) & ~pinned
+    lam = clipped_bary(grad, gref, face, x)
+    Ti = lam[0] * Tc[0] + lam[1] * Tc[1] + lam[2] * Tc[2]
+    mg = margin * dr.gather(Float64, h, face) / s
+    return full & (Ti < t - mg)
+
+
+def insert_after(i: UInt32, n: int, arrays: list, new: list) -> list:
+    """Arrays of n + m rows: the old rows in order, new row r right after old row i[r]
+    (i ascending, m = width(i)). ``arrays`` and ``new`` are matching lists of arrays."""
+    m = dr.width(i)
+    long = dr.zeros(UInt32, n)
+    dr.scatter(long, 1, i)
+    old_at = dr.arange(UInt32, n) + dr.prefix_sum(long)
+    new_at = i + dr.arange(UInt32, m) + 1
+    out = []
+    for a, b in zip(arrays, new):
+        o = dr.empty(type(a), n + m)
+        dr.scatter(o, a, old_at)
+        dr.scatter(o, b, new_at)
+        out.append(o)
+    return out
+
+
+def take(keep: Bool, arrays: list) -> list:
+    """The rows where ``keep`` holds, in order."""
+    idx = dr.compress(keep)
+    return [dr.gather(type(a), a, idx) for a in arrays]
