@@ -239,6 +239,7 @@ class DrJitFrontSolver(ref.FrontSolver):
     def _resample_dj(self, passes: int = 3) -> None:
         """:meth:`FrontSolver.resample` on the resident state (same decisions, same order)."""
         S, T = self._dj, self._tab
+        self._np_stale = True
         sh = self._spacing()
         for _ in range(passes):
             long = ops.seg_len(S.x, S.nxt) > ref.SPACING_MAX * dr.gather(Float64, sh, S.face)

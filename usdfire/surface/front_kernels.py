@@ -54,12 +54,13 @@ class WalkKernel:
         f64 = lambda a: Float64(np.ascontiguousarray(a, dtype=np.float64).ravel())  # noqa: E731
         self.grad = f64(topo.grad)                  # (F, 3, 3): row j = gradient of λ_j
         self.gref = f64(topo.gref)                  # (F, 3)
+        self.gnorm = f64(topo.grad_norm)            # (F, 3)
         self.normal = f64(topo.normal)              # (F, 3)
         self.inward = f64(topo.inward)              # (F, 3, 3)
         self.corners = f64(topo.corners)            # (F, 3, 3)
         self.adj = Int(np.ascontiguousarray(topo.adj, dtype=np.int32).ravel())
         self.adj_edge = Int(np.ascontiguousarray(topo.adj_edge, dtype=np.int32).ravel())
-        dr.eval(self.grad, self.gref, self.normal, self.inward, self.corners, self.adj, self.adj_edge)
+        dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.corners, self.adj, self.adj_edge)
 
     def _vec(self, table: Float64, base: Int, stride: int = 3) -> _V3:
         return tuple(dr.gather(Float64, table, base * stride + c) for c in range(3))  # type: ignore[return-value]
@@ -98,7 +99,8 @@ class WalkKernel:
                       dr.gather(Float64, self.grad, base + 3 * j + 2))
                 lam_j = dr.maximum(_dot(gj, (x0, x1, x2)) - dr.gather(Float64, self.gref, 3 * f + j), 0.0)
                 rate = _dot(gj, (d0, d1, d2))
-                t = dr.select((rate < -1e-15) & (ent != j), lam_j / -rate, dr.inf)
+                leaves = rate < -ref.GRAZING * dr.gather(Float64, self.gnorm, 3 * f + j)
+                t = dr.select(leaves & (ent != j), lam_j / -rate, dr.inf)
                 closer = t < tj              # strict: the first minimum wins, as argmin
                 jj = dr.select(closer, j, jj)
                 tj = dr.select(closer, t, tj)

@@ -37,7 +37,7 @@ from usdfire.fields.arrival import DETAIL_OF_DIAGONAL, ArrivalLattice, choose_le
 from usdfire.model import FuelMesh, OutputSink, SimInputs
 from usdfire.output_names import fronts_path
 from usdfire.surface.burnt_region import LatticeStamper
-from usdfire.surface.front import FrontSolver
+from usdfire.surface.front_drjit import make_front_solver
 from usdfire.fields.speed import SpeedModel
 from usdfire.surface.params import SurfaceParams
 from usdfire.surface.posed import PosedSurface
@@ -84,11 +84,12 @@ def vertex_fuel_term(fuel: FuelMesh) -> np.ndarray:
 def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: np.ndarray,
                   frame_codes: np.ndarray | None = None,
                   max_substeps_per_frame: int = 100000,
-                  lattice_level: int | None = None) -> SurfaceResult:
+                  lattice_level: int | None = None, front_backend: str = "auto") -> SurfaceResult:
     """Spread fire over one mesh; ``ignitions`` are :class:`usdfire.model.Ignition` s.
 
     ``lattice_level``: the arrival lattice's level (default: chosen from the mesh,
-    :func:`usdfire.fields.arrival.choose_level`)."""
+    :func:`usdfire.fields.arrival.choose_level`). ``front_backend``: "auto" (Dr.Jit on
+    large static meshes), "numpy" or "drjit" (:func:`usdfire.surface.front_drjit.make_front_solver`)."""
     topo = build_topology(fuel.points, fuel.faces, fuel.path)
     detail = DETAIL_OF_DIAGONAL * _diagonal(fuel.points)
     level = choose_level(fuel.points, fuel.faces, detail) if lattice_level is None else int(lattice_level)
@@ -112,7 +113,7 @@ def simulate_fuel(fuel: FuelMesh, ignitions, speed: SpeedModel, frame_seconds: n
     seeds.sort(key=lambda s: s[0])
     t0 = min([frame_seconds[0]] + [s[0] for s in seeds])
     pose = PosedSurface(topo, fuel.motion) if fuel.motion is not None else None
-    solver = FrontSolver(topo, fuel_v, speed, t0=t0, pose=pose)
+    solver = make_front_solver(topo, fuel_v, speed, t0=t0, pose=pose, backend=front_backend)
     if detail > 0:
         solver.spacing_h = np.minimum(topo.h, detail)
     # each seed's circle appears at t_ignite + tau0 (pending events, sorted)

@@ -55,6 +55,7 @@ class MeshTopology:
     gref: np.ndarray = field(init=False, repr=False)    #: (F, 3) grad[f, j] . V[f, j+1]
     opp: np.ndarray = field(init=False, repr=False)     #: (F, 3) vertex opposite edge j in adj[f, j], -1
     inward: np.ndarray = field(init=False, repr=False)  #: (F, 3, 3) unit grad (into the face from edge j)
+    grad_norm: np.ndarray = field(init=False, repr=False)  #: (F, 3) |grad[f, j]| (1 / height over edge j)
     #: (F, 6) corners then opposite vertices (a border's missing one repeats corner j)
     near6: np.ndarray = field(init=False, repr=False)
 
@@ -65,6 +66,7 @@ class MeshTopology:
         self.opp = np.where(g >= 0, self.tri[np.maximum(g, 0), np.maximum(k, 0)], -1)
         self.near6 = np.ascontiguousarray(np.c_[self.tri, np.where(self.opp >= 0, self.opp, self.tri)])
         n = np.linalg.norm(self.grad, axis=2, keepdims=True)
+        self.grad_norm = np.ascontiguousarray(n[..., 0])
         self.inward = np.divide(self.grad, n, out=np.zeros_like(self.grad), where=n > 1e-300)
 
     @property

@@ -27,6 +27,11 @@ from usdfire.surface.topology import MeshTopology
 from usdfire.surface.vectors import cross_rows, unit_rows
 
 OK, BORDER, STUCK = 0, 1, 2
+#: a point leaves through an edge only when its direction's component out of the face
+#: across that edge exceeds this (about the angle in radians): a point on a border edge
+#: moving along it (a new front vertex between two on the border) slides instead of
+#: stopping or not by the round-off of its direction
+GRAZING = 1e-9
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
@@ -85,7 +90,7 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
     status = np.zeros(n, dtype=np.int8)
     entry = np.full(n, -1, dtype=np.int64)
     active = np.nonzero(rem > 0)[0]
-    grad, gref = topo.grad, topo.gref
+    grad, gref, gnorm = topo.grad, topo.gref, topo.grad_norm
     adj_flat, adj_edge_flat = topo.adj.ravel(), topo.adj_edge.ravel()
     any_degenerate = bool(topo.degenerate.any())
     for it in range(max_crossings):
@@ -106,7 +111,7 @@ def walk(topo: MeshTopology, face: np.ndarray, pos: np.ndarray, direction: np.nd
         lam -= np.take(gref, f, axis=0)
         rate = np.einsum("nij,nj->ni", g, dv)
         np.maximum(lam, 0.0, out=lam)
-        neg = rate < -1e-15
+        neg = rate < -GRAZING * np.take(gnorm, f, axis=0)
         np.negative(rate, out=rate)
         t = np.divide(lam, rate, out=np.full_like(lam, np.inf), where=neg)
         if it > 0:
