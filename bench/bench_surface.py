@@ -1,21 +1,26 @@
-"""Benchmark: fire-front vertex-steps per second on a ~100k-triangle mesh.
+"""Benchmark: fire-front vertex-steps per second, the numpy reference and the Dr.Jit step
+side by side, on ~100k and ~1M triangles.
 
-A gently bumpy 224 x 224 grid (100,352 triangles), two cases:
+A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
+1,002,528, the same surface finer), two cases:
 
 * ``surface.front_step`` -- 7 x 7 seeds grown to 0.714 of half their spacing
-  (radius ~10 edge lengths), so the 49 fronts hold 10k+ vertices together; then
-  10 timed sub-steps (``FrontSolver.step``: normals, speed, face walk, stamping,
-  kill test, resampling) that end ~2 edge lengths before neighbouring fronts meet
-  (so no repair is expected: the row reports how many happened). The 10 steps are
-  timed 3 times from the same snapshot of the solver state; the median counts.
+  (radius ~10 edge lengths at 100k), then 10 timed sub-steps (``step``: normals,
+  speed, face walk, stamping, kill test, resampling) that end before neighbouring
+  fronts meet (no repair expected: the row reports how many happened). Both solvers
+  restart from one snapshot of the state, 3 rounds interleaved (numpy, Dr.Jit, numpy,
+  ...); the medians count and the row gives the median per-round ratio. On 1M
+  triangles the fronts hold ~3x the vertices: cost linear in the front means the
+  same vertex-steps/s.
 * ``surface.front_step_merging`` -- 5 x 5 seeds grown to 0.8 of half their spacing,
   then 30 timed sub-steps through the merging of neighbouring fronts (repairs of
-  the front topology included; the row reports them).
+  the front topology included; Dr.Jit hands those to the numpy reference), numpy
+  and Dr.Jit interleaved the same way.
 
-Throughput = front vertices x sub-steps / second. Front spacing is the solver's
-default (tied to the local edge length).
+Throughput = front vertices x sub-steps / second. The Dr.Jit solver's state upload
+(once per run in the pipeline) is outside the timed steps.
 
-Run: ``.venv/bin/python -m bench.bench_surface`` (``--quick`` for a small case).
+Run: ``.venv/bin/python -m bench.bench_surface`` (``--quick``: 12.8k and 51k triangles).
 """
 from __future__ import annotations
 
@@ -87,83 +92,90 @@ def _grow(solver, t_end: float) -> None:
         solver.step(min(solver.max_dt(), t_end - solver.t))
 
 
-def run(quick: bool = False) -> list[dict]:
-    import resource
+def _pair(topo, fuel, k: int, t_grow: float, s: float = 0.05):
+    """(numpy solver, Dr.Jit solver, snapshot) with k x k fronts grown to ``t_grow``."""
+    from usdfire.surface.front import FrontSolver
+    from usdfire.surface.front_drjit import DrJitFrontSolver, make_front_solver
+    grower = _seeded(topo, fuel, k, s)
+    if topo.n_faces >= 200_000:                   # grow the large case with the faster step
+        fast = make_front_solver(topo, grower.fuel, grower.speed_model, backend="drjit")
+        _restore(fast, _snapshot(grower))
+        grower = fast
+    _grow(grower, t_grow)
+    snap = _snapshot(grower)
+    ref = FrontSolver(topo, grower.fuel, grower.speed_model)
+    dj = DrJitFrontSolver(topo, grower.fuel, grower.speed_model)
+    return ref, dj, snap
 
+
+def _rounds(solvers: dict, snap: dict, steps: int, rounds: int = 3) -> dict:
+    """Seconds per round of ``steps`` sub-steps from ``snap``, interleaved; plus the counters."""
+    out = {m: {"t": [], "vs": 0, "rep": 0, "n_end": 0} for m in solvers}
+    for r in range(rounds + 1):                   # round 0 warms up (kernel compilation)
+        for m, solver in solvers.items():
+            _restore(solver, snap)
+            if hasattr(solver, "_to_drjit"):
+                solver._to_drjit()                # the state upload, once per run
+            vs0, r0 = solver.vertex_steps, solver.repairs
+            t = time.perf_counter()
+            for _ in range(steps if r else 2):
+                solver.step(solver.max_dt())
+            dt = time.perf_counter() - t
+            if r:
+                o = out[m]
+                o["t"].append(dt)
+                o["vs"], o["rep"], o["n_end"] = solver.vertex_steps - vs0, solver.repairs - r0, solver.n
+    return out
+
+
+def _rows(kernel: str, size: str, res: dict, steps: int, extra: str) -> list[dict]:
+    import resource
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    ratio = float(np.median(np.array(res["numpy"]["t"]) / np.array(res["drjit"]["t"])))
+    rows = []
+    for m in ("numpy", "drjit"):
+        o = res[m]
+        dt = float(np.median(o["t"]))
+        rows.append({
+            "kernel": kernel + (" (Dr.Jit)" if m == "drjit" else ""),
+            "size": size + f"->{o['n_end']} verts",
+            "throughput": o["vs"] / dt, "unit": "vertex-steps/s", "seconds": dt,
+            "peak_mem_mb": peak, "bound_fraction": None,
+            "notes": f"{steps} sub-steps x {len(o['t'])} from one snapshot, median, interleaved "
+                     f"numpy/Dr.Jit (Dr.Jit speed-up, median per round: {ratio:.2f}x); "
+                     f"{'numpy reference' if m == 'numpy' else 'Dr.Jit step, resident state'}; "
+                     f"{o['rep']} repairs; {extra}; peak = process RSS",
+        })
+    return rows
+
+
+def run(quick: bool = False) -> list[dict]:
     from usdfire.model import FuelMesh
     from usdfire.surface.topology import build_topology
 
-    n = 80 if quick else 224                      # 2 n^2 = 12.8k / 100.4k triangles
     s = 0.05
-    P, F = _plane(n)
-    fuel = FuelMesh("/Bench", "Bench", P, F, np.ones(len(P)), np.ones(len(P)), 4.0)
-    t0 = time.perf_counter()
-    topo = build_topology(P, F)
-    t_topo = time.perf_counter() - t0
     rows = []
-
-    # ---- separate fronts, 10k+ vertices ----
-    k = 2 if quick else 7                         # quick: coarser steps, fewer fronts
-    steps = 10
-    solver = _seeded(topo, fuel, k, s)
-    _grow(solver, 0.714 * (0.5 / k) / s)
-    solver.step(solver.max_dt())                  # warm
-    snap = _snapshot(solver)
-    n_start = solver.n
-    times = {"numpy": [], "drjit": []}
-    import usdfire.surface.front_kernels as fk
-    default_min = fk.MIN_POINTS
-    for mode in ("drjit",):                       # warm-up: compile the walk kernel
-        _restore(solver, snap)
-        solver.step(solver.max_dt())
-    for _ in range(3):                            # interleaved: numpy walk, then the Dr.Jit walk
-        for mode in times:
-            fk.MIN_POINTS = 10 ** 12 if mode == "numpy" else 0
-            _restore(solver, snap)
-            vs0, r0 = solver.vertex_steps, solver.repairs
-            t = time.perf_counter()
-            for _ in range(steps):
-                solver.step(solver.max_dt())
-            times[mode].append(time.perf_counter() - t)
-    fk.MIN_POINTS = default_min
-    vsteps = solver.vertex_steps - vs0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    ratio = float(np.median(np.array(times["numpy"]) / np.array(times["drjit"])))
-    for mode in ("numpy", "drjit"):
-        dt = float(np.median(times[mode]))
-        walk_by = "numpy walk" if mode == "numpy" else "Dr.Jit walk forced (front_kernels), the rest numpy"
-        rows.append({
-            "kernel": "surface.front_step" + (" (Dr.Jit walk)" if mode == "drjit" else ""),
-            "size": f"{len(F)} tris, {k * k} fronts, {n_start}->{solver.n} verts",
-            "throughput": vsteps / dt, "unit": "vertex-steps/s", "seconds": dt,
-            "peak_mem_mb": peak, "bound_fraction": None,
-            "notes": f"{steps} sub-steps x 3 from one snapshot, median, interleaved with the other "
-                     f"walk (numpy/Dr.Jit per round, median: {ratio:.2f}); normals+speed+walk+stamp+"
-                     f"kill+resample, {walk_by}; {solver.repairs - r0} repairs (fronts ~2h apart "
-                     f"at the end); topology build {t_topo:.2f}s; peak = process RSS",
-        })
-
-    # ---- fronts merging (repairs) ----
-    k = 3 if quick else 5
-    steps = 20 if quick else 30
-    solver = _seeded(topo, fuel, k, s)
-    _grow(solver, 0.8 * (0.5 / k) / s)
-    solver.step(solver.max_dt())                  # warm
-    vs0, r0, fr0, n_start = solver.vertex_steps, solver.repairs, solver.full_repairs, solver.n
-    t = time.perf_counter()
-    for _ in range(steps):
-        solver.step(solver.max_dt())
-    dt = time.perf_counter() - t
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    vsteps = solver.vertex_steps - vs0
-    rows.append({
-        "kernel": "surface.front_step_merging",
-        "size": f"{len(F)} tris, {k * k} fronts merging, {n_start}->{solver.n} verts",
-        "throughput": vsteps / dt, "unit": "vertex-steps/s", "seconds": dt,
-        "peak_mem_mb": peak, "bound_fraction": None,
-        "notes": f"{steps} sub-steps through the fronts' meeting, {solver.repairs - r0} repairs "
-                 f"({solver.full_repairs - fr0} whole-mesh); peak = process RSS",
-    })
+    for n in ((80, 160) if quick else (224, 708)):   # 12.8k/51k, 100k/1.0M triangles
+        P, F = _plane(n)
+        fuel = FuelMesh("/Bench", "Bench", P, F, np.ones(len(P)), np.ones(len(P)), 4.0)
+        t0 = time.perf_counter()
+        topo = build_topology(P, F)
+        t_topo = time.perf_counter() - t0
+        k, steps = (2 if n == 80 else 7), 10
+        ref, dj, snap = _pair(topo, fuel, k, 0.714 * (0.5 / k) / s, s)
+        res = _rounds({"numpy": ref, "drjit": dj}, snap, steps)
+        rows += _rows("surface.front_step" + ("" if n in (80, 224) else " (fine mesh)"),
+                      f"{len(F)} tris, {k * k} fronts, {len(snap['face'])}", res, steps,
+                      f"fronts apart at the end; topology build {t_topo:.2f}s")
+        if n not in (80, 224):
+            continue
+        # ---- fronts merging (repairs) ----
+        k = 3 if quick else 5
+        steps = 20 if quick else 30
+        ref, dj, snap = _pair(topo, fuel, k, 0.8 * (0.5 / k) / s, s)
+        res = _rounds({"numpy": ref, "drjit": dj}, snap, steps, rounds=1 if quick else 3)
+        rows += _rows("surface.front_step_merging", f"{len(F)} tris, {k * k} fronts merging, "
+                      f"{len(snap['face'])}", res, steps, "through the fronts' meeting")
     return rows
 
 
