@@ -265,10 +265,10 @@ class DrJitFrontSolver(ref.FrontSolver):
         for _ in range(2):
             short = ops.seg_len(S.x, S.prv) < ref.SPACING_MIN * dr.gather(Float64, sh, S.face)
             dr.eval(short)
-            rm = short & ~dr.gather(Bool, short, S.prv)
-            if not int(dr.count(rm)[0]):
+            keep = dr.compress(~(short & ~dr.gather(Bool, short, S.prv)))
+            if dr.width(keep) == S.n:
                 break
-            S.set_arrays(ops.take(~rm, S.arrays()))
+            S.set_arrays([dr.gather(type(a), a, keep) for a in S.arrays()])
             S.relink()
             dr.eval(S.arrays())
         if S.n == 0:

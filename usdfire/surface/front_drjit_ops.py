@@ -14,9 +14,9 @@ operation by operation so that the two agree to round-off:
   vertices passed (nearest moved vertex by a scatter-min, exact ties to the
   lowest candidate, as the reference);
 * :func:`dead` -- vertices inside ground that burnt clearly earlier;
-* :func:`insert_after` / :func:`take` -- the resampling's layout changes, by an
+* :func:`insert_after` -- the resampling's insertions, by an
   exclusive prefix sum (insertion keeps every new vertex right after the vertex
-  whose segment it splits) and ``dr.compress`` (removal), so loop order holds.
+  whose segment it splits; removals are a ``dr.compress``), so loop order holds.
 
 Sizes change from step to step and are never baked into a kernel: every
 per-step scalar (time, sub-step, last index) enters as ``dr.opaque``, so each
@@ -133,10 +133,15 @@ def stamp(near6: Int, points: Float64, arrival: Float64, best: Float64, first: U
 
     Candidates are the 6 vertices of ``near6`` around each moved vertex's face (flat
     index k = 6 * vertex + slot, the reference's order), visited by one thread per front
-    vertex (its position, direction and speed read once). ``best`` (V,) is scratch kept
-    at +inf between calls; ``first`` (V,) holds generation-tagged keys
-    ``gen << 32 | ~k`` so that a scatter-max picks the lowest k of this call without
-    clearing it (``gen`` grows by one per call)."""
+    vertex (its position, direction and speed read once). ``best`` (V,) holds the
+    squared distance of the nearest candidate, kept at +inf between calls; ``first``
+    (V,) holds generation-tagged keys ``gen << 32 | ~k`` so that a scatter-max picks the
+    lowest k of this call without clearing it (``gen`` grows by one per call).
+
+    The two scatter-reductions take Dr.Jit's LLVM default (a private copy of the target
+    per thread, reduced afterwards: memset + reduction over the V mesh vertices, ~0.1 ms
+    per call at V = 50 k): atomic min/max straight into memory are compare-and-swap
+    loops on x86, measured 2-3x slower here at 100 k triangles."""
     i = dr.arange(UInt32, dr.width(face))
     base = face * 6
     cand = []
@@ -178,22 +183,19 @@ def dead(grad, gref, tri: Int, h: Float64, arrival: Float64, face: Int, x: V3, p
 
 def insert_after(i: UInt32, n: int, arrays: list, new: list) -> list:
     """Arrays of n + m rows: the old rows in order, new row r right after old row i[r]
-    (i ascending, m = width(i)). ``arrays`` and ``new`` are matching lists of arrays."""
+    (i ascending, m = width(i)). ``arrays`` and ``new`` are matching lists of arrays.
+
+    One scatter marks where the new rows land, a prefix sum numbers them, and one kernel
+    gathers every output array (old row q - rank or new row rank)."""
     m = dr.width(i)
-    long = dr.zeros(UInt32, n)
-    dr.scatter(long, 1, i)
-    old_at = dr.arange(UInt32, n) + dr.prefix_sum(long)
-    new_at = i + dr.arange(UInt32, m) + 1
-    out = []
-    for a, b in zip(arrays, new):
-        o = dr.empty(type(a), n + m)
-        dr.scatter(o, a, old_at)
-        dr.scatter(o, b, new_at)
-        out.append(o)
+    dr.eval(new)                          # the new rows (a walk) are computed once
+    is_new = dr.zeros(UInt32, n + m)
+    dr.scatter(is_new, 1, i + dr.arange(UInt32, m) + 1)
+    rank = dr.prefix_sum(is_new)          # new rows before q
+    q = dr.arange(UInt32, n + m)
+    fresh = is_new == 1
+    old_q, new_q = q - rank, rank
+    out = [dr.select(fresh, dr.gather(type(a), b, new_q, fresh), dr.gather(type(a), a, old_q, ~fresh))
+           for a, b in zip(arrays, new)]
+    dr.eval(out)
     return out
-
-
-def take(keep: Bool, arrays: list) -> list:
-    """The rows where ``keep`` holds, in order."""
-    idx = dr.compress(keep)
-    return [dr.gather(type(a), a, idx) for a in arrays]

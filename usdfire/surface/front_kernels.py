@@ -11,7 +11,7 @@ one kernel for all points and all crossings instead of one numpy pass over the
 still-moving points per crossing.
 
 The mesh tables (barycentric gradients, adjacency, normals, inward edge
-normals, corners) are uploaded once per :class:`~usdfire.surface.topology.MeshTopology`
+normals, edge directions) are uploaded once per :class:`~usdfire.surface.topology.MeshTopology`
 and kept (:func:`walk_kernel` caches them). Meshes with degenerate (zero-area)
 faces are walked by the numpy reference, which steps over them.
 
@@ -26,6 +26,7 @@ import numpy as np
 from usdfire.backend import Float64, Int, dr
 from usdfire.surface import walk as ref
 from usdfire.surface.topology import MeshTopology
+from usdfire.surface.vectors import unit_rows
 
 OK, BORDER, STUCK = ref.OK, ref.BORDER, ref.STUCK
 #: below this many points the numpy walk is used: measured on 2 loaded cores, the kernel (with
@@ -57,26 +58,28 @@ class WalkKernel:
         self.gnorm = f64(topo.grad_norm)            # (F, 3)
         self.normal = f64(topo.normal)              # (F, 3)
         self.inward = f64(topo.inward)              # (F, 3, 3)
-        self.corners = f64(topo.corners)            # (F, 3, 3)
+        # (F, 3, 3) unit vector of local edge k (corner k+1 -> corner k+2 reversed), as the
+        # reference's unfolding computes it
+        ev = topo.corners[:, [2, 0, 1], :] - topo.corners[:, [1, 2, 0], :]
+        self.edge_unit = f64(unit_rows(ev.reshape(-1, 3))[0])
         self.adj = Int(np.ascontiguousarray(topo.adj, dtype=np.int32).ravel())
         self.adj_edge = Int(np.ascontiguousarray(topo.adj_edge, dtype=np.int32).ravel())
-        dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.corners, self.adj, self.adj_edge)
+        dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.edge_unit, self.adj, self.adj_edge)
 
-    def _vec(self, table: Float64, base: Int, stride: int = 3) -> _V3:
-        return tuple(dr.gather(Float64, table, base * stride + c) for c in range(3))  # type: ignore[return-value]
+    def _vec(self, table: Float64, base: Int, active=True) -> _V3:
+        return tuple(dr.gather(Float64, table, base * 3 + c, active) for c in range(3))  # type: ignore[return-value]
 
-    def _cross_edge(self, f: Int, g: Int, k: Int, d: _V3) -> _V3:
-        """Direction in face ``g`` (entered through its edge ``k``) of a point leaving ``f`` along ``d``."""
-        nf, ng = self._vec(self.normal, f), self._vec(self.normal, g)
+    def _cross_edge(self, f: Int, g: Int, k: Int, d: _V3, go=True) -> _V3:
+        """Direction in face ``g`` (entered through its edge ``k``) of a point leaving ``f`` along ``d``
+        (tables read only where ``go``)."""
+        nf, ng = self._vec(self.normal, f, go), self._vec(self.normal, g, go)
         a, b = _dot(nf, ng), _dot(d, ng)
         c = tuple(d[i] * a - nf[i] * b for i in range(3))
         dp, ln = _unit(c)
-        inward = self._vec(self.inward, 3 * g + k)
+        inward = self._vec(self.inward, 3 * g + k, go)
         enters = (ln > 1e-6) & (_dot(dp, inward) > 1e-9)
         # unfold about the edge: the edge-parallel component kept, the rest turned into g
-        kp, kn = (k + 2) % 3, (k + 1) % 3
-        ev = tuple(x - y for x, y in zip(self._vec(self.corners, 3 * g + kp), self._vec(self.corners, 3 * g + kn)))
-        e, _ = _unit(ev)
+        e = self._vec(self.edge_unit, 3 * g + k, go & ~enters)
         along = _dot(d, e)
         perp = dr.sqrt(dr.clip(1.0 - along * along, 0.0, 1.0))
         un, _ = _unit(tuple(along * e[i] + perp * inward[i] for i in range(3)))
@@ -113,7 +116,7 @@ class WalkKernel:
             border = crossing & (nb < 0)
             status = dr.select(border, BORDER, status)
             go = crossing & (nb >= 0)
-            nd = self._cross_edge(f, dr.select(go, nb, f), dr.select(go, k, 0), (d0, d1, d2))
+            nd = self._cross_edge(f, dr.select(go, nb, f), dr.select(go, k, 0), (d0, d1, d2), go)
             d0 = dr.select(go, nd[0], d0)
             d1 = dr.select(go, nd[1], d1)
             d2 = dr.select(go, nd[2], d2)
