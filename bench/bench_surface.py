@@ -7,9 +7,11 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
 * ``surface.front_step`` -- 7 x 7 seeds grown to 0.714 of half their spacing
   (radius ~10 edge lengths at 100k), then 10 timed sub-steps (``step``: normals,
   speed, face walk, stamping, kill test, resampling) that end before neighbouring
-  fronts meet (no repair expected: the row reports how many happened). Both solvers
-  restart from one snapshot of the state, 3 rounds interleaved (numpy, Dr.Jit, numpy,
-  ...); the medians count and the row gives the median per-round ratio. On 1M
+  fronts meet (no repair expected: the row reports how many happened). The solvers
+  restart from one snapshot of the state, 3 rounds interleaved (numpy, Dr.Jit with
+  the process's LLVM threads, Dr.Jit with 1 thread, numpy, ...); the medians count
+  and each row gives its median per-round ratio to numpy. (On a loaded machine the
+  LLVM thread pool's workers wait for a core at every kernel; one worker waits less.) On 1M
   triangles the fronts hold ~3x the vertices: cost linear in the front means the
   same vertex-steps/s.
 * ``surface.front_step_merging`` -- 5 x 5 seeds grown to 0.8 of half their spacing,
@@ -110,41 +112,48 @@ def _pair(topo, fuel, k: int, t_grow: float, s: float = 0.05):
 
 def _rounds(solvers: dict, snap: dict, steps: int, rounds: int = 3) -> dict:
     """Seconds per round of ``steps`` sub-steps from ``snap``, interleaved; plus the counters."""
+    from usdfire.backend import dr
+    threads = dr.thread_count()
     out = {m: {"t": [], "vs": 0, "rep": 0, "n_end": 0} for m in solvers}
-    for r in range(rounds + 1):                   # round 0 warms up (kernel compilation)
+    for r in range(rounds + 1):                   # round 0 warms up (kernels compiled on first use)
         for m, solver in solvers.items():
+            dr.set_thread_count(1 if m == "drjit_1t" else threads)
             _restore(solver, snap)
             if hasattr(solver, "_to_drjit"):
                 solver._to_drjit()                # the state upload, once per run
             vs0, r0 = solver.vertex_steps, solver.repairs
             t = time.perf_counter()
-            for _ in range(steps if r else 2):
+            for _ in range(steps):
                 solver.step(solver.max_dt())
             dt = time.perf_counter() - t
             if r:
                 o = out[m]
                 o["t"].append(dt)
                 o["vs"], o["rep"], o["n_end"] = solver.vertex_steps - vs0, solver.repairs - r0, solver.n
+    dr.set_thread_count(threads)
     return out
 
 
 def _rows(kernel: str, size: str, res: dict, steps: int, extra: str) -> list[dict]:
     import resource
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    ratio = float(np.median(np.array(res["numpy"]["t"]) / np.array(res["drjit"]["t"])))
+    from usdfire.backend import dr
+    ratio = {m: float(np.median(np.array(res["numpy"]["t"]) / np.array(res[m]["t"]))) for m in res}
+    label = {"numpy": ("", "numpy reference"),
+             "drjit": (" (Dr.Jit)", f"Dr.Jit step, resident state, {dr.thread_count()} LLVM threads"),
+             "drjit_1t": (" (Dr.Jit, 1 thread)", "Dr.Jit step, resident state, 1 LLVM thread")}
     rows = []
-    for m in ("numpy", "drjit"):
+    for m in res:
         o = res[m]
         dt = float(np.median(o["t"]))
         rows.append({
-            "kernel": kernel + (" (Dr.Jit)" if m == "drjit" else ""),
+            "kernel": kernel + label[m][0],
             "size": size + f"->{o['n_end']} verts",
             "throughput": o["vs"] / dt, "unit": "vertex-steps/s", "seconds": dt,
             "peak_mem_mb": peak, "bound_fraction": None,
-            "notes": f"{steps} sub-steps x {len(o['t'])} from one snapshot, median, interleaved "
-                     f"numpy/Dr.Jit (Dr.Jit speed-up, median per round: {ratio:.2f}x); "
-                     f"{'numpy reference' if m == 'numpy' else 'Dr.Jit step, resident state'}; "
-                     f"{o['rep']} repairs; {extra}; peak = process RSS",
+            "notes": f"{steps} sub-steps x {len(o['t'])} from one snapshot, median, interleaved with "
+                     f"the others (speed-up over numpy, median per round: {ratio[m]:.2f}x); "
+                     f"{label[m][1]}; {o['rep']} repairs; {extra}; peak = process RSS",
         })
     return rows
 
@@ -163,7 +172,7 @@ def run(quick: bool = False) -> list[dict]:
         t_topo = time.perf_counter() - t0
         k, steps = (2 if n == 80 else 7), 10
         ref, dj, snap = _pair(topo, fuel, k, 0.714 * (0.5 / k) / s, s)
-        res = _rounds({"numpy": ref, "drjit": dj}, snap, steps)
+        res = _rounds({"numpy": ref, "drjit": dj, "drjit_1t": dj}, snap, steps)
         rows += _rows("surface.front_step" + ("" if n in (80, 224) else " (fine mesh)"),
                       f"{len(F)} tris, {k * k} fronts, {len(snap['face'])}", res, steps,
                       f"fronts apart at the end; topology build {t_topo:.2f}s")
@@ -173,7 +182,7 @@ def run(quick: bool = False) -> list[dict]:
         k = 3 if quick else 5
         steps = 20 if quick else 30
         ref, dj, snap = _pair(topo, fuel, k, 0.8 * (0.5 / k) / s, s)
-        res = _rounds({"numpy": ref, "drjit": dj}, snap, steps, rounds=1 if quick else 3)
+        res = _rounds({"numpy": ref, "drjit": dj, "drjit_1t": dj}, snap, steps, rounds=1 if quick else 3)
         rows += _rows("surface.front_step_merging", f"{len(F)} tris, {k * k} fronts merging, "
                       f"{len(snap['face'])}", res, steps, "through the fronts' meeting")
     return rows
