@@ -214,7 +214,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         left = want - (want - rem)           # the reference's want - travelled
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
-        dr.eval(f2, x2, d2, peff, pinned)
+        dr.schedule(f2, x2, d2, peff, pinned)   # evaluated with the stamping's first kernel
         S.face, S.x, S.d, S.pinned = f2, x2, d2, pinned
         self.t += dt
         self.vertex_steps += S.n
