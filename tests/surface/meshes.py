@@ -46,3 +46,18 @@ def ignition_on(P, F, seeds, target="/World/Fuel", time=0.0, path="/World/Ignite
     cp, _, fid = trimesh.proximity.closest_point(m, seeds)
     return Ignition(path=path, target=target, points=seeds, surface_points=cp,
                     faces=np.asarray(fid, np.int64), time=time)
+
+
+def seeded_solver(cls, P, F, seeds, speed, density=None):
+    """A front solver of class ``cls`` on (P, F) with a seed circle at the face nearest
+    each point of ``seeds``, all ignited at t = 0 (``speed`` a SpeedModel)."""
+    from usdfire.surface.pipeline import vertex_fuel_term
+    from usdfire.surface.topology import build_topology
+    topo = build_topology(P, F)
+    solver = cls(topo, vertex_fuel_term(fuel_of(P, F, density=density)), speed)
+    cen = topo.corners.mean(axis=1)
+    for p in seeds:
+        f0 = int(np.argmin(np.linalg.norm(cen - p, axis=1)))
+        solver.t = 0.0
+        solver.add_seed(solver.prepare_seed(f0, cen[f0], 0.0))
+    return solver

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from tests.surface.meshes import fuel_of, grid_plane, ignition_on
+from tests.surface.meshes import fuel_of, grid_plane, ignition_on, seeded_solver
 from usdfire.fields.speed import SpeedModel
 from usdfire.surface.front import FrontSolver
 from usdfire.surface.front_drjit import DrJitFrontSolver, make_front_solver
@@ -39,17 +39,6 @@ def _sphere():
 
 def _bumpy():
     return grid_plane(40, 2.0, jitter=0.25, height=lambda x, y: 0.05 * np.sin(4 * x) * np.cos(3 * y))
-
-
-def _solver(cls, P, F, seeds, speed, density=None):
-    topo = build_topology(P, F)
-    solver = cls(topo, vertex_fuel_term(fuel_of(P, F, density=density)), speed)
-    cen = topo.corners.mean(axis=1)
-    for p in seeds:
-        f0 = int(np.argmin(np.linalg.norm(cen - p, axis=1)))
-        solver.t = 0.0
-        solver.add_seed(solver.prepare_seed(f0, cen[f0], 0.0))
-    return solver
 
 
 def _case(name):
@@ -70,8 +59,8 @@ def _case(name):
 @pytest.mark.parametrize("name", ["sphere", "bumpy", "merging"])
 def test_drjit_step_equals_numpy(name):
     (P, F), seeds, steps, speed, dens = _case(name)
-    a = _solver(FrontSolver, P, F, seeds, speed, dens)
-    b = _solver(DrJitFrontSolver, P, F, seeds, speed, dens)
+    a = seeded_solver(FrontSolver, P, F, seeds, speed, dens)
+    b = seeded_solver(DrJitFrontSolver, P, F, seeds, speed, dens)
     for _ in range(steps):
         dta, dtb = a.max_dt(), b.max_dt()
         assert abs(dta - dtb) <= 1e-12 * dta

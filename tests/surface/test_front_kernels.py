@@ -16,11 +16,10 @@ import pytest
 import trimesh
 
 import usdfire.surface.front_kernels as fk
-from tests.surface.meshes import fuel_of, grid_plane
+from tests.surface.meshes import grid_plane, seeded_solver
 from usdfire.fields.speed import SpeedModel
 from usdfire.surface import walk as ref
 from usdfire.surface.front import FrontSolver
-from usdfire.surface.pipeline import vertex_fuel_term
 from usdfire.surface.topology import build_topology
 
 
@@ -52,20 +51,9 @@ def test_walk_kernel_equals_numpy(mesh):
         assert (a[3] == ref.BORDER).any()                       # the borders were reached
 
 
-def _solver(P, F, seeds):
-    topo = build_topology(P, F)
-    solver = FrontSolver(topo, vertex_fuel_term(fuel_of(P, F)), SpeedModel(base=0.05))
-    cen = topo.corners.mean(axis=1)
-    for p in seeds:
-        f0 = int(np.argmin(np.linalg.norm(cen - p, axis=1)))
-        solver.t = 0.0
-        solver.add_seed(solver.prepare_seed(f0, cen[f0], 0.0))
-    return solver
-
-
 def _run(P, F, seeds, steps, min_points, monkeypatch):
     monkeypatch.setattr(fk, "MIN_POINTS", min_points)
-    s = _solver(P, F, seeds)
+    s = seeded_solver(FrontSolver, P, F, seeds, SpeedModel(base=0.05))
     for _ in range(steps):
         s.step(s.max_dt())
     return s

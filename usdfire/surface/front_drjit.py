@@ -74,7 +74,7 @@ class _State:
         self.face, self.pinned, self.loop = a[6], a[7], a[8]
 
 
-def _np(a) -> np.ndarray:
+def _host(a) -> np.ndarray:
     return np.asarray(a.numpy())
 
 
@@ -119,12 +119,12 @@ class DrJitFrontSolver(ref.FrontSolver):
         if S is None:
             return
         if self._np_stale:
-            self._np["pos"] = np.stack([_np(c) for c in S.x], axis=1)
-            self._np["dirv"] = np.stack([_np(c) for c in S.d], axis=1)
-            self._np["face"] = _np(S.face).astype(np.int64)
-            self._np["pinned"] = _np(S.pinned).astype(bool)
-            self._np["loop"] = _np(S.loop).astype(np.int64)
-            self._np["arrival"] = _np(S.arrival).astype(np.float64)
+            self._np["pos"] = np.stack([_host(c) for c in S.x], axis=1)
+            self._np["dirv"] = np.stack([_host(c) for c in S.d], axis=1)
+            self._np["face"] = _host(S.face).astype(np.int64)
+            self._np["pinned"] = _host(S.pinned).astype(bool)
+            self._np["loop"] = _host(S.loop).astype(np.int64)
+            self._np["arrival"] = _host(S.arrival).astype(np.float64)
             self._links_cache = None
             self._ns_cache = None
         self._dj = None
@@ -175,7 +175,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         wind = None
         sm = self.speed_model
         if sm.wind_factor > 0 and sm.wind is not None:
-            x = np.stack([_np(c) for c in S.x], axis=1)
+            x = np.stack([_host(c) for c in S.x], axis=1)
             w = np.asarray(sm.wind(x, self.t), dtype=np.float64)
             wind = tuple(Float64(np.ascontiguousarray(w[:, c])) for c in range(3))
         s = ops.speeds(sm, fuel, nrm, S.pinned, wind)
@@ -187,7 +187,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         if self._dj is None:
             return super()._normals_speeds()
         nrm, s = self._normals_speeds_dj()
-        return np.stack([_np(c) for c in nrm], axis=1), _np(s).astype(np.float64)
+        return np.stack([_host(c) for c in nrm], axis=1), _host(s).astype(np.float64)
 
     def max_dt(self) -> float:
         if self.n == 0:
@@ -228,7 +228,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         dead = ops.dead(T.grad, T.gref, T.tri, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
         self._np_stale = True
         if int(dr.count(dead)[0]):
-            dead_np = _np(dead).astype(bool)
+            dead_np = _host(dead).astype(bool)
             self.fallbacks += 1
             self._to_numpy()
             self.repair(dead_np)
@@ -279,7 +279,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         dr.scatter_reduce(dr.ReduceOp.Add, free, dr.select(S.pinned, 0, 1), S.loop)
         small = (dr.gather(Int, counts, S.loop) < 3) | (dr.gather(Int, free, S.loop) == 0)
         if dr.any(small)[0]:
-            small_np = _np(small).astype(bool)
+            small_np = _host(small).astype(bool)
             self.fallbacks += 1
             self._to_numpy()
             self._take(~small_np)
