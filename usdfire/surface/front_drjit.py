@@ -179,8 +179,9 @@ class DrJitFrontSolver(ref.FrontSolver):
             w = np.asarray(sm.wind(x, self.t), dtype=np.float64)
             wind = tuple(Float64(np.ascontiguousarray(w[:, c])) for c in range(3))
         s = ops.speeds(sm, fuel, nrm, S.pinned, wind)
-        dr.eval(nrm, s)
-        self._ns = (self._ver, self.t, nrm, s)
+        rate = s / dr.gather(Float64, self._spacing(), S.face)     # for max_dt, same kernel
+        dr.eval(nrm, s, rate)
+        self._ns = (self._ver, self.t, nrm, s, rate)
         return nrm, s
 
     def _normals_speeds(self):
@@ -193,9 +194,8 @@ class DrJitFrontSolver(ref.FrontSolver):
         if self.n == 0:
             return np.inf
         S = self._to_drjit()
-        _, s = self._normals_speeds_dj()
-        rate = s / dr.gather(Float64, self._spacing(), S.face)
-        m = float(dr.max(rate)[0])
+        self._normals_speeds_dj()
+        m = float(dr.max(self._ns[4])[0])
         return ref.CFL / m if m > 0 else np.inf
 
     def step(self, dt: float) -> None:
@@ -214,7 +214,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         left = want - (want - rem)           # the reference's want - travelled
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
-        dr.schedule(f2, x2, d2, peff, pinned)   # evaluated with the stamping's first kernel
+        dr.eval(f2, x2, d2, peff, pinned)
         S.face, S.x, S.d, S.pinned = f2, x2, d2, pinned
         self.t += dt
         self.vertex_steps += S.n

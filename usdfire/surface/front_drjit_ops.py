@@ -131,43 +131,37 @@ def stamp(near6: Int, points: Float64, arrival: Float64, best: Float64, first: U
           t: Float64, t_floor: Float64) -> None:
     """Stamp unreached mesh vertices the moved vertices passed (:meth:`FrontSolver._stamp`).
 
-    Candidates are the 6 vertices of ``near6`` around each moved vertex's face (flat
-    index k = 6 * vertex + slot, the reference's order), visited by one thread per front
-    vertex (its position, direction and speed read once). ``best`` (V,) holds the
-    squared distance of the nearest candidate, kept at +inf between calls; ``first``
-    (V,) holds generation-tagged keys ``gen << 32 | ~k`` so that a scatter-max picks the
-    lowest k of this call without clearing it (``gen`` grows by one per call).
+    Candidates are the 6 vertices of ``near6`` around each moved vertex's face, one
+    thread per candidate at flat index k = 6 * vertex + slot (the reference's order),
+    in three kernels: nearest moved vertex per mesh vertex, exact ties to the lowest
+    k, the write (one scatter per target: Dr.Jit starts a new kernel for a second
+    plain scatter into the same array). ``best`` (V,) holds the squared distance of
+    the nearest candidate, kept at +inf between calls; ``first`` (V,) holds
+    generation-tagged keys ``gen << 32 | ~k`` so that a scatter-max picks the lowest k
+    of this call without clearing it (``gen`` grows by one per call).
 
-    The two scatter-reductions take Dr.Jit's LLVM default (a private copy of the target
+    The scatter-reductions take Dr.Jit's LLVM default (a private copy of the target
     per thread, reduced afterwards: memset + reduction over the V mesh vertices, ~0.1 ms
     per call at V = 50 k): atomic min/max straight into memory are compare-and-swap
     loops on x86, measured 2-3x slower here at 100 k triangles."""
-    i = dr.arange(UInt32, dr.width(face))
-    base = face * 6
-    cand = []
-    for j in range(6):                   # nearest moved vertex of every candidate: r = |x_v - p|^2
-        v = dr.gather(Int, near6, base + j)
-        m = moved & dr.isinf(dr.gather(Float64, arrival, v))
-        rel = sub(g3(points, v), p)
-        r = dot(rel, rel)
-        dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
-        cand.append((v, m, r))
-    dr.eval(cand)
-    keys = []
-    for j, (v, m, r) in enumerate(cand):  # exact ties: the lowest k
-        win = m & (r == dr.gather(Float64, best, v, m))
-        key = (gen << 32) | UInt64(~(i * 6 + j))
-        dr.scatter_reduce(dr.ReduceOp.Max, first, key, v, win)
-        keys.append((win, key))
-    dr.eval([w for w, _ in keys])
-    pos_s = s > 0
-    inv = dr.select(pos_s, s, 1.0)
-    for (v, m, r), (win, key) in zip(cand, keys):
-        keep = win & (dr.gather(UInt64, first, v, win) == key)
-        dsg = dot(sub(g3(points, v), p), dirv)
-        T = t + dr.select(pos_s, dsg / inv, 0.0)
-        dr.scatter(arrival, dr.minimum(dr.maximum(T, t_floor), t), v, keep & (dsg < 0))
-        dr.scatter(best, dr.inf, v, m)
+    k = dr.arange(UInt32, 6 * dr.width(face))
+    owner = k // 6
+    v = dr.gather(Int, near6, dr.gather(Int, face, owner) * 6 + Int(k - owner * 6))
+    m = dr.gather(Bool, moved, owner) & dr.isinf(dr.gather(Float64, arrival, v))
+    rel = sub(g3(points, v), gv(p, owner))
+    r = dot(rel, rel)
+    dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
+    dr.eval(v, m, r)
+    win = m & (r == dr.gather(Float64, best, v, m))
+    key = (gen << 32) | UInt64(~k)
+    dr.scatter_reduce(dr.ReduceOp.Max, first, key, v, win)
+    dr.eval(win)
+    keep = win & (dr.gather(UInt64, first, v, win) == key)
+    dsg = dot(sub(g3(points, v), gv(p, owner)), gv(dirv, owner))
+    sv = dr.gather(Float64, s, owner)
+    T = t + dr.select(sv > 0, dsg / dr.select(sv > 0, sv, 1.0), 0.0)
+    dr.scatter(arrival, dr.minimum(dr.maximum(T, t_floor), t), v, keep & (dsg < 0))
+    dr.scatter(best, dr.inf, v, m)
 
 
 def dead(grad, gref, tri: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
