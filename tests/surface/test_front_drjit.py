@@ -12,6 +12,9 @@ a few in another order (reductions, fused kernels), which leaves ~1e-14 per step
 a topological decision taken differently (an insertion, a kill) would change the
 vertex count or the faces, which are compared exactly.
 
+The same holds on the bench's 100 k-triangle plane through the merging of 25 fronts
+(heavy: ~6 s).
+
 The pipeline with a fine lattice (a coarse mesh, whose burnt region is stamped
 inside faces from the front after each sub-step) gives the same fronts and the
 same lattice with either backend.
@@ -106,3 +109,26 @@ def test_backend_choice():
     assert type(make_front_solver(topo, fv, SpeedModel(base=0.05), backend="drjit")) is DrJitFrontSolver
     with pytest.raises(ValueError, match="backend 'cuda'"):
         make_front_solver(topo, fv, SpeedModel(base=0.05), backend="cuda")
+
+
+@pytest.mark.heavy
+def test_drjit_step_equals_numpy_on_the_bench_plane():
+    # the bench's surface: a gently bumpy plane of 100 k triangles, 5 x 5 fronts grown
+    # until they have merged into one (repairs through the reference's path)
+    P, F = grid_plane(224, 1.0, height=lambda x, y: 0.02 * np.sin(6 * (x + 0.5)) * np.cos(5 * (y + 0.5)))
+    c = (np.arange(5) + 0.5) / 5 - 0.5
+    seeds = [np.array([x, y, 0.0]) for x in c for y in c]
+    speed = SpeedModel(base=0.05)
+    a = seeded_solver(FrontSolver, P, F, seeds, speed)
+    b = seeded_solver(DrJitFrontSolver, P, F, seeds, speed)
+    while a.t < 2.2:                         # radius 0.11 > half the seed spacing: merged
+        dt = a.max_dt()
+        assert abs(b.max_dt() - dt) <= 1e-12 * dt
+        a.step(dt)
+        b.step(dt)
+    assert a.repairs >= 5 and a.repairs == b.repairs and b.drjit_steps > 50
+    assert a.n == b.n and np.array_equal(a.face, b.face) and np.array_equal(a.loop, b.loop)
+    assert np.abs(a.pos - b.pos).max() <= TOL
+    fin = np.isfinite(a.arrival)
+    assert np.array_equal(fin, np.isfinite(b.arrival))
+    assert np.abs(a.arrival[fin] - b.arrival[fin]).max() <= TOL
