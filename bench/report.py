@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from bench import targets
 from bench.common import TRIAD_N
 
 
@@ -91,6 +92,13 @@ def markdown(result: dict, other: dict | None = None) -> str:
     L.append("")
 
     rows = result.get("rows", [])
+    L.append("## Targets")
+    L.append("")
+    L.append("| target | bound | measured | verdict |")
+    L.append("|---|---|---|---|")
+    for line in targets.check(rows):
+        L.append("| " + " | ".join(_cell(x) for x in line) + " |")
+    L.append("")
     ours = [r for r in rows if r.get("status") == "ok" and r.get("tool", "usdfire") == "usdfire"
             and not r.get("scaling")]
     other_rows = {_key(r): r for r in (other or {}).get("rows", []) if r.get("status") == "ok"}
