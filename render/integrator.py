@@ -10,7 +10,7 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 import drjit as dr
 
-from usdfire.render.terminator import occluded
+from usdfire.render.terminator import occluded, shadow_start
 from usdfire.render.units import RenderUnits
 
 if not mi.variant():
@@ -227,13 +227,17 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         ctx = mi.BSDFContext()
         on = active & si.is_valid()
         inv_n = 1.0 / self.emitter_samples
+        # visibility from the smooth surface over a smooth-shaded mesh (render.terminator),
+        # its origin found once per hit
+        start = shadow_start(si, on)
         for _ in range(self.emitter_samples):       # unrolled shadow rays
-            # visibility from the smooth surface over a smooth-shaded mesh (render.terminator)
             ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), False, on)
-            em_w = dr.select(occluded(scene, si, ds, on & (ds.pdf > 0)), 0.0, em_w)
-            wo = si.to_local(ds.d)
-            f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
-            L += dr.select(on, f * em_w * inv_n, 0.0)
+            ok = on & (ds.pdf > 0)
+            c = bsdf.eval(ctx, si, si.to_local(ds.d), ok) * em_w
+            # a shadow ray only where the sample adds light: the lights below the
+            # surface's horizon and the dark parts of the ember mesh cost none
+            lit = ok & dr.any(c > 0)
+            L += dr.select(lit & ~occluded(scene, start, ds, lit), c * inv_n, 0.0)
         albedo = normal = None
         if self.aovs:
             albedo = dr.select(on, mi.Color3f(bsdf.eval_diffuse_reflectance(si, on)), 0.0)

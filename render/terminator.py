@@ -52,10 +52,17 @@ def shadow_origin(si, active):
     return dr.select(ok, p - off, p)
 
 
-def occluded(scene, si, ds, active):
-    """True where the emitter sample ``ds`` is hidden from the smooth surface over ``si``."""
+def shadow_start(si, active):
+    """A copy of ``si`` at p' (:func:`shadow_origin`), where every shadow ray of the hit starts.
+
+    Computed once per hit: the mesh lookups of p' are the same for all of its shadow rays."""
     s2 = mi.SurfaceInteraction3f(si)
     s2.p = shadow_origin(si, active)
-    ray = s2.spawn_ray(ds.d)
+    return s2
+
+
+def occluded(scene, start, ds, active):
+    """True where the emitter sample ``ds`` is hidden from ``start`` (:func:`shadow_start`)."""
+    ray = start.spawn_ray(ds.d)
     ray.maxt = dr.select(dr.isinf(ds.dist), dr.inf, ds.dist * (1.0 - mi.math.ShadowEpsilon))
     return scene.ray_test(ray, active)
