@@ -207,14 +207,40 @@ def _irradiance_scale(d: dict, center: np.ndarray, radius: float) -> float:
     return 1.0
 
 
+def mesh_irradiance_scale(mesh, radius: float) -> float:
+    """∫ L dA / R² of an emitting ``mi.Mesh`` whose area light reads the per-vertex
+    radiance attribute ``vertex_ember`` (the glowing char of :mod:`usdfire.render.char`):
+    the irradiance it delivers at the scene's scale (mean of the channels, radiance
+    linear over each triangle). 1 for another emitting mesh (radiance unknown here)."""
+    if not mesh.has_attribute("vertex_ember"):
+        return 1.0
+    P = np.array(mesh.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
+    F = np.array(mesh.faces_buffer(), dtype=np.int64).reshape(-1, 3)
+    L = np.array(mesh.attribute_buffer("vertex_ember"), dtype=np.float64).reshape(-1, 3).mean(1)
+    area = 0.5 * np.linalg.norm(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]), axis=1)
+    return float(np.sum(area * L[F].mean(1))) / max(radius, 1e-9) ** 2
+
+
 def set_sampling_weights(scene_dict: dict, keys: list[str], center, radius: float) -> None:
     """Give the emitters under ``keys`` a ``sampling_weight`` ∝ their irradiance at the
-    scene's scale (relative to the largest; at least 1e-3 so none is starved)."""
+    scene's scale (relative to the largest; at least 1e-3 so none is starved).
+
+    An entry is an emitter dict, an emitting shape dict, or a loaded emitting
+    ``mi.Mesh`` (:func:`mesh_irradiance_scale`; its weight is set in place): an
+    ember band then draws shadow rays in proportion to its light, not one in
+    every few of every surface's samples as a weight of 1 among dim lights would."""
     c = np.asarray(center, dtype=np.float64)
-    w = {k: _irradiance_scale(scene_dict[k], c, radius) for k in keys}
+    w = {k: (mesh_irradiance_scale(scene_dict[k], radius) if isinstance(scene_dict[k], mi.Mesh)
+             else _irradiance_scale(scene_dict[k], c, radius)) for k in keys}
     top = max(w.values(), default=0.0)
     if top <= 0:
         return
     for k, v in w.items():
+        weight = float(max(v / top, 1e-3))
+        if isinstance(scene_dict[k], mi.Mesh):
+            params = mi.traverse(scene_dict[k])
+            params["emitter.sampling_weight"] = weight
+            params.update()
+            continue
         target = scene_dict[k]["emitter"] if "emitter" in scene_dict[k] else scene_dict[k]
-        target["sampling_weight"] = float(max(v / top, 1e-3))
+        target["sampling_weight"] = weight

@@ -311,8 +311,9 @@ def scene_from_frame(frame: RenderFrame, resolution: tuple[int, int] = (640, 360
         no_light_warning(len(fl) > 0)
     for i, L in enumerate(flame_lights(fl, look, flame_light_scale, max_flame_lights)):
         d[f"flame_light_{i:04d}"] = L
-    set_sampling_weights(d, [k for k, _ in lights if k in d] + [k for k in d if k.startswith("flame_light_")],
-                         center, radius)
+    glowing = [k for k in keys.values() if isinstance(d.get(k), mi.Mesh) and d[k].emitter() is not None]
+    set_sampling_weights(d, [k for k, _ in lights if k in d] + [k for k in d if k.startswith("flame_light_")]
+                         + glowing, center, radius)
     sensor, cam_path = sensor_dict(frame.camera, resolution, (lo, hi), frame.up_axis)
     sensor["sampler"] = {"type": "independent", "sample_count": 4}
     d["sensor"] = sensor
