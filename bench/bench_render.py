@@ -79,7 +79,7 @@ def run(quick: bool = False) -> list[dict]:
                  "throughput": steps / sec, "unit": "ray-steps/s", "seconds": sec,
                  "peak_mem_mb": _peak_mb(), "bound_fraction": None,
                  "notes": f"{rays} rays, {steps / rays:.1f} planned steps/ray; includes surface "
-                          f"shading (4 shadow rays/hit)"})
+                          f"shading ({integ.emitter_samples} shadow rays/hit)"})
     # 2) 960x540, 64 spp
     res, spp = ((320, 180), 16) if quick else ((960, 540), 64)
     scene, integ, baked, t_scene, t_bake = _setup(200, res, spp)

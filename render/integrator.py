@@ -63,8 +63,10 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
        - RGB the colour tends to at the flame tip (default ``"1.0, 0.28, 0.06"``).
      * - emitter_samples
        - |int|
-       - Emitter samples (shadow rays) per surface hit for direct lighting
-         (default: 4, ≥ 1).
+       - Emitter samples per surface hit for direct lighting (default: 4,
+         ≥ 1); each traces a shadow ray only where it would add light (not
+         for a light below the surface's horizon or a dark texel of an
+         emitting mesh: those add exactly 0 either way).
      * - hide_emitters
        - |bool|
        - Hide directly visible emitters (default: no).

@@ -27,7 +27,8 @@ as the schema defines it) → Mitsuba 3 emitters.
 Mitsuba picks the emitter of a shadow ray by its ``sampling_weight``; each
 emitter here gets the irradiance it would deliver at the scale of the scene
 (:func:`set_sampling_weights`), so a sun among two dozen dim flame lights is
-not sampled one time in 25.
+not sampled one time in 25, and a dim ember band (an emitting mesh) not one
+time in three.
 
 What the renderer cannot do (``LightData.unsupported``) is one
 :class:`LightWarning` per light and reason; a stage without any light draws
