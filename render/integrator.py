@@ -17,12 +17,10 @@ if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
 
-#: emitter samples (shadow rays) per surface hit by default: at 64 spp the bench
-#: frame (burning sphere, 200 flames) is less noisy with 3 than it was with 4 before
-#: the ember band was weighted by its power (RMSE to a 1024-spp image 2.27 vs 2.50
-#: sRGB levels), at a quarter less shading work; a scene without embers is about
-#: 12 % noisier (RMSE) than with 4 at the same spp
-EMITTER_SAMPLES = 3
+#: emitter samples (shadow rays) per surface hit by default. 3 would save about 8 %
+#: of the bench frame (960×540, 64 spp) at 12 % more noise (RMSE) in a scene
+#: without an ember band; 4 keeps every scene's noise at or below what it was
+EMITTER_SAMPLES = 4
 
 #: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
 AOV_CHANNELS = ("fire_r", "fire_g", "fire_b", "albedo_r", "albedo_g", "albedo_b",
@@ -71,7 +69,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
      * - emitter_samples
        - |int|
        - Emitter samples per surface hit for direct lighting (default:
-         :data:`EMITTER_SAMPLES` = 3, ≥ 1); each traces a shadow ray only
+         :data:`EMITTER_SAMPLES` = 4, ≥ 1); each traces a shadow ray only
          where it would add light (not for a light below the surface's
          horizon or a dark texel of an emitting mesh: those add exactly 0
          either way).

@@ -55,11 +55,11 @@ def test_denoised_4spp_lowers_the_rmse_vs_1024spp(frames):
     # The denoised error is the denoiser's own blur (0.024 here; MAE 0.0052), the same
     # whatever the raw noise; the raw 4 spp error is set by a few bright outliers and
     # by the light sampling (0.083 with an ember band drawing a third of the shadow
-    # rays, 0.042 with it weighted by its power). So: at most 2/3 of the raw RMSE
-    # (measured 0.57), and no more than 0.03 (the denoiser's floor + 25 %).
+    # rays, 0.046 with it weighted by its power). So: at most 2/3 of the raw RMSE
+    # (measured 0.52), and no more than 0.03 (the denoiser's floor + 25 %).
     assert e_den <= (2 / 3) * e_raw, f"denoised RMSE {e_den:.4f} vs raw {e_raw:.4f}"
     assert e_den <= 0.03, f"denoised RMSE {e_den:.4f}"
-    # also on the displayed range (values clipped to [0, 1]): better, if less so (0.81)
+    # also on the displayed range (values clipped to [0, 1]): better, if less so (0.83)
     clip = lambda a: np.clip(a, 0, 1)  # noqa: E731
     assert _rmse(clip(den), clip(ref)) < 0.9 * _rmse(clip(raw), clip(ref))
 
