@@ -81,28 +81,25 @@ def run(quick: bool = False) -> list[dict]:
                  "peak_mem_mb": _peak_mb(), "bound_fraction": None,
                  "notes": f"{rays} rays, {steps / rays:.1f} planned steps/ray; includes surface "
                           f"shading ({integ.emitter_samples} shadow rays/hit)"})
-    # 2) 960x540, 64 spp
+    # 2) 960x540, 64 spp; 3) the same frame with 3 emitter samples per hit instead of
+    #    the default: the trade of the shading's cost against its noise
+    #    (integrator.EMITTER_SAMPLES)
+    import mitsuba as mi
     res, spp = ((320, 180), 16) if quick else ((960, 540), 64)
     scene, integ, baked, t_scene, t_bake = _setup(200, res, spp)
-    _timed_render(scene, integ, min(spp, 16))            # warm-up
-    sec = _timed_render(scene, integ, spp)
-    rows.append({"kernel": "render_frame", "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
-                 "throughput": res[0] * res[1] * spp / sec, "unit": "samples/s", "seconds": sec,
-                 "peak_mem_mb": _peak_mb(), "bound_fraction": None,
-                 "notes": f"render only; bake {t_bake:.2f}s + scene {t_scene:.2f}s extra; "
-                          f"{integ.emitter_samples} emitter samples/hit"})
-    # 3) the same frame with 3 emitter samples per hit instead of the default: the
-    #    trade of the shading's cost against its noise (integrator.EMITTER_SAMPLES)
-    import mitsuba as mi
     few = mi.load_dict({"type": "layered_flames", "emitter_samples": 3})
     few.set_frame(baked, integ.look, (), integ.ref_length)
-    _timed_render(scene, few, min(spp, 16))             # warm-up
-    sec3 = _timed_render(scene, few, spp)
-    rows.append({"kernel": "render_frame_3_emitter_samples", "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
-                 "throughput": res[0] * res[1] * spp / sec3, "unit": "samples/s", "seconds": sec3,
-                 "peak_mem_mb": _peak_mb(), "bound_fraction": None,
-                 "notes": f"{sec / sec3:.2f}x the default's speed in this run; more noise in the lighting "
-                          f"of scenes without an ember band (RMSE +12 % at equal spp)"})
+    secs = {}
+    for kernel, it in (("render_frame", integ), ("render_frame_3_emitter_samples", few)):
+        _timed_render(scene, it, min(spp, 16))           # warm-up
+        secs[kernel] = sec = _timed_render(scene, it, spp)
+        notes = (f"render only; bake {t_bake:.2f}s + scene {t_scene:.2f}s extra; "
+                 f"{it.emitter_samples} emitter samples/hit" if it is integ else
+                 f"{secs['render_frame'] / sec:.2f}x the default's speed in this run; more noise in "
+                 f"the lighting of scenes without an ember band (RMSE +12 % at equal spp)")
+        rows.append({"kernel": kernel, "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
+                     "throughput": res[0] * res[1] * spp / sec, "unit": "samples/s", "seconds": sec,
+                     "peak_mem_mb": _peak_mb(), "bound_fraction": None, "notes": notes})
     return rows
 
 
