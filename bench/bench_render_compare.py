@@ -8,7 +8,8 @@ Variants, all in this process except ``base``:
 
 * ``base``: the code of another checkout (``--base``, e.g. a ``git worktree``
   of the commit before the change), run in a subprocess with that checkout
-  first on ``PYTHONPATH`` and the same interpreter;
+  first on ``PYTHONPATH`` and the same interpreter, its ``render/`` loaded as
+  ``usdfire.render`` (else the editable install's would be measured);
 * ``march_every_step``: this code with ``skip_empty`` off (the old march:
   every step of the field's whole bounding box);
 * ``occupied_box``: only the box of occupied cells is marched, but every
@@ -30,7 +31,17 @@ import sys
 import time
 
 _BASE_SNIPPET = r"""
-import json, sys, time
+import importlib.util, json, os, sys, time
+# the checkout's render/ as usdfire.render: PYTHONPATH alone finds its usdfire/, but
+# usdfire.render (package-dir render/) would come from this interpreter's editable install
+import usdfire
+here = os.path.abspath("render")
+spec = importlib.util.spec_from_file_location(
+    "usdfire.render", os.path.join(here, "__init__.py"), submodule_search_locations=[here])
+sys.modules["usdfire.render"] = usdfire.render = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(usdfire.render)
+import usdfire.render.integrator
+assert usdfire.render.integrator.__file__.startswith(os.getcwd()), usdfire.render.integrator.__file__
 from bench.bench_render import _setup, _timed_render
 res, spp = %(res)r, %(spp)d
 scene, integ, baked, ts, tb = _setup(200, res, spp)
