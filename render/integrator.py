@@ -10,12 +10,17 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 import drjit as dr
 
-from usdfire.render.terminator import occluded
+from usdfire.render.terminator import occluded, shadow_start
 from usdfire.render.units import RenderUnits
 
 if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
+
+#: emitter samples (shadow rays) per surface hit by default. 3 would save about 8 %
+#: of the bench frame (960×540, 64 spp) at 12 % more noise (RMSE) in a scene
+#: without an ember band; 4 keeps every scene's noise at or below what it was
+EMITTER_SAMPLES = 4
 
 #: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
 AOV_CHANNELS = ("fire_r", "fire_g", "fire_b", "albedo_r", "albedo_g", "albedo_b",
@@ -63,8 +68,11 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
        - RGB the colour tends to at the flame tip (default ``"1.0, 0.28, 0.06"``).
      * - emitter_samples
        - |int|
-       - Emitter samples (shadow rays) per surface hit for direct lighting
-         (default: 4, ≥ 1).
+       - Emitter samples per surface hit for direct lighting (default:
+         :data:`EMITTER_SAMPLES` = 4, ≥ 1); each traces a shadow ray only
+         where it would add light (not for a light below the surface's
+         horizon or a dark texel of an emitting mesh: those add exactly 0
+         either way).
      * - hide_emitters
        - |bool|
        - Hide directly visible emitters (default: no).
@@ -151,7 +159,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         if len(tip) != 3:
             raise ValueError(f"layered_flames: 'tip_color' needs 3 values, got {tip}")
         self.tip_color = tip
-        self.emitter_samples = int(props.get("emitter_samples", 4)) if "emitter_samples" in props else 4
+        self.emitter_samples = (int(props.get("emitter_samples", EMITTER_SAMPLES)) if "emitter_samples" in props
+                                else EMITTER_SAMPLES)
         if self.emitter_samples < 1:
             raise ValueError(f"layered_flames: 'emitter_samples' must be >= 1, got {self.emitter_samples}")
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
@@ -227,13 +236,17 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         ctx = mi.BSDFContext()
         on = active & si.is_valid()
         inv_n = 1.0 / self.emitter_samples
+        # visibility from the smooth surface over a smooth-shaded mesh (render.terminator),
+        # its origin found once per hit
+        start = shadow_start(si, on)
         for _ in range(self.emitter_samples):       # unrolled shadow rays
-            # visibility from the smooth surface over a smooth-shaded mesh (render.terminator)
             ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(on), False, on)
-            em_w = dr.select(occluded(scene, si, ds, on & (ds.pdf > 0)), 0.0, em_w)
-            wo = si.to_local(ds.d)
-            f = bsdf.eval(ctx, si, wo, on & (ds.pdf > 0))
-            L += dr.select(on, f * em_w * inv_n, 0.0)
+            ok = on & (ds.pdf > 0)
+            c = bsdf.eval(ctx, si, si.to_local(ds.d), ok) * em_w
+            # a shadow ray only where the sample adds light: the lights below the
+            # surface's horizon and the dark parts of the ember mesh cost none
+            lit = ok & dr.any(c > 0)
+            L += dr.select(lit & ~occluded(scene, start, ds, lit), c * inv_n, 0.0)
         albedo = normal = None
         if self.aovs:
             albedo = dr.select(on, mi.Color3f(bsdf.eval_diffuse_reflectance(si, on)), 0.0)
