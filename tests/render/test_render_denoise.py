@@ -1,5 +1,5 @@
 """``usdfire render --denoise`` through the CLI: at 4 spp the denoised beauty
-has well under the RMSE of the raw 4 spp beauty (kept in the same EXR with
+has at most half the RMSE of the raw 4 spp beauty (kept in the same EXR with
 ``--aov raw``), both against a 1024 spp render of the same frame (its raw
 layer: the same box filter, no denoiser). Burning sphere, 40 flames, 96×72
 (~15 s on 2 quiet cores). Smaller frames are no test of the denoiser: at 64×48
@@ -46,22 +46,19 @@ def frames(tmp_path_factory):
     return _frames(tmp_path_factory.mktemp("denoise"), "96x72", 1024)
 
 
-def test_denoised_4spp_lowers_the_rmse_vs_1024spp(frames):
+def test_denoised_4spp_halves_the_rmse_vs_1024spp(frames):
     ref = _rgb(frames["ref"], "raw.")
     raw = _rgb(frames["lo"], "raw.")
     den = _rgb(frames["lo"])
     e_raw, e_den = _rmse(raw, ref), _rmse(den, ref)
     assert e_raw > 0
-    # The denoised error is the denoiser's own blur (0.024 here; MAE 0.0052), the same
-    # whatever the raw noise; the raw 4 spp error is set by a few bright outliers and
-    # by the light sampling (0.083 with an ember band drawing a third of the shadow
-    # rays, 0.046 with it weighted by its power). So: at most 2/3 of the raw RMSE
-    # (measured 0.52), and no more than 0.03 (the denoiser's floor + 25 %).
-    assert e_den <= (2 / 3) * e_raw, f"denoised RMSE {e_den:.4f} vs raw {e_raw:.4f}"
-    assert e_den <= 0.03, f"denoised RMSE {e_den:.4f}"
-    # also on the displayed range (values clipped to [0, 1]): better, if less so (0.83)
+    # The fire layer is added back as rendered (not denoised), so its own 4 spp noise is a
+    # floor under the denoised error: the multi-jittered sampler keeps it low (0.009 here,
+    # 0.022 with independent samples, which made the ratio 0.52). Measured ratio 0.31.
+    assert e_den <= 0.5 * e_raw, f"denoised RMSE {e_den:.4f} vs raw {e_raw:.4f}"
+    # also on the displayed range (values clipped to [0, 1]): better, if less so
     clip = lambda a: np.clip(a, 0, 1)  # noqa: E731
-    assert _rmse(clip(den), clip(ref)) < 0.9 * _rmse(clip(raw), clip(ref))
+    assert _rmse(clip(den), clip(ref)) < 0.8 * _rmse(clip(raw), clip(ref))
 
 
 def test_denoise_keeps_the_fire_and_the_frame(frames):
