@@ -23,7 +23,7 @@ import weakref
 
 import numpy as np
 
-from usdfire.backend import Float64, Int, dr
+from usdfire.backend import ArrayXf64, Float64, Int, dr
 from usdfire.surface import walk as ref
 from usdfire.surface.topology import MeshTopology
 from usdfire.surface.vectors import unit_rows
@@ -34,6 +34,7 @@ OK, BORDER, STUCK = ref.OK, ref.BORDER, ref.STUCK
 MIN_POINTS = 50_000
 
 _V3 = tuple[Float64, Float64, Float64]
+ROW = 16     #: float64 per face in the packed tables of the walk
 
 
 def _dot(a: _V3, b: _V3) -> Float64:
@@ -64,19 +65,42 @@ class WalkKernel:
         self.edge_unit = f64(unit_rows(ev.reshape(-1, 3))[0])
         self.adj = Int(np.ascontiguousarray(topo.adj, dtype=np.int32).ravel())
         self.adj_edge = Int(np.ascontiguousarray(topo.adj_edge, dtype=np.int32).ravel())
-        dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.edge_unit, self.adj, self.adj_edge)
+        # What one crossing reads, packed per face into rows of ROW float64 (a power of two:
+        # Dr.Jit reads a row with aligned packet loads and a transpose instead of one gather
+        # per value; a face's row is two cache lines instead of scattered over eight tables):
+        # ``here`` = barycentric gradients (9), offsets (3), gradient norms (3);
+        # ``cross`` = normal (3), inward edge normals (9), neighbour code 4 * face + edge (3, -1
+        # on a border: exact integers in float64).
+        F = self.n_faces
+        here = np.zeros((F, ROW))
+        here[:, 0:9] = topo.grad.reshape(F, 9)
+        here[:, 9:12] = topo.gref
+        here[:, 12:15] = topo.grad_norm
+        cross = np.zeros((F, ROW))
+        cross[:, 0:3] = topo.normal
+        cross[:, 3:12] = topo.inward.reshape(F, 9)
+        cross[:, 12:15] = np.where(topo.adj >= 0, 4 * topo.adj + topo.adj_edge, -1)
+        self.here, self.cross = f64(here), f64(cross)
+        dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.edge_unit, self.adj, self.adj_edge,
+                self.here, self.cross)
 
     def _vec(self, table: Float64, base: Int, active=True) -> _V3:
         return tuple(dr.gather(Float64, table, base * 3 + c, active) for c in range(3))  # type: ignore[return-value]
 
-    def _cross_edge(self, f: Int, g: Int, k: Int, d: _V3, go=True) -> _V3:
-        """Direction in face ``g`` (entered through its edge ``k``) of a point leaving ``f`` along ``d``
-        (tables read only where ``go``)."""
-        nf, ng = self._vec(self.normal, f, go), self._vec(self.normal, g, go)
+    def _row(self, table: Float64, f: Int, active=True) -> list:
+        """Row ``f`` of a packed (F, ROW) table, as ROW arrays (one packet read)."""
+        r = dr.gather(ArrayXf64, table, f, active, shape=(ROW, dr.width(f)))
+        return [r[i] for i in range(ROW)]
+
+    def _cross_edge(self, nf: _V3, row_g: list, g: Int, k: Int, d: _V3, go=True) -> _V3:
+        """Direction in face ``g`` (entered through its edge ``k``; ``row_g`` its packed
+        crossing row) of a point leaving a face of normal ``nf`` along ``d``."""
+        ng = (row_g[0], row_g[1], row_g[2])
         a, b = _dot(nf, ng), _dot(d, ng)
         c = tuple(d[i] * a - nf[i] * b for i in range(3))
         dp, ln = _unit(c)
-        inward = self._vec(self.inward, 3 * g + k, go)
+        inward = tuple(dr.select(k == 0, row_g[3 + i], dr.select(k == 1, row_g[6 + i], row_g[9 + i]))
+                       for i in range(3))
         enters = (ln > 1e-6) & (_dot(dp, inward) > 1e-9)
         # unfold about the edge: the edge-parallel component kept, the rest turned into g
         e = self._vec(self.edge_unit, 3 * g + k, go & ~enters)
@@ -94,15 +118,14 @@ class WalkKernel:
         active = rem > 0
         it = dr.zeros(Int, dr.width(f))
         while active & (it < max_crossings):
-            base = 9 * f
+            h = self._row(self.here, f)
             tj = dr.full(Float64, dr.inf, dr.width(f))
             jj = dr.zeros(Int, dr.width(f))
             for j in range(3):               # unrolled: the 3 edges of the face
-                gj = (dr.gather(Float64, self.grad, base + 3 * j), dr.gather(Float64, self.grad, base + 3 * j + 1),
-                      dr.gather(Float64, self.grad, base + 3 * j + 2))
-                lam_j = dr.maximum(_dot(gj, (x0, x1, x2)) - dr.gather(Float64, self.gref, 3 * f + j), 0.0)
+                gj = (h[3 * j], h[3 * j + 1], h[3 * j + 2])
+                lam_j = dr.maximum(_dot(gj, (x0, x1, x2)) - h[9 + j], 0.0)
                 rate = _dot(gj, (d0, d1, d2))
-                leaves = rate < -ref.GRAZING * dr.gather(Float64, self.gnorm, 3 * f + j)
+                leaves = rate < -ref.GRAZING * h[12 + j]
                 t = dr.select(leaves & (ent != j), lam_j / -rate, dr.inf)
                 closer = t < tj              # strict: the first minimum wins, as argmin
                 jj = dr.select(closer, j, jj)
@@ -111,16 +134,19 @@ class WalkKernel:
             x0, x1, x2 = x0 + d0 * tt, x1 + d1 * tt, x2 + d2 * tt
             crossing = tj < rem
             rem = rem - tt
-            nb = dr.gather(Int, self.adj, 3 * f + jj, crossing)
-            k = dr.gather(Int, self.adj_edge, 3 * f + jj, crossing)
-            border = crossing & (nb < 0)
+            cf = self._row(self.cross, f, crossing)
+            code = Int(dr.select(jj == 0, cf[12], dr.select(jj == 1, cf[13], cf[14])))
+            border = crossing & (code < 0)
             status = dr.select(border, BORDER, status)
-            go = crossing & (nb >= 0)
-            nd = self._cross_edge(f, dr.select(go, nb, f), dr.select(go, k, 0), (d0, d1, d2), go)
+            go = crossing & (code >= 0)
+            nb = dr.select(go, code >> 2, f)
+            k = dr.select(go, code & 3, 0)
+            cg = self._row(self.cross, nb, go)
+            nd = self._cross_edge((cf[0], cf[1], cf[2]), cg, nb, k, (d0, d1, d2), go)
             d0 = dr.select(go, nd[0], d0)
             d1 = dr.select(go, nd[1], d1)
             d2 = dr.select(go, nd[2], d2)
-            f = dr.select(go, nb, f)
+            f = nb
             ent = dr.select(go, k, ent)
             active = go & (rem > 0)
             it += 1
