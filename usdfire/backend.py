@@ -61,6 +61,7 @@ else:
 Float = _mod.Float
 Float64 = _mod.Float64
 ArrayXf64 = _mod.ArrayXf64
+ArrayXi = _mod.ArrayXi
 Int = _mod.Int
 UInt = _mod.UInt
 UInt32 = _mod.UInt32

@@ -50,10 +50,15 @@ class _MeshTables:
         k = self.walk
         self.normal, self.grad, self.gref = k.normal, k.grad, k.gref
         self.tri = Int(np.ascontiguousarray(topo.tri, dtype=np.int32).ravel())
-        self.near6 = Int(np.ascontiguousarray(topo.near6, dtype=np.int32).ravel())
-        self.points = Float64(np.ascontiguousarray(topo.points, dtype=np.float64).ravel())
+        # rows padded to a power of two, read by packet gathers (ops.row)
+        near8 = np.zeros((topo.n_faces, 8), dtype=np.int32)
+        near8[:, :6] = topo.near6
+        self.near8 = Int(near8.ravel())
+        points4 = np.zeros((topo.n_vertices, 4))
+        points4[:, :3] = topo.points
+        self.points4 = Float64(points4.ravel())
         self.h = Float64(np.ascontiguousarray(topo.h, dtype=np.float64))
-        dr.eval(self.tri, self.near6, self.points, self.h)
+        dr.eval(self.tri, self.near8, self.points4, self.h)
 
 
 class _State:
@@ -222,7 +227,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         self._ver += 1
         t_o = dr.opaque(Float64, self.t)
         self._gen += 1
-        ops.stamp(T.near6, T.points, S.arrival, self._best, self._first,
+        ops.stamp(T.near8, T.points4, S.arrival, self._best, self._first,
                   dr.opaque(UInt64, self._gen), f2, peff, d2, s, moved, t_o,
                   dr.opaque(Float64, self.t_floor))
         dead = ops.dead(T.grad, T.gref, T.tri, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
