@@ -112,6 +112,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         self._best = dr.full(Float64, dr.inf, topo.n_vertices)
         self._first = dr.full(UInt64, _FIRST0, topo.n_vertices)
         self._gen = 0
+        self._loops_ok = False
         self._ver = 0                     # bumped at every change of the Dr.Jit state
         self._ns = None                   # (ver, t, normals, speeds)
         self.drjit_steps = 0
@@ -153,6 +154,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         dr.eval(S.arrays(), S.arrival)
         self._dj = S
         self._np_stale = False
+        self._loops_ok = False            # no small-polyline check has run on this state yet
         self._ver += 1
         return S
 
@@ -219,6 +221,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         left = want - (want - rem)           # the reference's want - travelled
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
+        S_pinned_before = S.pinned
         dr.eval(f2, x2, d2, peff, pinned)
         S.face, S.x, S.d, S.pinned = f2, x2, d2, pinned
         self.t += dt
@@ -230,28 +233,43 @@ class DrJitFrontSolver(ref.FrontSolver):
         ops.stamp(T.near8, T.points4, S.arrival, self._best, self._first,
                   dr.opaque(UInt64, self._gen), f2, peff, d2, s, moved, t_o,
                   dr.opaque(Float64, self.t_floor))
-        dead = ops.dead(T.grad, T.gref, T.tri, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
+        dead = ops.dead(T.walk.here, T.near8, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
+        # what the rest of the step needs to know, read back at once (one host sync):
+        # vertices that died, segments too long, segments too short or newly pinned vertices
+        long, short = self._flags(S)
+        newpin = pinned & ~S_pinned_before
+        n_dead, n_long, n_other = ops.counts(dead, long, short | newpin)
         self._np_stale = True
-        if int(dr.count(dead)[0]):
+        if n_dead:
             dead_np = _host(dead).astype(bool)
             self.fallbacks += 1
             self._to_numpy()
             self.repair(dead_np)
             return
-        self._resample_dj()
+        # n_other counts short segments and new pins together: the removal pass finds out
+        self._resample_dj(long, n_long, n_other, check=n_other > 0)
 
     # --------------------------------------------------------------- resample
-    def _resample_dj(self, passes: int = 3) -> None:
-        """:meth:`FrontSolver.resample` on the resident state (same decisions, same order)."""
+    def _flags(self, S: _State) -> tuple[Bool, Bool]:
+        """(segment i -> next too long, segment prev -> i too short) on the state ``S``."""
+        hf = dr.gather(Float64, self._spacing(), S.face)
+        return (ops.seg_len(S.x, S.nxt) > ref.SPACING_MAX * hf,
+                ops.seg_len(S.x, S.prv) < ref.SPACING_MIN * hf)
+
+    def _resample_dj(self, long: Bool, n_long: int, n_short: int, check: bool, passes: int = 3) -> None:
+        """:meth:`FrontSolver.resample` on the resident state (same decisions, same order).
+
+        ``long`` (with ``n_long`` set) and ``n_short`` are the caller's flags of the
+        current state (:meth:`_flags`); ``check``: a vertex may have been newly pinned, so
+        the small-polyline test runs even if nothing is removed. Each insertion pass reads
+        its flags back in one host sync; the indices of the long segments come from a
+        prefix sum (their number is known), so they need no sync of their own."""
         S, T = self._dj, self._tab
         self._np_stale = True
-        sh = self._spacing()
         for _ in range(passes):
-            long = ops.seg_len(S.x, S.nxt) > ref.SPACING_MAX * dr.gather(Float64, sh, S.face)
-            i = dr.compress(long)
-            m = dr.width(i)
-            if m == 0:
+            if n_long == 0:
                 break
+            i = ops.indices(long, n_long)
             ni = dr.gather(Int, S.nxt, i)
             pi, pn = ops.gv(S.x, i), ops.gv(S.x, ni)
             fi = dr.gather(Int, S.face, i)
@@ -267,22 +285,29 @@ class DrJitFrontSolver(ref.FrontSolver):
             S.set_arrays(ops.insert_after(i, S.n, S.arrays(), new))
             S.relink()
             dr.eval(S.arrays())
-        for _ in range(2):
-            short = ops.seg_len(S.x, S.prv) < ref.SPACING_MIN * dr.gather(Float64, sh, S.face)
-            dr.eval(short)
-            keep = dr.compress(~(short & ~dr.gather(Bool, short, S.prv)))
-            if dr.width(keep) == S.n:
-                break
-            S.set_arrays([dr.gather(type(a), a, keep) for a in S.arrays()])
-            S.relink()
-            dr.eval(S.arrays())
-        if S.n == 0:
+            long, short = self._flags(S)
+            n_long, n_short = ops.counts(long, short)
+        if n_short:
+            for _ in range(2):
+                short = self._flags(S)[1]
+                dr.eval(short)
+                keep = dr.compress(~(short & ~dr.gather(Bool, short, S.prv)))
+                if dr.width(keep) == S.n:
+                    break
+                check = True
+                S.set_arrays([dr.gather(type(a), a, keep) for a in S.arrays()])
+                S.relink()
+                dr.eval(S.arrays())
+        # polylines only become too small by losing vertices or by a new pin (an insertion
+        # adds a free vertex or one between two pinned ones): else the last test holds
+        if S.n == 0 or not (check or not self._loops_ok):
             return
         counts = dr.zeros(Int, S.n_loops)
         free = dr.zeros(Int, S.n_loops)
         dr.scatter_reduce(dr.ReduceOp.Add, counts, 1, S.loop)
         dr.scatter_reduce(dr.ReduceOp.Add, free, dr.select(S.pinned, 0, 1), S.loop)
         small = (dr.gather(Int, counts, S.loop) < 3) | (dr.gather(Int, free, S.loop) == 0)
+        self._loops_ok = True
         if dr.any(small)[0]:
             small_np = _host(small).astype(bool)
             self.fallbacks += 1

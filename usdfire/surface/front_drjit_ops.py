@@ -186,15 +186,50 @@ def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: 
     dr.eval()
 
 
-def dead(grad, gref, tri: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
+def dead(here: Float64, near8: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
          s: Float64, t: Float64, margin: float) -> Bool:
-    """Vertices inside ground burnt more than ``margin`` edge lengths earlier (:meth:`FrontSolver._dead`)."""
-    Tc = [dr.gather(Float64, arrival, dr.gather(Int, tri, face * 3 + j)) for j in range(3)]
+    """Vertices inside ground burnt more than ``margin`` edge lengths earlier (:meth:`FrontSolver._dead`).
+
+    ``here`` is the walk's packed per-face row (barycentric gradients, then offsets) and
+    ``near8`` the stamping's (the face's corners first)."""
+    hr = row(here, face, 16)
+    tri = row(near8, face, 8, ArrayXi)
+    Tc = [dr.gather(Float64, arrival, tri[j]) for j in range(3)]
     full = dr.isfinite(Tc[0] + Tc[1] + Tc[2]) & ~pinned
-    lam = clipped_bary(grad, gref, face, x)
+    b = [dot((hr[3 * j], hr[3 * j + 1], hr[3 * j + 2]), x) - hr[9 + j] for j in range(3)]
+    lam = [dr.maximum(v, 0.0) for v in b]
+    sm = dr.maximum(lam[0] + lam[1] + lam[2], 1e-300)
+    lam = [v / sm for v in lam]
     Ti = lam[0] * Tc[0] + lam[1] * Tc[1] + lam[2] * Tc[2]
     mg = margin * dr.gather(Float64, h, face) / s
     return full & (Ti < t - mg)
+
+
+_FIELD = 21   # bits per count in counts(): fronts below 2 M vertices
+
+
+def counts(*masks: Bool) -> list[int]:
+    """How many entries of each mask are set, read back to the host in one sync (the
+    counts packed into one UInt64 sum, ``_FIELD`` bits each, for up to 3 masks)."""
+    n = dr.width(masks[0])
+    if n >= 1 << _FIELD or len(masks) * _FIELD > 64:
+        return [int(dr.count(m)[0]) for m in masks]
+    packed = UInt64(0)
+    for i, m in enumerate(masks):
+        packed = packed | (UInt64(dr.select(m, 1, 0)) << (_FIELD * i))
+    total = int(dr.sum(packed)[0])
+    return [(total >> (_FIELD * i)) & ((1 << _FIELD) - 1) for i in range(len(masks))]
+
+
+def indices(mask: Bool, m: int) -> UInt32:
+    """Ascending indices of the ``m`` set entries of ``mask`` (``dr.compress`` when their
+    number is known already: an exclusive prefix sum numbers them, one scatter places
+    them, no host sync)."""
+    n = dr.width(mask)
+    rank = dr.prefix_sum(UInt32(dr.select(mask, 1, 0)))
+    out = dr.zeros(UInt32, m)
+    dr.scatter(out, dr.arange(UInt32, n), rank, mask)
+    return out
 
 
 def insert_after(i: UInt32, n: int, arrays: list, new: list) -> list:
