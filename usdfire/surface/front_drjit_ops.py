@@ -134,7 +134,7 @@ def row(table, idx: Int, width: int, dtype=ArrayXf64) -> list:
 
 def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: UInt64,
           gen: UInt64, face: Int, p: V3, dirv: V3, s: Float64, moved: Bool,
-          t: Float64, t_floor: Float64) -> None:
+          t: Float64, t_floor: Float64, with_first=()) -> None:
     """Stamp unreached mesh vertices the moved vertices passed (:meth:`FrontSolver._stamp`).
 
     Candidates are the 6 vertices of ``near8`` (the face's ``near6`` row, padded to 8)
@@ -148,7 +148,8 @@ def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: 
     ``arrival`` (its target was +inf and has one winner) and a scatter-max of +inf
     into ``best``: reductions, so the 6 slots stay in one kernel (plain scatters into
     one array would each start a kernel). ``points4`` is the mesh's points padded to
-    4 float64 per vertex (one packet read per candidate).
+    4 float64 per vertex (one packet read per candidate). ``with_first``: arrays to
+    evaluate in the first kernel (the front step's walk, whose outputs it reads per lane).
 
     The scatter-reductions take Dr.Jit's LLVM default (a private copy of the target
     per thread, reduced afterwards): atomic min/max straight into memory are
@@ -165,7 +166,7 @@ def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: 
         r = dot(rel, rel)
         dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
         vs.append(v), ms.append(m), rs.append(r)
-    dr.eval(vs, ms, rs)
+    dr.eval(vs, ms, rs, p, with_first)
     for j in range(6):
         v, m = vs[j], ms[j]
         win = m & (rs[j] == dr.gather(Float64, best, v, m))
