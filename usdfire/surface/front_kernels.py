@@ -23,7 +23,7 @@ import weakref
 
 import numpy as np
 
-from usdfire.backend import ArrayXf64, Float64, Int, dr
+from usdfire.backend import ArrayXf64, Bool, Float64, Int, UInt64, dr
 from usdfire.surface import walk as ref
 from usdfire.surface.topology import MeshTopology
 from usdfire.surface.vectors import unit_rows
@@ -35,6 +35,23 @@ MIN_POINTS = 50_000
 
 _V3 = tuple[Float64, Float64, Float64]
 ROW = 16     #: float64 per face in the packed tables of the walk
+
+
+def upload(dtype, a) -> object:
+    """numpy array ``a`` as a Dr.Jit array of ``dtype`` (Float64, Int or Bool), in memory
+    that Dr.Jit allocated (a bit-exact copy made by a kernel).
+
+    The LLVM backend specialises a kernel on the alignment of each input buffer, and an
+    array built straight from numpy keeps numpy's (any multiple of 16 bytes): each upload
+    could then miss the kernel cache and compile the front step's kernels again (~80 ms
+    for the walk). Kernel outputs are always aligned alike."""
+    x = dtype(np.ascontiguousarray(a, dtype={Float64: np.float64, Int: np.int32, Bool: bool}[dtype]))
+    if dtype is Float64:
+        x = dr.reinterpret_array(Float64, dr.reinterpret_array(UInt64, x) ^ dr.opaque(UInt64, 0))
+    else:
+        x = x ^ dr.opaque(dtype, False if dtype is Bool else 0)
+    dr.eval(x)
+    return x
 
 
 def _dot(a: _V3, b: _V3) -> Float64:
@@ -53,7 +70,7 @@ class WalkKernel:
 
     def __init__(self, topo: MeshTopology):
         self.n_faces = int(topo.tri.shape[0])
-        f64 = lambda a: Float64(np.ascontiguousarray(a, dtype=np.float64).ravel())  # noqa: E731
+        f64 = lambda a: upload(Float64, np.asarray(a, dtype=np.float64).ravel())  # noqa: E731
         self.grad = f64(topo.grad)                  # (F, 3, 3): row j = gradient of λ_j
         self.gref = f64(topo.gref)                  # (F, 3)
         self.gnorm = f64(topo.grad_norm)            # (F, 3)
@@ -63,8 +80,8 @@ class WalkKernel:
         # reference's unfolding computes it
         ev = topo.corners[:, [2, 0, 1], :] - topo.corners[:, [1, 2, 0], :]
         self.edge_unit = f64(unit_rows(ev.reshape(-1, 3))[0])
-        self.adj = Int(np.ascontiguousarray(topo.adj, dtype=np.int32).ravel())
-        self.adj_edge = Int(np.ascontiguousarray(topo.adj_edge, dtype=np.int32).ravel())
+        self.adj = upload(Int, topo.adj.ravel())
+        self.adj_edge = upload(Int, topo.adj_edge.ravel())
         # What one crossing reads, packed per face into rows of ROW float64 (a power of two:
         # Dr.Jit reads a row with aligned packet loads and a transpose instead of one gather
         # per value; a face's row is two cache lines instead of scattered over eight tables):
@@ -158,10 +175,10 @@ class WalkKernel:
         dist = np.asarray(distance, dtype=np.float64)
         pos = np.asarray(pos, dtype=np.float64)
         d = np.asarray(direction, dtype=np.float64)
-        f = Int(np.asarray(face, dtype=np.int32))
-        x = tuple(Float64(np.ascontiguousarray(pos[:, c])) for c in range(3))
-        dv = tuple(Float64(np.ascontiguousarray(d[:, c])) for c in range(3))
-        f2, x2, d2, rem, st = self._loop(f, x, dv, Float64(dist), int(max_crossings))
+        f = upload(Int, face)
+        x = tuple(upload(Float64, pos[:, c]) for c in range(3))
+        dv = tuple(upload(Float64, d[:, c]) for c in range(3))
+        f2, x2, d2, rem, st = self._loop(f, x, dv, upload(Float64, dist), int(max_crossings))
         dr.eval(f2, x2, d2, rem, st)
         face_out = np.array(f2).astype(np.int64)
         pos_out = np.stack([np.array(c) for c in x2], axis=1)
