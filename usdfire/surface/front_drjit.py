@@ -222,6 +222,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
         S_pinned_before = S.pinned
+        dr.eval(f2, x2, d2, peff, pinned)
         S.face, S.x, S.d, S.pinned = f2, x2, d2, pinned
         self.t += dt
         self.vertex_steps += S.n
@@ -231,7 +232,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         self._gen += 1
         ops.stamp(T.near8, T.points4, S.arrival, self._best, self._first,
                   dr.opaque(UInt64, self._gen), f2, peff, d2, s, moved, t_o,
-                  dr.opaque(Float64, self.t_floor), with_first=[S.arrays()])   # the walk in that kernel
+                  dr.opaque(Float64, self.t_floor))
         dead = ops.dead(T.walk.here, T.near8, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
         # what the rest of the step needs to know, read back at once (one host sync):
         # vertices that died, segments too long, segments too short or newly pinned vertices

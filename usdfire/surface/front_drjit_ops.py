@@ -134,57 +134,45 @@ def row(table, idx: Int, width: int, dtype=ArrayXf64) -> list:
 
 def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: UInt64,
           gen: UInt64, face: Int, p: V3, dirv: V3, s: Float64, moved: Bool,
-          t: Float64, t_floor: Float64, with_first=()) -> None:
+          t: Float64, t_floor: Float64) -> None:
     """Stamp unreached mesh vertices the moved vertices passed (:meth:`FrontSolver._stamp`).
 
     Candidates are the 6 vertices of ``near8`` (the face's ``near6`` row, padded to 8)
-    around each moved vertex's face: candidate k = 6 * vertex + slot (the reference's
-    order). One thread per front vertex, its 6 slots unrolled, in three kernels: the
-    nearest moved vertex per mesh vertex (a scatter-min), exact ties to the lowest k,
-    the write. ``best`` (V,) holds the squared distance of the nearest candidate, kept
-    at +inf between calls; ``first`` (V,) holds generation-tagged keys
-    ``gen << 32 | ~k`` so that a scatter-max picks the lowest k of this call without
-    clearing it (``gen`` grows by one per call). The write is a scatter-min into
-    ``arrival`` (its target was +inf and has one winner) and a scatter-max of +inf
-    into ``best``: reductions, so the 6 slots stay in one kernel (plain scatters into
-    one array would each start a kernel). ``points4`` is the mesh's points padded to
-    4 float64 per vertex (one packet read per candidate). ``with_first``: arrays to
-    evaluate in the first kernel (the front step's walk, whose outputs it reads per lane).
+    around each moved vertex's face, one thread per candidate at flat index
+    k = 6 * vertex + slot (the reference's order), in three kernels: nearest moved
+    vertex per mesh vertex, exact ties to the lowest k, the write (one scatter per
+    target: Dr.Jit starts a new kernel for a second plain scatter into the same
+    array). ``best`` (V,) holds the squared distance of the nearest candidate, kept at
+    +inf between calls; ``first`` (V,) holds generation-tagged keys ``gen << 32 | ~k``
+    so that a scatter-max picks the lowest k of this call without clearing it (``gen``
+    grows by one per call). ``points4`` is the mesh's points padded to 4 float64 per
+    vertex (one packet read per candidate).
 
-    The scatter-reductions take Dr.Jit's LLVM default (a private copy of the target
-    per thread, reduced afterwards): atomic min/max straight into memory are
-    compare-and-swap loops on x86, measured 2-3x slower here at 100 k triangles."""
-    n = dr.width(face)
-    nb = row(near8, face, 8, ArrayXi)
-    base = UInt32(dr.arange(UInt32, n) * 6)
-    vs, ms, rs = [], [], []
-    for j in range(6):
-        v = nb[j]
-        m = moved & dr.isinf(dr.gather(Float64, arrival, v, moved))
-        q = row(points4, v, 4)
-        rel = sub((q[0], q[1], q[2]), p)
-        r = dot(rel, rel)
-        dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
-        vs.append(v), ms.append(m), rs.append(r)
-    dr.eval(vs, ms, rs, p, with_first)
-    for j in range(6):
-        v, m = vs[j], ms[j]
-        win = m & (rs[j] == dr.gather(Float64, best, v, m))
-        key = (gen << 32) | UInt64(~(base + j))
-        dr.scatter_reduce(dr.ReduceOp.Max, first, key, v, win)
-    dr.eval()
-    sp = s > 0
-    s_safe = dr.select(sp, s, 1.0)
-    for j in range(6):
-        v, m = vs[j], ms[j]
-        key = (gen << 32) | UInt64(~(base + j))
-        keep = m & (dr.gather(UInt64, first, v, m) == key)
-        q = row(points4, v, 4)
-        dsg = dot(sub((q[0], q[1], q[2]), p), dirv)
-        T = t + dr.select(sp, dsg / s_safe, 0.0)
-        dr.scatter_reduce(dr.ReduceOp.Min, arrival, dr.minimum(dr.maximum(T, t_floor), t), v, keep & (dsg < 0))
-        dr.scatter_reduce(dr.ReduceOp.Max, best, dr.inf, v, m)
-    dr.eval()
+    6 n threads rather than n threads with 6 slots unrolled: with n ~ 14 k (100 k
+    triangles) the latter is one block of Dr.Jit's LLVM work split (16 k lanes), so it
+    cannot use a second worker (the stamping alone, interleaved: 1.15x slower with
+    2 LLVM threads, 1.15x faster with one). The scatter-reductions take Dr.Jit's LLVM
+    default (a private copy of the target per thread, reduced afterwards): atomic
+    min/max straight into memory are compare-and-swap loops on x86, measured 2-3x slower here at 100 k triangles."""
+    k = dr.arange(UInt32, 6 * dr.width(face))
+    owner = k // 6
+    v = dr.gather(Int, near8, dr.gather(Int, face, owner) * 8 + Int(k - owner * 6))
+    m = dr.gather(Bool, moved, owner) & dr.isinf(dr.gather(Float64, arrival, v))
+    q = row(points4, v, 4)
+    rel = sub((q[0], q[1], q[2]), gv(p, owner))
+    r = dot(rel, rel)
+    dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
+    dr.eval(v, m, rel, r)
+    win = m & (r == dr.gather(Float64, best, v, m))
+    key = (gen << 32) | UInt64(~k)
+    dr.scatter_reduce(dr.ReduceOp.Max, first, key, v, win)
+    dr.eval(win)
+    keep = win & (dr.gather(UInt64, first, v, win) == key)
+    dsg = dot(rel, gv(dirv, owner))
+    sv = dr.gather(Float64, s, owner)
+    T = t + dr.select(sv > 0, dsg / dr.select(sv > 0, sv, 1.0), 0.0)
+    dr.scatter(arrival, dr.minimum(dr.maximum(T, t_floor), t), v, keep & (dsg < 0))
+    dr.scatter(best, dr.inf, v, m)
 
 
 def dead(here: Float64, near8: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
