@@ -11,7 +11,9 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
   restart from one snapshot of the state, 3 rounds interleaved (numpy, Dr.Jit with
   the process's LLVM threads, Dr.Jit with 1 thread, numpy, ...); the medians count
   and each row gives its median per-round ratio to numpy. (On a loaded machine the
-  LLVM thread pool's workers wait for a core at every kernel; one worker waits less.) On 1M
+  LLVM thread pool's workers wait for a core at every kernel; one worker waits less.
+  At 100k the ~14k-vertex kernels are one 16k-lane block of the LLVM work split
+  anyway; only the 6n-wide stamping kernels can use the second worker.) On 1M
   triangles the fronts hold ~3x the vertices: cost linear in the front means the
   same vertex-steps/s.
 * ``surface.front_step_merging`` -- 5 x 5 seeds grown to 0.8 of half their spacing,
@@ -20,7 +22,9 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
   and Dr.Jit interleaved the same way.
 
 Throughput = front vertices x sub-steps / second. The Dr.Jit solver's state upload
-(once per run in the pipeline) is outside the timed steps.
+(once per run in the pipeline, again after each repair) is outside the timed steps of
+``front_step`` and inside those of ``front_step_merging``; it compiles nothing
+(``front_kernels.upload``), so round 0 is the only one that compiles kernels.
 
 Run: ``.venv/bin/python -m bench.bench_surface`` (``--quick``: 12.8k and 51k triangles).
 """

@@ -24,7 +24,9 @@ A user wind is sampled by its numpy callable at the front vertices each step
 
 :func:`make_front_solver` picks the solver: ``backend="auto"`` (the pipeline's
 default) takes Dr.Jit on static meshes without degenerate faces of at least
-:data:`DRJIT_MIN_FACES` faces, where it measured faster (bench/bench_surface.py).
+:func:`drjit_min_faces` faces (:data:`DRJIT_MIN_FACES`, or
+:data:`DRJIT_MIN_FACES_1_THREAD` when Dr.Jit runs on one LLVM thread), where it
+measured faster (bench/bench_surface.py).
 """
 from __future__ import annotations
 
@@ -36,7 +38,12 @@ from usdfire.surface import front_drjit_ops as ops
 from usdfire.surface.front_kernels import BORDER, upload, walk_kernel
 
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
-DRJIT_MIN_FACES = 20_000
+#: (bench/bench_surface.py, 2 loaded cores, Dr.Jit's default 2 LLVM threads: 0.5x numpy
+#: at 12.8 k faces, 0.85x at 51 k, 1.0x at 100 k and 1 M)
+DRJIT_MIN_FACES = 100_000
+#: the same when Dr.Jit runs its LLVM kernels on one thread (``dr.set_thread_count(1)``):
+#: 1.1x numpy at 12.8 k faces, 1.3x at 51 k, 1.7x at 100 k and 1 M
+DRJIT_MIN_FACES_1_THREAD = 20_000
 BACKENDS = ("auto", "numpy", "drjit")
 _ARRAYS = ("pos", "face", "dirv", "pinned", "loop", "arrival")
 _FIRST0 = 0          # generation-tagged scratch of ops.stamp: below every live key
@@ -317,14 +324,20 @@ class DrJitFrontSolver(ref.FrontSolver):
             self.fill_holes()
 
 
+def drjit_min_faces() -> int:
+    """Faces from which ``backend="auto"`` takes the Dr.Jit step, for Dr.Jit's current
+    LLVM thread count (the user's setting; read, never changed here)."""
+    return DRJIT_MIN_FACES_1_THREAD if dr.thread_count() == 1 else DRJIT_MIN_FACES
+
+
 def make_front_solver(topo, vertex_fuel, speed, t0: float = 0.0, pose=None,
                       backend: str = "auto") -> ref.FrontSolver:
     """The front solver of one mesh: ``backend`` "numpy" (the reference), "drjit"
     (:class:`DrJitFrontSolver`; ValueError on a moving or degenerate mesh) or "auto":
-    Dr.Jit for static meshes without degenerate faces of >= DRJIT_MIN_FACES faces."""
+    Dr.Jit for static meshes without degenerate faces of >= :func:`drjit_min_faces` faces."""
     if backend not in BACKENDS:
         raise ValueError(f"front solver backend {backend!r}: expected one of {BACKENDS}")
-    use = backend == "drjit" or (backend == "auto" and pose is None and topo.n_faces >= DRJIT_MIN_FACES
+    use = backend == "drjit" or (backend == "auto" and pose is None and topo.n_faces >= drjit_min_faces()
                                  and walk_kernel(topo) is not None)
     cls = DrJitFrontSolver if use else ref.FrontSolver
     return cls(topo, vertex_fuel, speed, t0=t0, pose=pose)

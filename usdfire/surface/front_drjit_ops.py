@@ -14,9 +14,14 @@ operation by operation so that the two agree to round-off:
   vertices passed (nearest moved vertex by a scatter-min, exact ties to the
   lowest candidate, as the reference);
 * :func:`dead` -- vertices inside ground that burnt clearly earlier;
+* :func:`counts` -- how many entries of a few masks are set, in one host sync;
+* :func:`indices` -- the set entries of a mask whose count is known (no sync);
 * :func:`insert_after` -- the resampling's insertions, by an
   exclusive prefix sum (insertion keeps every new vertex right after the vertex
   whose segment it splits; removals are a ``dr.compress``), so loop order holds.
+
+Per-face and per-vertex tables are packed in rows of a power-of-two width
+(:func:`row`): Dr.Jit reads a row with packet loads instead of one gather per value.
 
 Sizes change from step to step and are never baked into a kernel: every
 per-step scalar (time, sub-step, last index) enters as ``dr.opaque``, so each
@@ -153,7 +158,8 @@ def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: 
     cannot use a second worker (the stamping alone, interleaved: 1.15x slower with
     2 LLVM threads, 1.15x faster with one). The scatter-reductions take Dr.Jit's LLVM
     default (a private copy of the target per thread, reduced afterwards): atomic
-    min/max straight into memory are compare-and-swap loops on x86, measured 2-3x slower here at 100 k triangles."""
+    min/max straight into memory are compare-and-swap loops on x86, measured 2-3x
+    slower here at 100 k triangles."""
     k = dr.arange(UInt32, 6 * dr.width(face))
     owner = k // 6
     v = dr.gather(Int, near8, dr.gather(Int, face, owner) * 8 + Int(k - owner * 6))
