@@ -28,8 +28,8 @@ import trimesh
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on, seeded_solver
 from usdfire.backend import dr
 from usdfire.fields.speed import SpeedModel
-from usdfire.surface.front import FrontSolver
 from usdfire.surface import front_drjit
+from usdfire.surface.front import FrontSolver
 from usdfire.surface.front_drjit import DrJitFrontSolver, drjit_min_faces, make_front_solver
 from usdfire.surface.pipeline import simulate_fuel, vertex_fuel_term
 from usdfire.surface.topology import build_topology
