@@ -13,7 +13,8 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
   and each row gives its median per-round ratio to numpy. (On a loaded machine the
   LLVM thread pool's workers wait for a core at every kernel; one worker waits less.
   At 100k the ~14k-vertex kernels are one 16k-lane block of the LLVM work split
-  anyway; only the 6n-wide stamping kernels can use the second worker.) On 1M
+  anyway; only the 6n-wide stamping kernels can use the second worker. Each Dr.Jit
+  round starts with one untimed step: a new thread count restarts the pool.) On 1M
   triangles the fronts hold ~3x the vertices: cost linear in the front means the
   same vertex-steps/s.
 * ``surface.front_step_merging`` -- 5 x 5 seeds grown to 0.8 of half their spacing,
@@ -122,6 +123,11 @@ def _rounds(solvers: dict, snap: dict, steps: int, rounds: int = 3) -> dict:
     for r in range(rounds + 1):                   # round 0 warms up (kernels compiled on first use)
         for m, solver in solvers.items():
             dr.set_thread_count(1 if m == "drjit_1t" else threads)
+            if hasattr(solver, "_to_drjit"):
+                # a new thread count restarts Dr.Jit's thread pool: one untimed step
+                # from the snapshot starts its workers, as a running pipeline has them
+                _restore(solver, snap)
+                solver.step(solver.max_dt())
             _restore(solver, snap)
             if hasattr(solver, "_to_drjit"):
                 solver._to_drjit()                # the state upload, once per run

@@ -38,11 +38,12 @@ from usdfire.surface import front_drjit_ops as ops
 from usdfire.surface.front_kernels import BORDER, upload, walk_kernel
 
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
-#: (bench/bench_surface.py, 2 loaded cores, Dr.Jit's default 2 LLVM threads: 0.5x numpy
-#: at 12.8 k faces, 0.85x at 51 k, 1.0x at 100 k and 1 M)
-DRJIT_MIN_FACES = 100_000
+#: (bench/bench_surface.py on 2 loaded cores, Dr.Jit's default 2 LLVM threads, per-run
+#: ratios to numpy: 0.5x at 12.8 k faces, 0.85x at 51 k, 0.8-1.03x at 100 k, 0.97-2.1x
+#: at 1 M; the crossing between 100 k and 1 M is not measured closer)
+DRJIT_MIN_FACES = 200_000
 #: the same when Dr.Jit runs its LLVM kernels on one thread (``dr.set_thread_count(1)``):
-#: 1.1x numpy at 12.8 k faces, 1.3x at 51 k, 1.7x at 100 k and 1 M
+#: 1.1x numpy at 12.8 k faces, 1.3x at 51 k, 1.5-1.8x at 100 k, 1.4-1.8x at 1 M
 DRJIT_MIN_FACES_1_THREAD = 20_000
 BACKENDS = ("auto", "numpy", "drjit")
 _ARRAYS = ("pos", "face", "dirv", "pinned", "loop", "arrival")
