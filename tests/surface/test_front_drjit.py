@@ -26,11 +26,9 @@ import pytest
 import trimesh
 
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on, seeded_solver
-from usdfire.backend import dr
 from usdfire.fields.speed import SpeedModel
-from usdfire.surface import front_drjit
 from usdfire.surface.front import FrontSolver
-from usdfire.surface.front_drjit import DrJitFrontSolver, drjit_min_faces, make_front_solver
+from usdfire.surface.front_drjit import DrJitFrontSolver, make_front_solver
 from usdfire.surface.pipeline import simulate_fuel, vertex_fuel_term
 from usdfire.surface.topology import build_topology
 
@@ -111,21 +109,6 @@ def test_backend_choice():
     assert type(make_front_solver(topo, fv, SpeedModel(base=0.05), backend="drjit")) is DrJitFrontSolver
     with pytest.raises(ValueError, match="backend 'cuda'"):
         make_front_solver(topo, fv, SpeedModel(base=0.05), backend="cuda")
-
-
-def test_auto_threshold_follows_the_users_thread_count():
-    # one LLVM thread (the user's setting) runs the Dr.Jit step faster than numpy from
-    # smaller meshes; the rule reads the setting and leaves it as it was
-    threads = dr.thread_count()
-    try:
-        dr.set_thread_count(1)
-        assert drjit_min_faces() == front_drjit.DRJIT_MIN_FACES_1_THREAD
-        dr.set_thread_count(2)
-        assert drjit_min_faces() == front_drjit.DRJIT_MIN_FACES
-        assert dr.thread_count() == 2
-    finally:
-        dr.set_thread_count(threads)
-    assert front_drjit.DRJIT_MIN_FACES_1_THREAD < front_drjit.DRJIT_MIN_FACES
 
 
 @pytest.mark.heavy

@@ -24,9 +24,7 @@ A user wind is sampled by its numpy callable at the front vertices each step
 
 :func:`make_front_solver` picks the solver: ``backend="auto"`` (the pipeline's
 default) takes Dr.Jit on static meshes without degenerate faces of at least
-:func:`drjit_min_faces` faces (:data:`DRJIT_MIN_FACES`, or
-:data:`DRJIT_MIN_FACES_1_THREAD` when Dr.Jit runs on one LLVM thread), where it
-measured faster (bench/bench_surface.py).
+:data:`DRJIT_MIN_FACES` faces, where it measured faster (bench/bench_surface.py).
 """
 from __future__ import annotations
 
@@ -38,13 +36,11 @@ from usdfire.surface import front_drjit_ops as ops
 from usdfire.surface.front_kernels import BORDER, upload, walk_kernel
 
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
-#: (bench/bench_surface.py on 2 loaded cores, Dr.Jit's default 2 LLVM threads, per-run
-#: ratios to numpy: 0.5x at 12.8 k faces, 0.85x at 51 k, 0.8-1.03x at 100 k, 0.97-2.1x
-#: at 1 M; the crossing between 100 k and 1 M is not measured closer)
-DRJIT_MIN_FACES = 200_000
-#: the same when Dr.Jit runs its LLVM kernels on one thread (``dr.set_thread_count(1)``):
-#: 1.1x numpy at 12.8 k faces, 1.3x at 51 k, 1.5-1.8x at 100 k, 1.4-1.8x at 1 M
-DRJIT_MIN_FACES_1_THREAD = 20_000
+#: (bench/bench_surface.py, 2 cores, Dr.Jit's default 2 LLVM threads, ratio to numpy in
+#: one run: 1.7-2.0x at 12.8 k faces, 1.4x at 51 k, 2.9x at 100 k, 2.0x at 1 M with the
+#: machine otherwise idle; with another process busy on both cores the LLVM workers
+#: wait for a core at every kernel: 0.5x, 0.85x, 0.8-1.0x, 1.0-2.1x)
+DRJIT_MIN_FACES = 20_000
 BACKENDS = ("auto", "numpy", "drjit")
 _ARRAYS = ("pos", "face", "dirv", "pinned", "loop", "arrival")
 _FIRST0 = 0          # generation-tagged scratch of ops.stamp: below every live key
@@ -325,20 +321,14 @@ class DrJitFrontSolver(ref.FrontSolver):
             self.fill_holes()
 
 
-def drjit_min_faces() -> int:
-    """Faces from which ``backend="auto"`` takes the Dr.Jit step, for Dr.Jit's current
-    LLVM thread count (the user's setting; read, never changed here)."""
-    return DRJIT_MIN_FACES_1_THREAD if dr.thread_count() == 1 else DRJIT_MIN_FACES
-
-
 def make_front_solver(topo, vertex_fuel, speed, t0: float = 0.0, pose=None,
                       backend: str = "auto") -> ref.FrontSolver:
     """The front solver of one mesh: ``backend`` "numpy" (the reference), "drjit"
     (:class:`DrJitFrontSolver`; ValueError on a moving or degenerate mesh) or "auto":
-    Dr.Jit for static meshes without degenerate faces of >= :func:`drjit_min_faces` faces."""
+    Dr.Jit for static meshes without degenerate faces of >= DRJIT_MIN_FACES faces."""
     if backend not in BACKENDS:
         raise ValueError(f"front solver backend {backend!r}: expected one of {BACKENDS}")
-    use = backend == "drjit" or (backend == "auto" and pose is None and topo.n_faces >= drjit_min_faces()
+    use = backend == "drjit" or (backend == "auto" and pose is None and topo.n_faces >= DRJIT_MIN_FACES
                                  and walk_kernel(topo) is not None)
     cls = DrJitFrontSolver if use else ref.FrontSolver
     return cls(topo, vertex_fuel, speed, t0=t0, pose=pose)
