@@ -26,6 +26,7 @@ import pytest
 import trimesh
 
 from tests.surface.meshes import fuel_of, grid_plane, ignition_on, seeded_solver
+from usdfire.backend import dr
 from usdfire.fields.speed import SpeedModel
 from usdfire.surface.front import FrontSolver
 from usdfire.surface.front_drjit import DrJitFrontSolver, make_front_solver
@@ -109,6 +110,34 @@ def test_backend_choice():
     assert type(make_front_solver(topo, fv, SpeedModel(base=0.05), backend="drjit")) is DrJitFrontSolver
     with pytest.raises(ValueError, match="backend 'cuda'"):
         make_front_solver(topo, fv, SpeedModel(base=0.05), backend="cuda")
+
+
+def test_state_upload_compiles_nothing():
+    # The LLVM backend specialises a kernel on its inputs' alignment: state arrays built
+    # straight from numpy buffers (aligned anyhow) would compile the step's kernels again
+    # after an upload, so every run and every repair would pay ~80 ms. Rounds of
+    # numpy -> Dr.Jit hand-overs, from buffers shifted by 8 bytes each round, must find
+    # every kernel of the steps after them in the kernel cache.
+    P, F = grid_plane(30, 2.0, jitter=0.2)
+    b = seeded_solver(DrJitFrontSolver, P, F, [np.array([0.0, 0.0, 0.0])], SpeedModel(base=0.05))
+    for _ in range(3):
+        b.step(b.max_dt())                   # compiles the step's kernels once
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        missed = 0
+        for r in range(4):
+            for name in ("pos", "dirv", "arrival"):
+                a = np.asarray(getattr(b, name))              # hands the state to numpy
+                buf = np.zeros(a.size + 1)[r % 2:r % 2 + a.size].reshape(a.shape)
+                buf[...] = a
+                setattr(b, name, buf)
+            dr.kernel_history()
+            b.step(b.max_dt())
+            missed += sum(1 for e in dr.kernel_history()
+                          if e.get("type") == dr.KernelType.JIT and not e.get("cache_hit"))
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert b.fallbacks == 0 and missed == 0
 
 
 @pytest.mark.heavy
