@@ -33,9 +33,13 @@ import numpy as np
 from usdfire.backend import Bool, Float64, Int, UInt64, dr
 from usdfire.surface import front as ref
 from usdfire.surface import front_drjit_ops as ops
-from usdfire.surface.front_kernels import BORDER, walk_kernel
+from usdfire.surface.front_kernels import BORDER, upload, walk_kernel
 
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
+#: (bench/bench_surface.py, 2 cores, Dr.Jit's default 2 LLVM threads, ratio to numpy in
+#: one run: 1.7-2.0x at 12.8 k faces, 1.4x at 51 k, 2.9x at 100 k, 2.0x at 1 M with the
+#: machine otherwise idle; with another process busy on both cores the LLVM workers
+#: wait for a core at every kernel: 0.5x, 0.85x, 0.8-1.0x, 1.0-2.1x)
 DRJIT_MIN_FACES = 20_000
 BACKENDS = ("auto", "numpy", "drjit")
 _ARRAYS = ("pos", "face", "dirv", "pinned", "loop", "arrival")
@@ -49,11 +53,16 @@ class _MeshTables:
         self.walk = walk_kernel(topo)
         k = self.walk
         self.normal, self.grad, self.gref = k.normal, k.grad, k.gref
-        self.tri = Int(np.ascontiguousarray(topo.tri, dtype=np.int32).ravel())
-        self.near6 = Int(np.ascontiguousarray(topo.near6, dtype=np.int32).ravel())
-        self.points = Float64(np.ascontiguousarray(topo.points, dtype=np.float64).ravel())
-        self.h = Float64(np.ascontiguousarray(topo.h, dtype=np.float64))
-        dr.eval(self.tri, self.near6, self.points, self.h)
+        self.tri = upload(Int, topo.tri.ravel())
+        # rows padded to a power of two, read by packet gathers (ops.row)
+        near8 = np.zeros((topo.n_faces, 8), dtype=np.int32)
+        near8[:, :6] = topo.near6
+        self.near8 = upload(Int, near8.ravel())
+        points4 = np.zeros((topo.n_vertices, 4))
+        points4[:, :3] = topo.points
+        self.points4 = upload(Float64, points4.ravel())
+        self.h = upload(Float64, topo.h)
+        dr.eval(self.tri, self.near8, self.points4, self.h)
 
 
 class _State:
@@ -102,11 +111,12 @@ class DrJitFrontSolver(ref.FrontSolver):
         self._np_stale = False
         super().__init__(topo, vertex_fuel, speed, t0, pose)
         self._tab = _MeshTables(topo)
-        self._fuel_dj = Float64(self.fuel)
+        self._fuel_dj = upload(Float64, self.fuel)
         self._sh = None                   # (numpy spacing_h it came from, Float64)
         self._best = dr.full(Float64, dr.inf, topo.n_vertices)
         self._first = dr.full(UInt64, _FIRST0, topo.n_vertices)
         self._gen = 0
+        self._loops_ok = False
         self._ver = 0                     # bumped at every change of the Dr.Jit state
         self._ns = None                   # (ver, t, normals, speeds)
         self.drjit_steps = 0
@@ -137,17 +147,18 @@ class DrJitFrontSolver(ref.FrontSolver):
         a = self._np
         S = _State()
         pos, dirv = np.asarray(a["pos"], np.float64), np.asarray(a["dirv"], np.float64)
-        S.x = tuple(Float64(np.ascontiguousarray(pos[:, c])) for c in range(3))
-        S.d = tuple(Float64(np.ascontiguousarray(dirv[:, c])) for c in range(3))
-        S.face = Int(np.asarray(a["face"], dtype=np.int32))
-        S.pinned = Bool(np.asarray(a["pinned"], dtype=bool))
-        S.loop = Int(np.asarray(a["loop"], dtype=np.int32))
-        S.arrival = Float64(np.asarray(a["arrival"], dtype=np.float64))
+        S.x = tuple(upload(Float64, pos[:, c]) for c in range(3))
+        S.d = tuple(upload(Float64, dirv[:, c]) for c in range(3))
+        S.face = upload(Int, a["face"])
+        S.pinned = upload(Bool, a["pinned"])
+        S.loop = upload(Int, a["loop"])
+        S.arrival = upload(Float64, a["arrival"])
         S.n_loops = int(a["loop"].max()) + 1 if len(a["loop"]) else 1
         S.relink()
         dr.eval(S.arrays(), S.arrival)
         self._dj = S
         self._np_stale = False
+        self._loops_ok = False            # no small-polyline check has run on this state yet
         self._ver += 1
         return S
 
@@ -157,7 +168,7 @@ class DrJitFrontSolver(ref.FrontSolver):
 
     def _spacing(self) -> Float64:
         if self._sh is None or self._sh[0] is not self.spacing_h:
-            self._sh = (self.spacing_h, Float64(np.asarray(self.spacing_h, dtype=np.float64)))
+            self._sh = (self.spacing_h, upload(Float64, self.spacing_h))
         return self._sh[1]
 
     # ---------------------------------------------------------------- physics
@@ -177,7 +188,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         if sm.wind_factor > 0 and sm.wind is not None:
             x = np.stack([_host(c) for c in S.x], axis=1)
             w = np.asarray(sm.wind(x, self.t), dtype=np.float64)
-            wind = tuple(Float64(np.ascontiguousarray(w[:, c])) for c in range(3))
+            wind = tuple(upload(Float64, w[:, c]) for c in range(3))
         s = ops.speeds(sm, fuel, nrm, S.pinned, wind)
         rate = s / dr.gather(Float64, self._spacing(), S.face)     # for max_dt, same kernel
         dr.eval(nrm, s, rate)
@@ -214,6 +225,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         left = want - (want - rem)           # the reference's want - travelled
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
+        S_pinned_before = S.pinned
         dr.eval(f2, x2, d2, peff, pinned)
         S.face, S.x, S.d, S.pinned = f2, x2, d2, pinned
         self.t += dt
@@ -222,31 +234,46 @@ class DrJitFrontSolver(ref.FrontSolver):
         self._ver += 1
         t_o = dr.opaque(Float64, self.t)
         self._gen += 1
-        ops.stamp(T.near6, T.points, S.arrival, self._best, self._first,
+        ops.stamp(T.near8, T.points4, S.arrival, self._best, self._first,
                   dr.opaque(UInt64, self._gen), f2, peff, d2, s, moved, t_o,
                   dr.opaque(Float64, self.t_floor))
-        dead = ops.dead(T.grad, T.gref, T.tri, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
+        dead = ops.dead(T.walk.here, T.near8, T.h, S.arrival, f2, x2, pinned, s, t_o, ref.KILL_MARGIN)
+        # what the rest of the step needs to know, read back at once (one host sync):
+        # vertices that died, segments too long, segments too short or newly pinned vertices
+        long, short = self._flags(S)
+        newpin = pinned & ~S_pinned_before
+        n_dead, n_long, n_other = ops.counts(dead, long, short | newpin)
         self._np_stale = True
-        if int(dr.count(dead)[0]):
+        if n_dead:
             dead_np = _host(dead).astype(bool)
             self.fallbacks += 1
             self._to_numpy()
             self.repair(dead_np)
             return
-        self._resample_dj()
+        # n_other counts short segments and new pins together: the removal pass finds out
+        self._resample_dj(long, n_long, n_other, check=n_other > 0)
 
     # --------------------------------------------------------------- resample
-    def _resample_dj(self, passes: int = 3) -> None:
-        """:meth:`FrontSolver.resample` on the resident state (same decisions, same order)."""
+    def _flags(self, S: _State) -> tuple[Bool, Bool]:
+        """(segment i -> next too long, segment prev -> i too short) on the state ``S``."""
+        hf = dr.gather(Float64, self._spacing(), S.face)
+        return (ops.seg_len(S.x, S.nxt) > ref.SPACING_MAX * hf,
+                ops.seg_len(S.x, S.prv) < ref.SPACING_MIN * hf)
+
+    def _resample_dj(self, long: Bool, n_long: int, n_short: int, check: bool, passes: int = 3) -> None:
+        """:meth:`FrontSolver.resample` on the resident state (same decisions, same order).
+
+        ``long`` (with ``n_long`` set) and ``n_short`` are the caller's flags of the
+        current state (:meth:`_flags`); ``check``: a vertex may have been newly pinned, so
+        the small-polyline test runs even if nothing is removed. Each insertion pass reads
+        its flags back in one host sync; the indices of the long segments come from a
+        prefix sum (their number is known), so they need no sync of their own."""
         S, T = self._dj, self._tab
         self._np_stale = True
-        sh = self._spacing()
         for _ in range(passes):
-            long = ops.seg_len(S.x, S.nxt) > ref.SPACING_MAX * dr.gather(Float64, sh, S.face)
-            i = dr.compress(long)
-            m = dr.width(i)
-            if m == 0:
+            if n_long == 0:
                 break
+            i = ops.indices(long, n_long)
             ni = dr.gather(Int, S.nxt, i)
             pi, pn = ops.gv(S.x, i), ops.gv(S.x, ni)
             fi = dr.gather(Int, S.face, i)
@@ -262,22 +289,29 @@ class DrJitFrontSolver(ref.FrontSolver):
             S.set_arrays(ops.insert_after(i, S.n, S.arrays(), new))
             S.relink()
             dr.eval(S.arrays())
-        for _ in range(2):
-            short = ops.seg_len(S.x, S.prv) < ref.SPACING_MIN * dr.gather(Float64, sh, S.face)
-            dr.eval(short)
-            keep = dr.compress(~(short & ~dr.gather(Bool, short, S.prv)))
-            if dr.width(keep) == S.n:
-                break
-            S.set_arrays([dr.gather(type(a), a, keep) for a in S.arrays()])
-            S.relink()
-            dr.eval(S.arrays())
-        if S.n == 0:
+            long, short = self._flags(S)
+            n_long, n_short = ops.counts(long, short)
+        if n_short:
+            for _ in range(2):
+                short = self._flags(S)[1]
+                dr.eval(short)
+                keep = dr.compress(~(short & ~dr.gather(Bool, short, S.prv)))
+                if dr.width(keep) == S.n:
+                    break
+                check = True
+                S.set_arrays([dr.gather(type(a), a, keep) for a in S.arrays()])
+                S.relink()
+                dr.eval(S.arrays())
+        # polylines only become too small by losing vertices or by a new pin (an insertion
+        # adds a free vertex or one between two pinned ones): else the last test holds
+        if S.n == 0 or not (check or not self._loops_ok):
             return
         counts = dr.zeros(Int, S.n_loops)
         free = dr.zeros(Int, S.n_loops)
         dr.scatter_reduce(dr.ReduceOp.Add, counts, 1, S.loop)
         dr.scatter_reduce(dr.ReduceOp.Add, free, dr.select(S.pinned, 0, 1), S.loop)
         small = (dr.gather(Int, counts, S.loop) < 3) | (dr.gather(Int, free, S.loop) == 0)
+        self._loops_ok = True
         if dr.any(small)[0]:
             small_np = _host(small).astype(bool)
             self.fallbacks += 1

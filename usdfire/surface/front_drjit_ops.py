@@ -14,9 +14,14 @@ operation by operation so that the two agree to round-off:
   vertices passed (nearest moved vertex by a scatter-min, exact ties to the
   lowest candidate, as the reference);
 * :func:`dead` -- vertices inside ground that burnt clearly earlier;
+* :func:`counts` -- how many entries of a few masks are set, in one host sync;
+* :func:`indices` -- the set entries of a mask whose count is known (no sync);
 * :func:`insert_after` -- the resampling's insertions, by an
   exclusive prefix sum (insertion keeps every new vertex right after the vertex
   whose segment it splits; removals are a ``dr.compress``), so loop order holds.
+
+Per-face and per-vertex tables are packed in rows of a power-of-two width
+(:func:`row`): Dr.Jit reads a row with packet loads instead of one gather per value.
 
 Sizes change from step to step and are never baked into a kernel: every
 per-step scalar (time, sub-step, last index) enters as ``dr.opaque``, so each
@@ -24,7 +29,7 @@ kernel is traced once per process and then found in the kernel cache.
 """
 from __future__ import annotations
 
-from usdfire.backend import Bool, Float64, Int, UInt32, UInt64, dr
+from usdfire.backend import ArrayXf64, ArrayXi, Bool, Float64, Int, UInt32, UInt64, dr
 from usdfire.fields.speed import EXPONENT_CLAMP
 
 V3 = tuple  # (Float64, Float64, Float64)
@@ -126,53 +131,100 @@ def speeds(model, fuel: Float64, nrm: V3, pinned: Bool, wind: V3 | None) -> Floa
     return dr.select(pinned, 0.0, s)
 
 
-def stamp(near6: Int, points: Float64, arrival: Float64, best: Float64, first: UInt64,
+def row(table, idx: Int, width: int, dtype=ArrayXf64) -> list:
+    """Row ``idx`` of a packed (R, width) table (``width`` a power of two: one packet read)."""
+    r = dr.gather(dtype, table, idx, shape=(width, dr.width(idx)))
+    return [r[i] for i in range(width)]
+
+
+def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: UInt64,
           gen: UInt64, face: Int, p: V3, dirv: V3, s: Float64, moved: Bool,
           t: Float64, t_floor: Float64) -> None:
     """Stamp unreached mesh vertices the moved vertices passed (:meth:`FrontSolver._stamp`).
 
-    Candidates are the 6 vertices of ``near6`` around each moved vertex's face, one
-    thread per candidate at flat index k = 6 * vertex + slot (the reference's order),
-    in three kernels: nearest moved vertex per mesh vertex, exact ties to the lowest
-    k, the write (one scatter per target: Dr.Jit starts a new kernel for a second
-    plain scatter into the same array). ``best`` (V,) holds the squared distance of
-    the nearest candidate, kept at +inf between calls; ``first`` (V,) holds
-    generation-tagged keys ``gen << 32 | ~k`` so that a scatter-max picks the lowest k
-    of this call without clearing it (``gen`` grows by one per call).
+    Candidates are the 6 vertices of ``near8`` (the face's ``near6`` row, padded to 8)
+    around each moved vertex's face, one thread per candidate at flat index
+    k = 6 * vertex + slot (the reference's order), in three kernels: nearest moved
+    vertex per mesh vertex, exact ties to the lowest k, the write (one scatter per
+    target: Dr.Jit starts a new kernel for a second plain scatter into the same
+    array). ``best`` (V,) holds the squared distance of the nearest candidate, kept at
+    +inf between calls; ``first`` (V,) holds generation-tagged keys ``gen << 32 | ~k``
+    so that a scatter-max picks the lowest k of this call without clearing it (``gen``
+    grows by one per call). ``points4`` is the mesh's points padded to 4 float64 per
+    vertex (one packet read per candidate).
 
-    The scatter-reductions take Dr.Jit's LLVM default (a private copy of the target
-    per thread, reduced afterwards: memset + reduction over the V mesh vertices, ~0.1 ms
-    per call at V = 50 k): atomic min/max straight into memory are compare-and-swap
-    loops on x86, measured 2-3x slower here at 100 k triangles."""
+    6 n threads rather than n threads with 6 slots unrolled: with n ~ 14 k (100 k
+    triangles) the latter is one block of Dr.Jit's LLVM work split (16 k lanes), so it
+    cannot use a second worker (the stamping alone, interleaved: 1.15x slower with
+    2 LLVM threads, 1.15x faster with one). The scatter-reductions take Dr.Jit's LLVM
+    default (a private copy of the target per thread, reduced afterwards): atomic
+    min/max straight into memory are compare-and-swap loops on x86, measured 2-3x
+    slower here at 100 k triangles."""
     k = dr.arange(UInt32, 6 * dr.width(face))
     owner = k // 6
-    v = dr.gather(Int, near6, dr.gather(Int, face, owner) * 6 + Int(k - owner * 6))
+    v = dr.gather(Int, near8, dr.gather(Int, face, owner) * 8 + Int(k - owner * 6))
     m = dr.gather(Bool, moved, owner) & dr.isinf(dr.gather(Float64, arrival, v))
-    rel = sub(g3(points, v), gv(p, owner))
+    q = row(points4, v, 4)
+    rel = sub((q[0], q[1], q[2]), gv(p, owner))
     r = dot(rel, rel)
     dr.scatter_reduce(dr.ReduceOp.Min, best, r, v, m)
-    dr.eval(v, m, r)
+    dr.eval(v, m, rel, r)
     win = m & (r == dr.gather(Float64, best, v, m))
     key = (gen << 32) | UInt64(~k)
     dr.scatter_reduce(dr.ReduceOp.Max, first, key, v, win)
     dr.eval(win)
     keep = win & (dr.gather(UInt64, first, v, win) == key)
-    dsg = dot(sub(g3(points, v), gv(p, owner)), gv(dirv, owner))
+    dsg = dot(rel, gv(dirv, owner))
     sv = dr.gather(Float64, s, owner)
     T = t + dr.select(sv > 0, dsg / dr.select(sv > 0, sv, 1.0), 0.0)
     dr.scatter(arrival, dr.minimum(dr.maximum(T, t_floor), t), v, keep & (dsg < 0))
     dr.scatter(best, dr.inf, v, m)
 
 
-def dead(grad, gref, tri: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
+def dead(here: Float64, near8: Int, h: Float64, arrival: Float64, face: Int, x: V3, pinned: Bool,
          s: Float64, t: Float64, margin: float) -> Bool:
-    """Vertices inside ground burnt more than ``margin`` edge lengths earlier (:meth:`FrontSolver._dead`)."""
-    Tc = [dr.gather(Float64, arrival, dr.gather(Int, tri, face * 3 + j)) for j in range(3)]
+    """Vertices inside ground burnt more than ``margin`` edge lengths earlier (:meth:`FrontSolver._dead`).
+
+    ``here`` is the walk's packed per-face row (barycentric gradients, then offsets) and
+    ``near8`` the stamping's (the face's corners first)."""
+    hr = row(here, face, 16)
+    tri = row(near8, face, 8, ArrayXi)
+    Tc = [dr.gather(Float64, arrival, tri[j]) for j in range(3)]
     full = dr.isfinite(Tc[0] + Tc[1] + Tc[2]) & ~pinned
-    lam = clipped_bary(grad, gref, face, x)
+    b = [dot((hr[3 * j], hr[3 * j + 1], hr[3 * j + 2]), x) - hr[9 + j] for j in range(3)]
+    lam = [dr.maximum(v, 0.0) for v in b]
+    sm = dr.maximum(lam[0] + lam[1] + lam[2], 1e-300)
+    lam = [v / sm for v in lam]
     Ti = lam[0] * Tc[0] + lam[1] * Tc[1] + lam[2] * Tc[2]
     mg = margin * dr.gather(Float64, h, face) / s
     return full & (Ti < t - mg)
+
+
+_FIELD = 21   # bits per count in counts(): fronts below 2 M vertices
+
+
+def counts(*masks: Bool) -> list[int]:
+    """How many entries of each mask are set, read back to the host in one sync (the
+    counts packed into one UInt64 sum, ``_FIELD`` bits each, for up to 3 masks)."""
+    n = dr.width(masks[0])
+    if n >= 1 << _FIELD or len(masks) * _FIELD > 64:
+        return [int(dr.count(m)[0]) for m in masks]
+    packed = UInt64(0)
+    for i, m in enumerate(masks):
+        packed = packed | (UInt64(dr.select(m, 1, 0)) << (_FIELD * i))
+    total = int(dr.sum(packed)[0])
+    return [(total >> (_FIELD * i)) & ((1 << _FIELD) - 1) for i in range(len(masks))]
+
+
+def indices(mask: Bool, m: int) -> UInt32:
+    """Ascending indices of the ``m`` set entries of ``mask`` (``dr.compress`` when their
+    number is known already: an exclusive prefix sum numbers them, one scatter places
+    them, no host sync)."""
+    n = dr.width(mask)
+    rank = dr.prefix_sum(UInt32(dr.select(mask, 1, 0)))
+    out = dr.zeros(UInt32, m)
+    dr.scatter(out, dr.arange(UInt32, n), rank, mask)
+    return out
 
 
 def insert_after(i: UInt32, n: int, arrays: list, new: list) -> list:
