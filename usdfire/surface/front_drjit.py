@@ -225,7 +225,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         left = want - (want - rem)           # the reference's want - travelled
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
-        S_pinned_before = S.pinned
+        pinned_before = S.pinned
         dr.eval(f2, x2, d2, peff, pinned)
         S.face, S.x, S.d, S.pinned = f2, x2, d2, pinned
         self.t += dt
@@ -241,7 +241,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         # what the rest of the step needs to know, read back at once (one host sync):
         # vertices that died, segments too long, segments too short or newly pinned vertices
         long, short = self._flags(S)
-        newpin = pinned & ~S_pinned_before
+        newpin = pinned & ~pinned_before
         n_dead, n_long, n_other = ops.counts(dead, long, short | newpin)
         self._np_stale = True
         if n_dead:
@@ -304,7 +304,7 @@ class DrJitFrontSolver(ref.FrontSolver):
                 dr.eval(S.arrays())
         # polylines only become too small by losing vertices or by a new pin (an insertion
         # adds a free vertex or one between two pinned ones): else the last test holds
-        if S.n == 0 or not (check or not self._loops_ok):
+        if S.n == 0 or (self._loops_ok and not check):
             return
         counts = dr.zeros(Int, S.n_loops)
         free = dr.zeros(Int, S.n_loops)

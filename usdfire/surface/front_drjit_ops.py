@@ -217,9 +217,9 @@ def counts(*masks: Bool) -> list[int]:
 
 
 def indices(mask: Bool, m: int) -> UInt32:
-    """Ascending indices of the ``m`` set entries of ``mask`` (``dr.compress`` when their
-    number is known already: an exclusive prefix sum numbers them, one scatter places
-    them, no host sync)."""
+    """Ascending indices of the ``m`` set entries of ``mask``: what ``dr.compress`` returns,
+    without its host sync, when their number is known already (an exclusive prefix sum
+    numbers them, one scatter places them)."""
     n = dr.width(mask)
     rank = dr.prefix_sum(UInt32(dr.select(mask, 1, 0)))
     out = dr.zeros(UInt32, m)
