@@ -23,6 +23,7 @@ from itertools import product
 
 import numpy as np
 
+from usdfire.model import AMBIENT_K
 from usdfire.render.volumes import EmissiveVolume
 
 
@@ -35,7 +36,7 @@ def splat_particles(positions: np.ndarray, widths: np.ndarray, temperature: np.n
                     origin: np.ndarray, voxel_size: float, shape: tuple[int, int, int], *,
                     layer_colors: np.ndarray | None = None,
                     layer_thresholds: np.ndarray | None = None, intensity: float = 1.0,
-                    t_ambient: float = 293.15, t_peak: float = 1400.0,
+                    t_ambient: float = AMBIENT_K, t_peak: float = 1400.0,
                     extinction: float = 0.5, name: str = "Particles") -> EmissiveVolume:
     """Splat particles (N,3) with widths (N,) and temperatures (N,) K into a grid
     whose voxel (0,0,0) is centred at ``origin``."""

@@ -23,6 +23,11 @@ from typing import Protocol
 
 import numpy as np
 
+#: air temperature far from the fire, Kelvin (20 °C): the fallback of
+#: ``fire:fluid:ambientTemperature`` and the default of every solver and splat that
+#: needs an ambient temperature
+AMBIENT_K = 293.15
+
 #: ignitionTime written for vertices the front never reached (time codes).
 NEVER_IGNITED: float = float("inf")
 
@@ -292,7 +297,7 @@ class Settings:
     fluid_viscosity: float = 0.0        #: stage units² / s
     fluid_buoyancy: float = 0.033       #: stage units / s² per Kelvin above ambient
     fluid_cooling: float = 1.5          #: 1 / s
-    fluid_ambient_temperature: float = 293.15  #: Kelvin
+    fluid_ambient_temperature: float = AMBIENT_K  #: Kelvin
     fluid_heat_rate: float = 3000.0     #: Kelvin / s injected at flame points
     fluid_smoke_rate: float = 4.0       #: smoke density / s injected at flame points
     fluid_domain_min: np.ndarray | None = None  #: (3,) world, or None = auto-fit

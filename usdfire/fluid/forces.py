@@ -15,7 +15,8 @@ import numpy as np
 
 from usdfire.backend import Float, dr
 from usdfire.fluid import stencil as st
-from usdfire.fluid.grid import AMBIENT_K, FluidGrid
+from usdfire.fluid.grid import FluidGrid
+from usdfire.model import AMBIENT_K
 
 Vel = tuple[Float, Float, Float]
 

@@ -34,9 +34,6 @@ from usdfire.model import Grid
 #: the boundary tokens of ``fire:fluid:boundary`` (spelled once, in the tokens)
 BOUNDARIES = T.FLUID_BOUNDARIES
 
-#: air temperature far from the fire, Kelvin (20 °C)
-AMBIENT_K = 293.0
-
 
 @dataclass(frozen=True)
 class FluidGrid:

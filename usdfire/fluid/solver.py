@@ -2,7 +2,7 @@
 
 State (flat Dr.Jit ``Float`` arrays, layout in :mod:`usdfire.fluid.grid`):
 ``u = (ux, uy, uz)`` face velocities (stage units / s), ``density`` (smoke,
-arbitrary units ≥ 0), ``temperature`` (K, ambient 293 K), ``q`` (the last
+arbitrary units ≥ 0), ``temperature`` (K, ambient 293.15 K), ``q`` (the last
 pressure-like potential, stage units² / s, warm-starts the next solve).
 """
 from __future__ import annotations
@@ -17,7 +17,8 @@ from usdfire.fluid import diffuse as dif
 from usdfire.fluid import forces as frc
 from usdfire.fluid import project as prj
 from usdfire.fluid import sources as src
-from usdfire.fluid.grid import AMBIENT_K, FluidGrid
+from usdfire.fluid.grid import FluidGrid
+from usdfire.model import AMBIENT_K
 
 
 #: smallest normal float32

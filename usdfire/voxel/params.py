@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from usdfire.fields.speed import SpreadParams
-from usdfire.model import Settings
+from usdfire.model import AMBIENT_K, Settings
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class VoxelParams:
     u_lattice_max: float = 0.1        #: lattice speed of the largest expected speed
     buoyant_speed: float = 1.5        #: m/s, expected plume speed (sets dt_lb with the wind)
     buoyancy: float = 0.5             #: Boussinesq factor β
-    t_ambient: float = 293.15         #: K
+    t_ambient: float = AMBIENT_K      #: K
     t_flame: float = 1400.0           #: K, particles at birth and heat source
     cooling: float = 4.0              #: 1/s, heat-field relaxation to ambient
     particle_rate: float = 20.0       #: particles / s per emitter
