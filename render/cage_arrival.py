@@ -23,7 +23,7 @@ from collections import OrderedDict
 import numpy as np
 
 from usdfire.fields.arrival import ArrivalLattice
-from usdfire.render.subdivision import CACHE_SIZE, _digest
+from usdfire.render.subdivision import CACHE_SIZE, array_digest
 
 #: arrival used in place of +inf (never), as in :mod:`render.char`
 NEVER = 1e30
@@ -102,7 +102,7 @@ class CageArrival:
     def cached_project(self, points: np.ndarray):
         """:meth:`project`, remembered on the content of the cage and the points."""
         points = np.asarray(points, dtype=np.float64)
-        key = (_digest(self.cage_points), _digest(self.cage_tris), _digest(points))
+        key = (array_digest(self.cage_points), array_digest(self.cage_tris), array_digest(points))
         if key in _cache:
             _cache.move_to_end(key)
             return _cache[key]

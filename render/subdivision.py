@@ -39,7 +39,8 @@ CACHE_SIZE = 32
 _cache: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
 
 
-def _digest(a: np.ndarray) -> bytes:
+def array_digest(a: np.ndarray) -> bytes:
+    """A cache key of an array's bytes and shape (16-byte BLAKE2b + the shape)."""
     a = np.ascontiguousarray(a)
     return hashlib.blake2b(a.view(np.uint8).reshape(-1), digest_size=16).digest() + str(a.shape).encode()
 
@@ -48,7 +49,7 @@ def _loop(block: np.ndarray, faces: np.ndarray, levels: int, faces_key: bytes):
     """trimesh Loop subdivision of one (V, 3) block, cached on (faces, levels, block)."""
     from trimesh.remesh import subdivide_loop
 
-    key = (faces_key, levels, _digest(block))
+    key = (faces_key, levels, array_digest(block))
     if key in _cache:
         _cache.move_to_end(key)
         return _cache[key]
@@ -88,7 +89,7 @@ def refine(points: np.ndarray, triangles: np.ndarray, levels: int,
     F = np.ascontiguousarray(triangles, dtype=np.int64)
     if levels <= 0:
         return P, F, attributes
-    fkey = _digest(F)
+    fkey = array_digest(F)
     P2, F2 = _loop(P, F, levels, fkey)
     out = {}
     for name, values in attributes.items():
