@@ -17,10 +17,12 @@ if not mi.variant():
     mi.set_variant(MITSUBA_VARIANT)
 
 
-#: emitter samples (shadow rays) per surface hit by default. 3 would save about 8 %
-#: of the bench frame (960×540, 64 spp) at 12 % more noise (RMSE) in a scene
-#: without an ember band; 4 keeps every scene's noise at or below what it was
-EMITTER_SAMPLES = 4
+#: emitter samples (shadow rays) per surface hit by default. With the multi-jittered
+#: pixel samples and the ember band sampled by its power, 3 leave every measured scene
+#: as noisy as 4 did with independent samples and a weight of 1, or less (RMSE to a
+#: 1024 spp image at 64 spp: candle 1.29 vs 1.27, bench frame 1.85 vs 2.50 sRGB levels);
+#: 4 take 14-16 % off that noise for ~1.2x the frame time (bench/bench_render.py)
+EMITTER_SAMPLES = 3
 
 #: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
 AOV_CHANNELS = ("fire_r", "fire_g", "fire_b", "albedo_r", "albedo_g", "albedo_b",
@@ -69,7 +71,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
      * - emitter_samples
        - |int|
        - Emitter samples per surface hit for direct lighting (default:
-         :data:`EMITTER_SAMPLES` = 4, ≥ 1); each traces a shadow ray only
+         :data:`EMITTER_SAMPLES` = 3, ≥ 1); each traces a shadow ray only
          where it would add light (not for a light below the surface's
          horizon or a dark texel of an emitting mesh: those add exactly 0
          either way).

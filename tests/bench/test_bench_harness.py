@@ -97,8 +97,11 @@ def test_timeit_and_peak_memory_helpers():
     assert med > 0 and spread >= 0
     import numpy as np
     with common.PeakMemory() as pm:
-        a = np.ones(64 * 2 ** 20 // 8)      # 64 MiB, touched
+        a = np.ones(256 * 2 ** 20 // 8)     # 256 MiB, touched
         a += 1
     del a
     if pm.exact:
-        assert pm.delta_mb > 50             # RSS high-water mark saw the 64 MiB array
+        # the RSS high-water mark saw the array; the margin allows for memory that other
+        # threads (Dr.Jit's, earlier tests' renderers) give back during the section, which
+        # lowers the RSS under the entry value the delta is taken from
+        assert pm.delta_mb > 128
