@@ -97,7 +97,7 @@ def run(quick: bool = False) -> list[dict]:
         notes = (f"render only; bake {t_bake:.2f}s + scene {t_scene:.2f}s extra; "
                  f"{it.emitter_samples} emitter samples/hit" if it is integ else
                  f"{secs['render_frame'] / sec:.2f}x the default's speed in this run; the lighting's "
-                 f"noise 14-16 % lower (RMSE at equal spp)")
+                 f"noise 12-13 % lower (RMSE at equal spp)")
         rows.append({"kernel": kernel, "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
                      "throughput": res[0] * res[1] * spp / sec, "unit": "samples/s", "seconds": sec,
                      "peak_mem_mb": _peak_mb(), "bound_fraction": None, "notes": notes})

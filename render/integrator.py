@@ -21,7 +21,7 @@ if not mi.variant():
 #: pixel samples and the ember band sampled by its power, 3 leave every measured scene
 #: as noisy as 4 did with independent samples and a weight of 1, or less (RMSE to a
 #: 1024 spp image at 64 spp: candle 1.29 vs 1.27, bench frame 1.85 vs 2.50 sRGB levels);
-#: 4 take 14-16 % off that noise for ~1.2x the frame time (bench/bench_render.py)
+#: 4 take 12-13 % off that noise for 1.05-1.2x the frame time (bench/bench_render.py)
 EMITTER_SAMPLES = 3
 
 #: the integrator's AOV channels (film names; render.aov maps them to EXR layers)
