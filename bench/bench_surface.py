@@ -40,22 +40,6 @@ _STATE = ("pos", "face", "dirv", "pinned", "loop", "arrival", "t", "t_floor",
           "vertex_steps", "repairs", "full_repairs")
 
 
-def measure_triad_gbs(n: int = 64 * 1024 * 1024, repeats: int = 3) -> float:
-    """Fused triad a = b + s*c over ``n`` float32 (Dr.Jit kernel), GB/s (12 bytes/element)."""
-    from usdfire.backend import Float, dr
-    b = dr.full(Float, 1.0, n)
-    c = dr.full(Float, 2.0, n)
-    dr.eval(b, c)
-    best = np.inf
-    for _ in range(repeats + 1):
-        t = time.perf_counter()
-        a = b + 3.0 * c
-        dr.eval(a)
-        dr.sync_thread()
-        best = min(best, time.perf_counter() - t)
-    return 12.0 * n / best / 1e9
-
-
 def _plane(n: int):
     """n x n quad grid on the unit square, split into 2 n^2 triangles."""
     x = np.linspace(0.0, 1.0, n + 1)

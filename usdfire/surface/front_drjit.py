@@ -33,7 +33,7 @@ import numpy as np
 from usdfire.backend import Bool, Float64, Int, UInt64, dr
 from usdfire.surface import front as ref
 from usdfire.surface import front_drjit_ops as ops
-from usdfire.surface.front_kernels import BORDER, upload, walk_kernel
+from usdfire.surface.front_kernels import BORDER, g3, upload, walk_kernel
 
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
 #: (bench/bench_surface.py, 2 cores, Dr.Jit's default 2 LLVM threads, ratio to numpy in
@@ -54,7 +54,7 @@ class _MeshTables:
         k = self.walk
         self.normal, self.grad, self.gref = k.normal, k.grad, k.gref
         self.tri = upload(Int, topo.tri.ravel())
-        # rows padded to a power of two, read by packet gathers (ops.row)
+        # rows padded to a power of two, read by packet gathers (front_kernels.row)
         near8 = np.zeros((topo.n_faces, 8), dtype=np.int32)
         near8[:, :6] = topo.near6
         self.near8 = upload(Int, near8.ravel())
@@ -221,7 +221,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         moved = ~S.pinned & (s > 0)
         want = dr.select(moved, s * dr.opaque(Float64, dt), 0.0)
         d_in = tuple(dr.select(S.pinned, S.d[c], nrm[c]) for c in range(3))
-        f2, x2, d2, rem, st = T.walk._loop(S.face, S.x, d_in, want, 64)
+        f2, x2, d2, rem, st = T.walk.walk_arrays(S.face, S.x, d_in, want, 64)
         left = want - (want - rem)           # the reference's want - travelled
         peff = tuple(x2[c] + d2[c] * left for c in range(3))
         pinned = S.pinned | (moved & (st == BORDER))
@@ -277,12 +277,12 @@ class DrJitFrontSolver(ref.FrontSolver):
             ni = dr.gather(Int, S.nxt, i)
             pi, pn = ops.gv(S.x, i), ops.gv(S.x, ni)
             fi = dr.gather(Int, S.face, i)
-            fn = ops.g3(T.normal, fi)
+            fn = g3(T.normal, fi)
             v = ops.sub(pn, pi)
             vn = ops.dot(v, fn)
             dvec = ops.unit(tuple(v[c] - vn * fn[c] for c in range(3)))
-            ln = ops.seg_len(S.x, S.nxt)
-            f2, p2, _, _, st = T.walk._loop(fi, pi, dvec, 0.5 * dr.gather(Float64, ln, i), 64)
+            # half the segment's length: |v| is seg_len(x, nxt) at i, the same operations
+            f2, p2, _, _, st = T.walk.walk_arrays(fi, pi, dvec, 0.5 * dr.sqrt(ops.dot(v, v)), 64)
             d2 = ops.unit(tuple(a + b for a, b in zip(ops.gv(S.d, i), ops.gv(S.d, ni))))
             pin2 = (dr.gather(Bool, S.pinned, i) & dr.gather(Bool, S.pinned, ni)) | (st == BORDER)
             new = [*p2, *d2, f2, pin2, dr.gather(Int, S.loop, i)]

@@ -21,7 +21,8 @@ operation by operation so that the two agree to round-off:
   whose segment it splits; removals are a ``dr.compress``), so loop order holds.
 
 Per-face and per-vertex tables are packed in rows of a power-of-two width
-(:func:`row`): Dr.Jit reads a row with packet loads instead of one gather per value.
+(:func:`usdfire.surface.front_kernels.row`, shared with the walk): Dr.Jit reads a row
+with packet loads instead of one gather per value.
 
 Sizes change from step to step and are never baked into a kernel: every
 per-step scalar (time, sub-step, last index) enters as ``dr.opaque``, so each
@@ -29,15 +30,11 @@ kernel is traced once per process and then found in the kernel cache.
 """
 from __future__ import annotations
 
-from usdfire.backend import ArrayXf64, ArrayXi, Bool, Float64, Int, UInt32, UInt64, dr
+from usdfire.backend import ArrayXi, Bool, Float64, Int, UInt32, UInt64, dr
 from usdfire.fields.speed import EXPONENT_CLAMP
+from usdfire.surface.front_kernels import ROW, g3, row
 
 V3 = tuple  # (Float64, Float64, Float64)
-
-
-def g3(table: Float64, idx) -> V3:
-    """Row ``idx`` of a flat (R, 3) float64 table."""
-    return tuple(dr.gather(Float64, table, idx * 3 + c) for c in range(3))
 
 
 def gv(v: V3, idx) -> V3:
@@ -131,12 +128,6 @@ def speeds(model, fuel: Float64, nrm: V3, pinned: Bool, wind: V3 | None) -> Floa
     return dr.select(pinned, 0.0, s)
 
 
-def row(table, idx: Int, width: int, dtype=ArrayXf64) -> list:
-    """Row ``idx`` of a packed (R, width) table (``width`` a power of two: one packet read)."""
-    r = dr.gather(dtype, table, idx, shape=(width, dr.width(idx)))
-    return [r[i] for i in range(width)]
-
-
 def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: UInt64,
           gen: UInt64, face: Int, p: V3, dirv: V3, s: Float64, moved: Bool,
           t: Float64, t_floor: Float64) -> None:
@@ -187,7 +178,7 @@ def dead(here: Float64, near8: Int, h: Float64, arrival: Float64, face: Int, x: 
 
     ``here`` is the walk's packed per-face row (barycentric gradients, then offsets) and
     ``near8`` the stamping's (the face's corners first)."""
-    hr = row(here, face, 16)
+    hr = row(here, face, ROW)
     tri = row(near8, face, 8, ArrayXi)
     Tc = [dr.gather(Float64, arrival, tri[j]) for j in range(3)]
     full = dr.isfinite(Tc[0] + Tc[1] + Tc[2]) & ~pinned

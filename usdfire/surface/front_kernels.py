@@ -54,6 +54,18 @@ def upload(dtype, a) -> object:
     return x
 
 
+def g3(table: Float64, idx, active=True) -> _V3:
+    """Rows ``idx`` of a flat (R, 3) float64 table, as three arrays."""
+    return tuple(dr.gather(Float64, table, idx * 3 + c, active) for c in range(3))  # type: ignore[return-value]
+
+
+def row(table, idx: Int, width: int, dtype=ArrayXf64, active=True) -> list:
+    """Rows ``idx`` of a packed (R, width) table, as ``width`` arrays (``width`` a power
+    of two: Dr.Jit reads a row with aligned packet loads instead of one gather per value)."""
+    r = dr.gather(dtype, table, idx, active, shape=(width, dr.width(idx)))
+    return [r[i] for i in range(width)]
+
+
 def _dot(a: _V3, b: _V3) -> Float64:
     return dr.fma(a[0], b[0], dr.fma(a[1], b[1], a[2] * b[2]))
 
@@ -101,14 +113,6 @@ class WalkKernel:
         dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.edge_unit, self.adj, self.adj_edge,
                 self.here, self.cross)
 
-    def _vec(self, table: Float64, base: Int, active=True) -> _V3:
-        return tuple(dr.gather(Float64, table, base * 3 + c, active) for c in range(3))  # type: ignore[return-value]
-
-    def _row(self, table: Float64, f: Int, active=True) -> list:
-        """Row ``f`` of a packed (F, ROW) table, as ROW arrays (one packet read)."""
-        r = dr.gather(ArrayXf64, table, f, active, shape=(ROW, dr.width(f)))
-        return [r[i] for i in range(ROW)]
-
     def _cross_edge(self, nf: _V3, row_g: list, g: Int, k: Int, d: _V3, go=True) -> _V3:
         """Direction in face ``g`` (entered through its edge ``k``; ``row_g`` its packed
         crossing row) of a point leaving a face of normal ``nf`` along ``d``."""
@@ -120,14 +124,17 @@ class WalkKernel:
                        for i in range(3))
         enters = (ln > 1e-6) & (_dot(dp, inward) > 1e-9)
         # unfold about the edge: the edge-parallel component kept, the rest turned into g
-        e = self._vec(self.edge_unit, 3 * g + k, go & ~enters)
+        e = g3(self.edge_unit, 3 * g + k, go & ~enters)
         along = _dot(d, e)
         perp = dr.sqrt(dr.clip(1.0 - along * along, 0.0, 1.0))
         un, _ = _unit(tuple(along * e[i] + perp * inward[i] for i in range(3)))
         return tuple(dr.select(enters, dp[i], un[i]) for i in range(3))  # type: ignore[return-value]
 
     @dr.syntax
-    def _loop(self, f: Int, x: _V3, d: _V3, rem: Float64, max_crossings: int):
+    def walk_arrays(self, f: Int, x: _V3, d: _V3, rem: Float64, max_crossings: int):
+        """The walk on Dr.Jit arrays (faces, positions, directions, distances to go):
+        ``(face, pos, direction, distance left, status)``, as expressions (one kernel
+        with the caller's other work when evaluated)."""
         x0, x1, x2 = x
         d0, d1, d2 = d
         status = dr.zeros(Int, dr.width(f))
@@ -135,7 +142,7 @@ class WalkKernel:
         active = rem > 0
         it = dr.zeros(Int, dr.width(f))
         while active & (it < max_crossings):
-            h = self._row(self.here, f)
+            h = row(self.here, f, ROW)
             tj = dr.full(Float64, dr.inf, dr.width(f))
             jj = dr.zeros(Int, dr.width(f))
             for j in range(3):               # unrolled: the 3 edges of the face
@@ -151,14 +158,14 @@ class WalkKernel:
             x0, x1, x2 = x0 + d0 * tt, x1 + d1 * tt, x2 + d2 * tt
             crossing = tj < rem
             rem = rem - tt
-            cf = self._row(self.cross, f, crossing)
+            cf = row(self.cross, f, ROW, active=crossing)
             code = Int(dr.select(jj == 0, cf[12], dr.select(jj == 1, cf[13], cf[14])))
             border = crossing & (code < 0)
             status = dr.select(border, BORDER, status)
             go = crossing & (code >= 0)
             nb = dr.select(go, code >> 2, f)
             k = dr.select(go, code & 3, 0)
-            cg = self._row(self.cross, nb, go)
+            cg = row(self.cross, nb, ROW, active=go)
             nd = self._cross_edge((cf[0], cf[1], cf[2]), cg, nb, k, (d0, d1, d2), go)
             d0 = dr.select(go, nd[0], d0)
             d1 = dr.select(go, nd[1], d1)
@@ -178,7 +185,7 @@ class WalkKernel:
         f = upload(Int, face)
         x = tuple(upload(Float64, pos[:, c]) for c in range(3))
         dv = tuple(upload(Float64, d[:, c]) for c in range(3))
-        f2, x2, d2, rem, st = self._loop(f, x, dv, upload(Float64, dist), int(max_crossings))
+        f2, x2, d2, rem, st = self.walk_arrays(f, x, dv, upload(Float64, dist), int(max_crossings))
         dr.eval(f2, x2, d2, rem, st)
         face_out = np.array(f2).astype(np.int64)
         pos_out = np.stack([np.array(c) for c in x2], axis=1)
