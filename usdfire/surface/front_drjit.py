@@ -52,7 +52,7 @@ class _MeshTables:
     def __init__(self, topo):
         self.walk = walk_kernel(topo)
         k = self.walk
-        self.normal, self.grad, self.gref = k.normal, k.grad, k.gref
+        self.normal = k.normal
         self.tri = upload(Int, topo.tri.ravel())
         # rows padded to a power of two, read by packet gathers (front_kernels.row)
         near8 = np.zeros((topo.n_faces, 8), dtype=np.int32)
@@ -182,7 +182,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         if self._fuel_uniform is not None:
             fuel = Float64(self._fuel_uniform)
         else:
-            fuel = ops.fuel_at(T.grad, T.gref, T.tri, self._fuel_dj, S.face, S.x)
+            fuel = ops.fuel_at(T.walk.here, T.tri, self._fuel_dj, S.face, S.x)
         wind = None
         sm = self.speed_model
         if sm.wind_factor > 0 and sm.wind is not None:

@@ -95,21 +95,20 @@ def normals(normal: Float64, x: V3, dirv: V3, face: Int, prv: Int, nxt: Int) -> 
     return tuple(dr.select(bad, dirv[k], c[k] / ln) for k in range(3))
 
 
-def bary(grad: Float64, gref: Float64, face: Int, x: V3) -> V3:
-    """Barycentric coordinates of x in ``face`` (:meth:`MeshTopology.barycentric`)."""
-    return tuple(dot(g3(grad, face * 3 + j), x) - dr.gather(Float64, gref, face * 3 + j) for j in range(3))
-
-
-def clipped_bary(grad, gref, face, x) -> V3:
-    """Barycentrics clipped at 0 and renormalised (the fuel term's and the kill test's)."""
-    lam = tuple(dr.maximum(b, 0.0) for b in bary(grad, gref, face, x))
+def clipped_bary(here: Float64, face: Int, x: V3) -> V3:
+    """Barycentrics of x in ``face`` (:meth:`MeshTopology.barycentric`) clipped at 0 and
+    renormalised (the fuel term's and the kill test's). ``here`` is the walk's packed
+    per-face row (barycentric gradients, then offsets)."""
+    hr = row(here, face, ROW)
+    b = [dot((hr[3 * j], hr[3 * j + 1], hr[3 * j + 2]), x) - hr[9 + j] for j in range(3)]
+    lam = [dr.maximum(v, 0.0) for v in b]
     s = dr.maximum(lam[0] + lam[1] + lam[2], 1e-300)
-    return tuple(b / s for b in lam)
+    return tuple(v / s for v in lam)
 
 
-def fuel_at(grad, gref, tri: Int, fuel: Float64, face: Int, x: V3) -> Float64:
+def fuel_at(here: Float64, tri: Int, fuel: Float64, face: Int, x: V3) -> Float64:
     """F = rho * O interpolated at x (:func:`usdfire.surface.topology.fuel_term_at`)."""
-    lam = clipped_bary(grad, gref, face, x)
+    lam = clipped_bary(here, face, x)
     f = [dr.gather(Float64, fuel, dr.gather(Int, tri, face * 3 + j)) for j in range(3)]
     return lam[0] * f[0] + lam[1] * f[1] + lam[2] * f[2]
 
@@ -176,16 +175,12 @@ def dead(here: Float64, near8: Int, h: Float64, arrival: Float64, face: Int, x: 
          s: Float64, t: Float64, margin: float) -> Bool:
     """Vertices inside ground burnt more than ``margin`` edge lengths earlier (:meth:`FrontSolver._dead`).
 
-    ``here`` is the walk's packed per-face row (barycentric gradients, then offsets) and
-    ``near8`` the stamping's (the face's corners first)."""
-    hr = row(here, face, ROW)
+    ``here`` is the walk's packed per-face row (:func:`clipped_bary`) and ``near8`` the
+    stamping's (the face's corners first)."""
     tri = row(near8, face, 8, ArrayXi)
     Tc = [dr.gather(Float64, arrival, tri[j]) for j in range(3)]
     full = dr.isfinite(Tc[0] + Tc[1] + Tc[2]) & ~pinned
-    b = [dot((hr[3 * j], hr[3 * j + 1], hr[3 * j + 2]), x) - hr[9 + j] for j in range(3)]
-    lam = [dr.maximum(v, 0.0) for v in b]
-    sm = dr.maximum(lam[0] + lam[1] + lam[2], 1e-300)
-    lam = [v / sm for v in lam]
+    lam = clipped_bary(here, face, x)
     Ti = lam[0] * Tc[0] + lam[1] * Tc[1] + lam[2] * Tc[2]
     mg = margin * dr.gather(Float64, h, face) / s
     return full & (Ti < t - mg)

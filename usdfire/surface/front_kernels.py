@@ -11,7 +11,8 @@ one kernel for all points and all crossings instead of one numpy pass over the
 still-moving points per crossing.
 
 The mesh tables (barycentric gradients, adjacency, normals, inward edge
-normals, edge directions) are uploaded once per :class:`~usdfire.surface.topology.MeshTopology`
+normals, packed in rows per face; edge directions) are uploaded once per
+:class:`~usdfire.surface.topology.MeshTopology`
 and kept (:func:`walk_kernel` caches them). Meshes with degenerate (zero-area)
 faces are walked by the numpy reference, which steps over them.
 
@@ -83,17 +84,11 @@ class WalkKernel:
     def __init__(self, topo: MeshTopology):
         self.n_faces = int(topo.tri.shape[0])
         f64 = lambda a: upload(Float64, np.asarray(a, dtype=np.float64).ravel())  # noqa: E731
-        self.grad = f64(topo.grad)                  # (F, 3, 3): row j = gradient of λ_j
-        self.gref = f64(topo.gref)                  # (F, 3)
-        self.gnorm = f64(topo.grad_norm)            # (F, 3)
         self.normal = f64(topo.normal)              # (F, 3)
-        self.inward = f64(topo.inward)              # (F, 3, 3)
         # (F, 3, 3) unit vector of local edge k (corner k+1 -> corner k+2 reversed), as the
         # reference's unfolding computes it
         ev = topo.corners[:, [2, 0, 1], :] - topo.corners[:, [1, 2, 0], :]
         self.edge_unit = f64(unit_rows(ev.reshape(-1, 3))[0])
-        self.adj = upload(Int, topo.adj.ravel())
-        self.adj_edge = upload(Int, topo.adj_edge.ravel())
         # What one crossing reads, packed per face into rows of ROW float64 (a power of two:
         # Dr.Jit reads a row with aligned packet loads and a transpose instead of one gather
         # per value; a face's row is two cache lines instead of scattered over eight tables):
@@ -110,8 +105,7 @@ class WalkKernel:
         cross[:, 3:12] = topo.inward.reshape(F, 9)
         cross[:, 12:15] = np.where(topo.adj >= 0, 4 * topo.adj + topo.adj_edge, -1)
         self.here, self.cross = f64(here), f64(cross)
-        dr.eval(self.grad, self.gref, self.gnorm, self.normal, self.inward, self.edge_unit, self.adj, self.adj_edge,
-                self.here, self.cross)
+        dr.eval(self.normal, self.edge_unit, self.here, self.cross)
 
     def _cross_edge(self, nf: _V3, row_g: list, g: Int, k: Int, d: _V3, go=True) -> _V3:
         """Direction in face ``g`` (entered through its edge ``k``; ``row_g`` its packed
