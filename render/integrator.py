@@ -447,6 +447,21 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             self.step_counts.iterations = iters
         return L, T, Lf, covered
 
+    def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+        """Mitsuba's ``render``, with the film accumulated per pixel where
+        :func:`usdfire.render.film_accumulate.applies` (LLVM, a filter wider than the
+        box: no atomic splat per sample; the same image to float round-off)."""
+        from usdfire.render import film_accumulate
+
+        if isinstance(sensor, int):
+            sensor = scene.sensors()[sensor]
+        if film_accumulate.applies(sensor, develop):
+            img = film_accumulate.render_by_pixels(self, scene, sensor, int(seed), int(spp))
+            if evaluate:
+                dr.eval(img)
+            return img
+        return mi.SamplingIntegrator.render(self, scene, sensor, seed, spp, develop, evaluate)
+
     def aov_names(self):
         """With ``aovs``: the channels of :data:`AOV_CHANNELS` (fire RGB, albedo
         RGB, normal XYZ, depth × hit, alpha, hit), in that order."""
