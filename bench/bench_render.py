@@ -1,6 +1,7 @@
 """Render benchmarks: ray-march throughput for a 200-flame frame and a
 960×540, 64 spp render time (burning sphere, 200 synthetic flames), with the
-default emitter samples per hit and with one more.
+defaults, with one emitter sample per hit more, and with Mitsuba's own film
+splat instead of the per-pixel film (render/film_accumulate.py).
 
     .venv/bin/python -m bench.bench_render          # full
     .venv/bin/python -m bench.bench_render --quick
@@ -83,21 +84,29 @@ def run(quick: bool = False) -> list[dict]:
                           f"shading ({integ.emitter_samples} shadow rays/hit)"})
     # 2) 960x540, 64 spp; 3) the same frame with one emitter sample per hit more than
     #    the default: the trade of the shading's cost against its noise
-    #    (integrator.EMITTER_SAMPLES)
+    #    (integrator.EMITTER_SAMPLES); 4) with Mitsuba's film splat: what the per-pixel
+    #    film saves
     import mitsuba as mi
     res, spp = ((320, 180), 16) if quick else ((960, 540), 64)
     scene, integ, baked, t_scene, t_bake = _setup(200, res, spp)
     more = integ.emitter_samples + 1
-    alt = mi.load_dict({"type": "layered_flames", "emitter_samples": more})
-    alt.set_frame(baked, integ.look, (), integ.ref_length)
+    variants = {f"render_frame_{more}_emitter_samples": (
+                    {"emitter_samples": more}, "the lighting's noise 12-13 % lower (RMSE at equal spp)"),
+                "render_frame_mitsuba_film": (
+                    {"pixel_film": False}, "Mitsuba's per-sample splat into the Gaussian's 5x5 "
+                                           "pixels; the same image to float round-off")}
+    runs = [("render_frame", integ, "")]
+    for kernel, (props, what) in variants.items():
+        alt = mi.load_dict({"type": "layered_flames", **props})
+        alt.set_frame(baked, integ.look, (), integ.ref_length)
+        runs.append((kernel, alt, what))
     secs = {}
-    for kernel, it in (("render_frame", integ), (f"render_frame_{more}_emitter_samples", alt)):
+    for kernel, it, what in runs:
         _timed_render(scene, it, min(spp, 16))           # warm-up
         secs[kernel] = sec = _timed_render(scene, it, spp)
         notes = (f"render only; bake {t_bake:.2f}s + scene {t_scene:.2f}s extra; "
                  f"{it.emitter_samples} emitter samples/hit" if it is integ else
-                 f"{secs['render_frame'] / sec:.2f}x the default's speed in this run; the lighting's "
-                 f"noise 12-13 % lower (RMSE at equal spp)")
+                 f"{secs['render_frame'] / sec:.2f}x the default's speed in this run; {what}")
         rows.append({"kernel": kernel, "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
                      "throughput": res[0] * res[1] * spp / sec, "unit": "samples/s", "seconds": sec,
                      "peak_mem_mb": _peak_mb(), "bound_fraction": None, "notes": notes})

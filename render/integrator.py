@@ -93,6 +93,12 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
          cells of a coarse occupancy grid (:mod:`usdfire.render.occupancy`) and jump
          over its empty cells. The samples kept are the same as without it,
          and the skipped ones are exactly zero, so the image is the same.
+     * - pixel_film
+       - |bool|
+       - Accumulate the film per pixel (default: yes) where
+         :func:`usdfire.render.film_accumulate.applies` (LLVM, a filter wider
+         than the box): the same image as Mitsuba's per-sample splat to float
+         round-off, without its atomic adds. No: Mitsuba's own ``render``.
      * - occupancy_block
        - |int|
        - Cell edge of that grid in field voxels (default: 2, ≥ 1; finer cells
@@ -168,6 +174,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         self.hide_emitters = bool(props.get("hide_emitters", False)) if "hide_emitters" in props else False
         self.aovs = bool(props.get("aovs", False)) if "aovs" in props else False
         self.skip_empty = bool(props.get("skip_empty", True)) if "skip_empty" in props else True
+        self.pixel_film = bool(props.get("pixel_film", True)) if "pixel_film" in props else True
         self.occupancy_block = int(props.get("occupancy_block", 2)) if "occupancy_block" in props else 2
         if self.occupancy_block < 1:
             raise ValueError(f"layered_flames: 'occupancy_block' must be >= 1, got {self.occupancy_block}")
@@ -455,7 +462,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
-        if film_accumulate.applies(sensor, develop):
+        if self.pixel_film and film_accumulate.applies(sensor, develop):
             img = film_accumulate.render_by_pixels(self, scene, sensor, int(seed), int(spp))
             if evaluate:
                 dr.eval(img)
