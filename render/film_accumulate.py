@@ -43,14 +43,32 @@ import mitsuba as mi
 #: floats one pass may store per sample set (values + film positions): 2^28 = 1 GiB
 PASS_FLOATS = 1 << 28
 
+#: most running sums a source-pixel lane keeps ((2n+1)² footprint offsets × channels):
+#: the Gaussian's 25 offsets × (RGBA, weight, 12 AOVs) = 425 fit; a wider filter with
+#: many AOVs keeps Mitsuba's splat rather than compile a loop of a thousand variables
+LANE_SUMS = 512
 
-def applies(sensor, develop: bool) -> bool:
-    """True where :func:`render_by_pixels` replaces Mitsuba's ``render`` for ``sensor``."""
+
+def reach(rfilter) -> int:
+    """n = ⌈radius − ½⌉: a sample in pixel q weighs on pixels q − n … q + n (per axis)."""
+    return max(int(math.ceil(rfilter.radius() - 0.5)), 0)
+
+
+def lane_sums(rfilter, n_channels: int) -> int:
+    """Running sums per source pixel for ``rfilter`` and ``n_channels`` film channels."""
+    return (2 * reach(rfilter) + 1) ** 2 * n_channels
+
+
+def applies(sensor, develop: bool, n_aovs: int = 0) -> bool:
+    """True where :func:`render_by_pixels` replaces Mitsuba's ``render`` for ``sensor``
+    and an integrator with ``n_aovs`` AOV channels."""
     film = sensor.film()
     variant = mi.variant() or ""
+    n_channels = 4 + int(mi.has_flag(film.flags(), mi.FilmFlags.Alpha)) + int(n_aovs)
     return (bool(develop) and variant.startswith("llvm_") and variant.endswith("_rgb")
             and not film.rfilter().is_box_filter() and not film.sample_border()
-            and not mi.has_flag(film.flags(), mi.FilmFlags.Special))
+            and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
+            and lane_sums(film.rfilter(), n_channels) <= LANE_SUMS)
 
 
 def pass_spp(spp: int, n_pixels: int, n_floats: int) -> int:
@@ -171,7 +189,7 @@ def render_by_pixels(integrator, scene, sensor, seed: int = 0, spp: int = 0):
     has_alpha = mi.has_flag(film.flags(), mi.FilmFlags.Alpha)
     C = 3 + int(has_alpha) + 1 + len(aov_names)       # R, G, B, [A], W, AOVs
     rfilter = film.rfilter()
-    n = max(int(math.ceil(rfilter.radius() - 0.5)), 0)
+    n = reach(rfilter)
     per_pass = pass_spp(spp, n_pixels, C - 1 + 2)     # stored: all but W, and x, y
     if n_pixels * per_pass >= 2 ** 32:
         raise ValueError(f"{width}x{height} pixels x {per_pass} samples exceed 2^32 samples per pass")

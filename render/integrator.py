@@ -462,7 +462,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
 
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
-        if self.pixel_film and film_accumulate.applies(sensor, develop):
+        if self.pixel_film and film_accumulate.applies(sensor, develop, len(self.aov_names())):
             img = film_accumulate.render_by_pixels(self, scene, sensor, int(seed), int(spp))
             if evaluate:
                 dr.eval(img)

@@ -47,9 +47,9 @@ def _integrator(fs, baked, **props):
 def _both(monkeypatch, scene, integ, spp=16, seed=3):
     """(Mitsuba's render, the per-pixel render) of the same samples."""
     with monkeypatch.context() as m:
-        m.setattr(film_accumulate, "applies", lambda sensor, develop: False)
+        m.setattr(film_accumulate, "applies", lambda sensor, develop, n_aovs=0: False)
         ref = np.array(mi.render(scene, integrator=integ, spp=spp, seed=seed))
-    assert film_accumulate.applies(scene.sensors()[0], True)
+    assert film_accumulate.applies(scene.sensors()[0], True, len(integ.aov_names()))
     got = np.array(mi.render(scene, integrator=integ, spp=spp, seed=seed))
     return ref, got
 
@@ -115,6 +115,14 @@ def test_box_filter_keeps_mitsubas_render():
     assert not film_accumulate.applies(scene.sensors()[0], True)
     img = np.array(mi.render(scene, integrator=_integrator(fs, baked), spp=4))
     assert img.shape == (30, 40, 3) and np.isfinite(img).all()
+
+
+def test_wide_filter_with_many_channels_keeps_mitsubas_render():
+    """Lanczos (radius 3: 7 x 7 offsets) with the 12 AOVs would keep 49 x 16 = 784 sums a lane."""
+    fs, baked, scene = _scene(rfilter="lanczos")
+    sensor = scene.sensors()[0]
+    assert film_accumulate.applies(sensor, True, 0)                 # 7 x 7 x 4 = 196
+    assert not film_accumulate.applies(sensor, True, 12)
 
 
 def test_pass_spp_divides_and_fits():
