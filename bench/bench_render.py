@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from bench.common import measure_triad_gbs, peak_memory_mb as _peak_mb
 
 
@@ -100,13 +102,23 @@ def run(quick: bool = False) -> list[dict]:
         alt = mi.load_dict({"type": "layered_flames", **props})
         alt.set_frame(baked, integ.look, (), integ.ref_length)
         runs.append((kernel, alt, what))
-    secs = {}
+    # interleaved rounds (the machine's speed drifts within a minute): medians, and each
+    # variant's median per-round ratio to the default
+    rounds = 1 if quick else 3
+    for _, it, _ in runs:
+        _timed_render(scene, it, min(spp, 16))           # warm-up (kernels compiled)
+    secs = {kernel: [] for kernel, _, _ in runs}
+    for _ in range(rounds):
+        for kernel, it, _ in runs:
+            secs[kernel].append(_timed_render(scene, it, spp))
+    base = np.array(secs["render_frame"])
     for kernel, it, what in runs:
-        _timed_render(scene, it, min(spp, 16))           # warm-up
-        secs[kernel] = sec = _timed_render(scene, it, spp)
-        notes = (f"render only; bake {t_bake:.2f}s + scene {t_scene:.2f}s extra; "
-                 f"{it.emitter_samples} emitter samples/hit" if it is integ else
-                 f"{secs['render_frame'] / sec:.2f}x the default's speed in this run; {what}")
+        sec = float(np.median(secs[kernel]))
+        ratio = float(np.median(base / np.array(secs[kernel])))
+        notes = (f"render only, median of {rounds} rounds interleaved with the variants below; "
+                 f"bake {t_bake:.2f}s + scene {t_scene:.2f}s extra; {it.emitter_samples} emitter "
+                 f"samples/hit" if it is integ else
+                 f"{ratio:.2f}x the default's speed (median per-round ratio, {rounds} rounds); {what}")
         rows.append({"kernel": kernel, "size": f"200 flames, {res[0]}x{res[1]}x{spp}spp",
                      "throughput": res[0] * res[1] * spp / sec, "unit": "samples/s", "seconds": sec,
                      "peak_mem_mb": _peak_mb(), "bound_fraction": None, "notes": notes})
