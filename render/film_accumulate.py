@@ -118,7 +118,8 @@ def _trace_pass(integrator, scene, sensor, sampler, spp_pass: int, spp_total: in
 
 def _source_sums(values, x, y, width: int, n_pixels: int, spp_pass: int, rfilter, n: int, offset):
     """Step 2: per source pixel q, Σ_s w_i(x_s) w_j(y_s) v_s for the (2n+1)² offsets and
-    each channel (v = 1 where ``values`` holds None); index [(j·K + i)·C + c]."""
+    each channel (v = 1 where ``values`` holds None): a list of arrays over q, entry
+    (j·K + i)·C + c for offset (i, j) and channel c."""
     K = 2 * n + 1
     C = len(values)
     q = dr.arange(mi.UInt32, n_pixels)

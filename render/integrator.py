@@ -10,6 +10,7 @@ from usdfire.backend import MITSUBA_VARIANT
 import mitsuba as mi
 import drjit as dr
 
+from usdfire.render import film_accumulate
 from usdfire.render.terminator import occluded, shadow_start
 from usdfire.render.units import RenderUnits
 
@@ -458,8 +459,6 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
         """Mitsuba's ``render``, with the film accumulated per pixel where
         :func:`usdfire.render.film_accumulate.applies` (LLVM, a filter wider than the
         box: no atomic splat per sample; the same image to float round-off)."""
-        from usdfire.render import film_accumulate
-
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         if self.pixel_film and film_accumulate.applies(sensor, develop, len(self.aov_names())):
