@@ -12,7 +12,8 @@ The samples of one pixel are neighbours in the wavefront (sample index
 
 1. the integrator's samples are traced and their values (RGB, alpha, AOVs)
    and film positions stored, one pass of at most :data:`PASS_FLOATS`
-   floats at a time;
+   floats at a time (with the sums of steps 2-3, :data:`BAND_FLOATS`, about
+   1.3 GiB of working memory at most besides the film);
 2. one lane per *source* pixel q loops over its samples s and accumulates,
    for each footprint offset (i, j) ∈ [0, 2n]², Σ_s w(x_s) w(y_s) v_s in
    registers, w(x) = the film filter evaluated at the target pixel's centre
@@ -20,7 +21,9 @@ The samples of one pixel are neighbours in the wavefront (sample index
    gives (n = ⌈radius − ½⌉, every non-zero weight of a sample in q lands on
    q − n … q + n);
 3. one lane per *target* pixel t gathers the sums of the sources
-   t + n − (i, j) inside the film.
+   t + n − (i, j) inside the film. Steps 2-3 go by bands of rows (each band's
+   sources: its rows and n more on each side), so the sums of a 4K frame
+   with AOVs never sit in memory at once.
 
 The result is the film's weighted sums of every channel (the weight channel
 included), which Mitsuba's own ``Film.develop`` divides and formats; the
@@ -42,6 +45,10 @@ import mitsuba as mi
 
 #: floats one pass may store per sample set (values + film positions): 2^28 = 1 GiB
 PASS_FLOATS = 1 << 28
+
+#: floats the per-source-pixel sums of one band of rows may take: 2^26 = 256 MiB (the
+#: Gaussian's 25 offsets × 4 channels fit 960×540 in one band; 1080p with AOVs takes ~14)
+BAND_FLOATS = 1 << 26
 
 #: most running sums a source-pixel lane keeps ((2n+1)² footprint offsets × channels):
 #: the Gaussian's 25 offsets × (RGBA, weight, 12 AOVs) = 425 fit; a wider filter with
@@ -116,13 +123,19 @@ def _trace_pass(integrator, scene, sensor, sampler, spp_pass: int, spp_total: in
     return values, sample_pos[0], sample_pos[1]
 
 
-def _source_sums(values, x, y, width: int, n_pixels: int, spp_pass: int, rfilter, n: int, offset):
-    """Step 2: per source pixel q, Σ_s w_i(x_s) w_j(y_s) v_s for the (2n+1)² offsets and
-    each channel (v = 1 where ``values`` holds None): a list of arrays over q, entry
-    (j·K + i)·C + c for offset (i, j) and channel c."""
+def band_rows(width: int, height: int, n: int, n_channels: int) -> int:
+    """Target rows per band: its source rows (2n more) keep at most :data:`BAND_FLOATS` sums."""
+    per_row = width * (2 * n + 1) ** 2 * n_channels
+    return int(min(height, max(1, BAND_FLOATS // per_row - 2 * n)))
+
+
+def _source_sums(values, x, y, width: int, rows: tuple[int, int], spp_pass: int, rfilter, n: int, offset):
+    """Step 2: per source pixel q of film rows [r0, r1), Σ_s w_i(x_s) w_j(y_s) v_s for the
+    (2n+1)² offsets and each channel (v = 1 where ``values`` holds None): a list of arrays
+    over those pixels, entry (j·K + i)·C + c for offset (i, j) and channel c."""
     K = 2 * n + 1
     C = len(values)
-    q = dr.arange(mi.UInt32, n_pixels)
+    q = rows[0] * width + dr.arange(mi.UInt32, (rows[1] - rows[0]) * width)
     qy = q // width
     qx = q - qy * width
     # centre of footprint column i of a sample in q: q − n + i + ½ (film coordinates)
@@ -151,12 +164,13 @@ def _source_sums(values, x, y, width: int, n_pixels: int, spp_pass: int, rfilter
     return list(state[1:])
 
 
-def _target_sums(sums, width: int, height: int, n: int, C: int):
-    """Step 3: per target pixel t, Σ_{i,j} sums[i, j][t + n − (i, j)] over sources inside
-    the film → one flat array in the film's (H, W, C) layout."""
+def _target_sums(sums, width: int, height: int, n: int, C: int, rows: tuple[int, int],
+                 source_row0: int, total):
+    """Step 3: per target pixel t of film rows [r0, r1), Σ_{i,j} sums[i, j][t + n − (i, j)]
+    over sources inside the film (``sums`` from :func:`_source_sums` starting at row
+    ``source_row0``), added to ``total`` in the film's (H, W, C) layout."""
     K = 2 * n + 1
-    n_pixels = width * height
-    t = dr.arange(mi.UInt32, n_pixels)
+    t = rows[0] * width + dr.arange(mi.UInt32, (rows[1] - rows[0]) * width)
     ty = mi.Int32(t // width)
     tx = mi.Int32(t) - ty * width
     out = [mi.Float(0.0) for _ in range(C)]
@@ -165,13 +179,11 @@ def _target_sums(sums, width: int, height: int, n: int, C: int):
         for i in range(K):
             sx = tx + (n - i)
             inside = (sx >= 0) & (sx < width) & (sy >= 0) & (sy < height)
-            src = mi.UInt32(dr.select(inside, sy * width + sx, 0))
+            src = mi.UInt32(dr.select(inside, (sy - source_row0) * width + sx, 0))
             for c in range(C):
                 out[c] += dr.gather(mi.Float, sums[(j * K + i) * C + c], src, inside)
-    flat = dr.zeros(mi.Float, n_pixels * C)
-    for c in range(C):
-        dr.scatter(flat, out[c], t * C + c)
-    return flat
+    for c in range(C):      # each (pixel, channel) once per call: no conflicts
+        dr.scatter_add(total, out[c], t * C + c, mode=dr.ReduceMode.NoConflicts)
 
 
 def render_by_pixels(integrator, scene, sensor, seed: int = 0, spp: int = 0):
@@ -196,17 +208,20 @@ def render_by_pixels(integrator, scene, sensor, seed: int = 0, spp: int = 0):
         raise ValueError(f"{width}x{height} pixels x {per_pass} samples exceed 2^32 samples per pass")
     sampler.set_samples_per_wavefront(per_pass)
     sampler.seed(int(seed), n_pixels * per_pass)
-    total = None
+    band = band_rows(width, height, n, C)
+    total = dr.zeros(mi.Float, n_pixels * C)
     for p in range(spp // per_pass):
         values, x, y = _trace_pass(integrator, scene, sensor, sampler, per_pass, spp, has_alpha)
         dr.eval([a for a in values if a is not None], x, y)
-        sums = _source_sums(values, x, y, width, n_pixels, per_pass, rfilter, n, film.crop_offset())
+        for r0 in range(0, height, band):
+            r1 = min(height, r0 + band)
+            src = (max(0, r0 - n), min(height, r1 + n))
+            sums = _source_sums(values, x, y, width, src, per_pass, rfilter, n, film.crop_offset())
+            dr.eval(sums)
+            _target_sums(sums, width, height, n, C, (r0, r1), src[0], total)
+            dr.eval(total)
+            del sums
         del values, x, y
-        dr.eval(sums)
-        flat = _target_sums(sums, width, height, n, C)
-        del sums
-        total = flat if total is None else total + flat
-        dr.eval(total)
         if p + 1 < spp // per_pass:
             sampler.advance()
             sampler.schedule_state()

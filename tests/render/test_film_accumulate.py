@@ -86,6 +86,17 @@ def test_crop_window(monkeypatch):
     _assert_same(ref, got)
 
 
+def test_bands_of_rows(monkeypatch):
+    """Sums formed by bands of 3 target rows (each with its 2 + 2 source rows) give the
+    one-band image (and Mitsuba's)."""
+    fs, baked, scene = _scene()
+    integ = _integrator(fs, baked)
+    monkeypatch.setattr(film_accumulate, "BAND_FLOATS", 40 * 25 * 4 * 7)   # 7 source rows
+    assert film_accumulate.band_rows(40, 30, 2, 4) == 3
+    ref, got = _both(monkeypatch, scene, integ)
+    _assert_same(ref, got)
+
+
 def test_passes_add_up(monkeypatch):
     """Split into passes (each seeded as Mitsuba seeds a pass: the strata of the
     16 samples dealt 4 to a pass), 4 passes of 4 spp are about as close to a 256 spp
