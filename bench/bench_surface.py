@@ -12,8 +12,8 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
   the process's LLVM threads, Dr.Jit with 1 thread, numpy, ...); the medians count
   and each row gives its median per-round ratio to numpy. (On a loaded machine the
   LLVM thread pool's workers wait for a core at every kernel; one worker waits less.
-  At 100k the ~14k-vertex kernels are one 16k-lane block of the LLVM work split
-  anyway; only the 6n-wide stamping kernels can use the second worker. Each Dr.Jit
+  Dr.Jit's LLVM backend splits even a ~14k-lane kernel into 4 work items, so both
+  workers share every kernel of the 100k case. Each Dr.Jit
   round starts with one untimed step: a new thread count restarts the pool.) On 1M
   triangles the fronts hold ~3x the vertices: cost linear in the front means the
   same vertex-steps/s.

@@ -143,10 +143,9 @@ def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: 
     grows by one per call). ``points4`` is the mesh's points padded to 4 float64 per
     vertex (one packet read per candidate).
 
-    6 n threads rather than n threads with 6 slots unrolled: with n ~ 14 k (100 k
-    triangles) the latter is one block of Dr.Jit's LLVM work split (16 k lanes), so it
-    cannot use a second worker (the stamping alone, interleaved: 1.15x slower with
-    2 LLVM threads, 1.15x faster with one). The scatter-reductions take Dr.Jit's LLVM
+    6 n threads rather than n threads with 6 slots unrolled: measured on the stamping
+    alone, interleaved, at 100 k triangles (n ~ 14 k), the unrolled form was 1.15x
+    slower with 2 LLVM threads and 1.15x faster with one. The scatter-reductions take Dr.Jit's LLVM
     default (a private copy of the target per thread, reduced afterwards): atomic
     min/max straight into memory are compare-and-swap loops on x86, measured 2-3x
     slower here at 100 k triangles."""
