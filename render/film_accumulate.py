@@ -66,12 +66,17 @@ def lane_sums(rfilter, n_channels: int) -> int:
     return (2 * reach(rfilter) + 1) ** 2 * n_channels
 
 
+def film_channels(film, n_aovs: int) -> int:
+    """Channels of ``film``'s storage: R, G, B, [A], W, then ``n_aovs`` AOVs."""
+    return 3 + int(mi.has_flag(film.flags(), mi.FilmFlags.Alpha)) + 1 + int(n_aovs)
+
+
 def applies(sensor, develop: bool, n_aovs: int = 0) -> bool:
     """True where :func:`render_by_pixels` replaces Mitsuba's ``render`` for ``sensor``
     and an integrator with ``n_aovs`` AOV channels."""
     film = sensor.film()
     variant = mi.variant() or ""
-    n_channels = 4 + int(mi.has_flag(film.flags(), mi.FilmFlags.Alpha)) + int(n_aovs)
+    n_channels = film_channels(film, n_aovs)
     return (bool(develop) and variant.startswith("llvm_") and variant.endswith("_rgb")
             and not film.rfilter().is_box_filter() and not film.sample_border()
             and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
@@ -200,7 +205,7 @@ def render_by_pixels(integrator, scene, sensor, seed: int = 0, spp: int = 0):
     aov_names = list(integrator.aov_names())
     film.prepare(aov_names)
     has_alpha = mi.has_flag(film.flags(), mi.FilmFlags.Alpha)
-    C = 3 + int(has_alpha) + 1 + len(aov_names)       # R, G, B, [A], W, AOVs
+    C = film_channels(film, len(aov_names))
     rfilter = film.rfilter()
     n = reach(rfilter)
     per_pass = pass_spp(spp, n_pixels, C - 1 + 2)     # stored: all but W, and x, y

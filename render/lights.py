@@ -40,6 +40,7 @@ import math
 import warnings
 
 import numpy as np
+import trimesh
 
 import mitsuba as mi
 
@@ -218,7 +219,7 @@ def mesh_irradiance_scale(mesh, radius: float) -> float:
     P = np.array(mesh.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
     F = np.array(mesh.faces_buffer(), dtype=np.int64).reshape(-1, 3)
     L = np.array(mesh.attribute_buffer("vertex_ember"), dtype=np.float64).reshape(-1, 3).mean(1)
-    area = 0.5 * np.linalg.norm(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]), axis=1)
+    area = trimesh.triangles.area(P[F])
     return float(np.sum(area * L[F].mean(1))) / max(radius, 1e-9) ** 2
 
 
