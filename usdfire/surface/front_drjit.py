@@ -204,7 +204,6 @@ class DrJitFrontSolver(ref.FrontSolver):
     def max_dt(self) -> float:
         if self.n == 0:
             return np.inf
-        S = self._to_drjit()
         self._normals_speeds_dj()
         m = float(dr.max(self._ns[4])[0])
         return ref.CFL / m if m > 0 else np.inf
