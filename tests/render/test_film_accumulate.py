@@ -7,13 +7,16 @@ Mitsuba's own ``render`` (the path switched off) to float round-off: the
 tolerance is 1e-5 of the image's largest value (float32 sums of up to
 25 × 64 terms in another order; a wrong weight, offset or channel is off by
 far more). Checked for the Gaussian and tent filters, the AOV channels, an
-RGBA film, a crop window, several passes, and a frame of flames lit by every
-kind of light the scene translation makes; split into passes, the passes add up.
+RGBA film, a crop window and bands of rows, on a frame of flames lit by every
+kind of light the scene translation makes and on a published-shaped layout
+(references, instanceable copies, UsdLux lights); split into passes, the passes
+add up.
 """
 import numpy as np
 import pytest
 
 import demo_stages as ds
+import layout_stage as ls
 from usdfire.render.scene import ensure_variant
 
 ensure_variant()
@@ -23,6 +26,7 @@ import usdfire.render.film_accumulate as film_accumulate  # noqa: E402
 from usdfire.render.field import bake  # noqa: E402
 from usdfire.render.frame import field_params, reference_length  # noqa: E402
 from usdfire.render_stage import build_scene  # noqa: E402
+from usdfire.stage.query import open_stage  # noqa: E402
 
 REL_TOL = 1e-5
 
@@ -67,6 +71,19 @@ def test_equals_mitsubas_film(monkeypatch, rfilter):
     ref, got = _both(monkeypatch, scene, _integrator(fs, baked))
     _assert_same(ref, got)
     assert ref[..., :3].mean() > 0.01          # a lit frame, not an empty one
+
+
+def test_published_layout(monkeypatch, tmp_path):
+    """A set shaped like a published one (tests/render/layout_stage.py): a prop asset
+    referenced as instanceable copies, a subdivision cage, one de-instanced burning copy
+    with flames, a UsdLux DistantLight and DomeLight: the same image as Mitsuba's film."""
+    st = open_stage(str(ls.write_layout(tmp_path, n=12, subdiv=1, burning=5)))
+    fs = build_scene(st, 1.0, (48, 27))
+    baked = bake(fs.flames, field_params(fs.look))
+    scene = mi.load_dict(fs.scene_dict)
+    ref, got = _both(monkeypatch, scene, _integrator(fs, baked))
+    _assert_same(ref, got)
+    assert ref.mean() > 0.01
 
 
 def test_aovs_and_alpha(monkeypatch):
