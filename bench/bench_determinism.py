@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from usdfire.backend import Array3f, Float, Int, UInt, dr
+from usdfire.backend import Array3f, Float, Int, UInt, dr, from_numpy
 from usdfire.fluid import sources as src
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
@@ -74,8 +74,8 @@ def run(quick: bool = False) -> list[dict]:
         pos = rng.uniform(0.2, 0.8, (n, 3))
         e = src.Emitters(pos, np.full(n, 100.0), np.full(n, 1.0), rng.normal(size=(n, 3)))
         X = src.to_grid_units(g, e.positions)
-        values = [Float(e.heat.astype(np.float32)), Float(e.smoke.astype(np.float32)),
-                  dr.full(Float, 1.0, n), Float(e.velocity[:, 0].astype(np.float32))]
+        values = [from_numpy(Float, e.heat), from_numpy(Float, e.smoke),
+                  dr.full(Float, 1.0, n), from_numpy(Float, e.velocity[:, 0])]
         for fn in (scatter_splat, src.splat):   # warm-up: compile the kernels
             _inject(fn, g, X, values)
         first = [np.array(a) for a in src.splat(g, X, values[:2], None)]

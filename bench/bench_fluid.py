@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from usdfire.backend import Float, dr
+from usdfire.backend import Float, dr, from_numpy
 from usdfire.fluid import advect as adv
 from usdfire.fluid import linsolve as ls
 from usdfire.fluid import project as prj
@@ -60,9 +60,9 @@ def _time(fn, repeats: int) -> float:
 
 def _fields(g: FluidGrid):
     rng = np.random.default_rng(0)
-    vel = tuple(st.zero_walls(g, Float(rng.uniform(-1, 1, g.n).astype(np.float32) * g.h * 20), c)
+    vel = tuple(st.zero_walls(g, from_numpy(Float, rng.uniform(-1, 1, g.n).astype(np.float32) * g.h * 20), c)
                 for c in range(3))
-    q = Float(rng.uniform(0, 1, g.n).astype(np.float32))
+    q = from_numpy(Float, rng.uniform(0, 1, g.n).astype(np.float32))
     dr.eval(*vel, q)
     vel, _, _ = prj.project(g, vel, tol=1e-3, max_iter=100)
     return vel, q

@@ -10,11 +10,13 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
   fronts meet (no repair expected: the row reports how many happened). The solvers
   restart from one snapshot of the state, 3 rounds interleaved (numpy, Dr.Jit with
   the process's LLVM threads, Dr.Jit with 1 thread, numpy, ...); the medians count
-  and each row gives its median per-round ratio to numpy. (On a loaded machine the
-  LLVM thread pool's workers wait for a core at every kernel; one worker waits less.
-  Dr.Jit's LLVM backend splits even a ~14k-lane kernel into 4 work items, so both
-  workers share every kernel of the 100k case. Each Dr.Jit
-  round starts with one untimed step: a new thread count restarts the pool.) On 1M
+  and each row gives its median per-round ratio to numpy. (Dr.Jit's N LLVM threads
+  are N - 1 pool workers and the calling thread, which runs work items while it
+  waits; a ~14k-lane kernel is split into 4 work items, so at the default 2 the
+  worker and the calling thread share the kernels of the 100k case. On a loaded
+  machine the worker waits for a core at every kernel; 1 thread has no worker.
+  Each Dr.Jit round starts with one untimed step: a new thread count restarts the
+  pool.) On 1M
   triangles the fronts hold ~3x the vertices: cost linear in the front means the
   same vertex-steps/s.
 * ``surface.front_step_merging`` -- 5 x 5 seeds grown to 0.8 of half their spacing,

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from usdfire.backend import ad, dr
+from usdfire.backend import ad, dr, from_numpy
 from usdfire.render_model import FlameSkeletons  # noqa: F401  (plain data, with the other render records)
 
 Float = ad.Float
@@ -166,9 +166,9 @@ def _pack(fl: FlameSkeletons, prm: FieldParams) -> _Packed:
         lo = hi = np.zeros((0, 3))
     lo = lo - reach[:, None]
     hi = hi + reach[:, None]
-    return _Packed(pts=Float(fl.points.astype(np.float32).ravel()),
-                   offset=UInt(off.astype(np.uint32)), nseg=UInt((cnt - 1).astype(np.uint32)),
-                   length=Float(d.astype(np.float32)), scale=Float(s.astype(np.float32)),
+    return _Packed(pts=from_numpy(Float, fl.points),
+                   offset=from_numpy(UInt, off), nseg=from_numpy(UInt, cnt - 1),
+                   length=from_numpy(Float, d), scale=from_numpy(Float, s),
                    lo=lo, hi=hi, e_cut=e_cut, keep=keep, n=int(keep.size))
 
 
@@ -248,11 +248,11 @@ def evaluate(flames: FlameSkeletons, points: np.ndarray, params: FieldParams | N
     if pk.n and len(pts):
         pi, ki = _pairs_for_points(pts, pk)
         if pi.size:
-            x = Array3f(*(Float(pts[pi, c].astype(np.float32)) for c in range(3)))
-            F, Fu = _contribution(x, UInt(ki.astype(np.uint32)), pk, prm.isovalue)
+            x = Array3f(*(from_numpy(Float, pts[pi, c]) for c in range(3)))
+            F, Fu = _contribution(x, from_numpy(UInt, ki), pk, prm.isovalue)
             Iacc = dr.zeros(Float, len(pts))
             Uacc = dr.zeros(Float, len(pts))
-            idx = UInt(pi.astype(np.uint32))
+            idx = from_numpy(UInt, pi)
             dr.scatter_reduce(dr.ReduceOp.Add, Iacc, F, idx)
             dr.scatter_reduce(dr.ReduceOp.Add, Uacc, Fu, idx)
             I = np.array(Iacc, dtype=np.float64)
@@ -310,7 +310,7 @@ def bake(flames: FlameSkeletons, params: FieldParams | None = None, *,
     pk = _pack(flames, prm)
     if pk.n == 0:
         z = np.zeros((1, 1, 1, 2), np.float32)
-        tex = Texture3f(TensorXf(z.ravel(), shape=(1, 1, 1, 2)))
+        tex = Texture3f(from_numpy(TensorXf, z))
         return BakedField(np.zeros(3), np.ones(3), 1.0, (1, 1, 1), z, tex, 0, prm)
     lo = pk.lo.min(axis=0)
     hi = pk.hi.max(axis=0)
@@ -335,14 +335,14 @@ def bake(flames: FlameSkeletons, params: FieldParams | None = None, *,
         jj = i0[sk, 1] + (loc // ex) % ey
         kk = i0[sk, 2] + loc // (ex * ey)
         lin = (kk * ny + jj) * nx + ii
-        x = Array3f(Float((lo[0] + (ii + 0.5) * h).astype(np.float32)),
-                    Float((lo[1] + (jj + 0.5) * h).astype(np.float32)),
-                    Float((lo[2] + (kk + 0.5) * h).astype(np.float32)))
-        F, Fu = _contribution(x, UInt(sk.astype(np.uint32)), pk, prm.isovalue)
-        idx = UInt(lin.astype(np.uint32))
+        x = Array3f(from_numpy(Float, lo[0] + (ii + 0.5) * h),
+                    from_numpy(Float, lo[1] + (jj + 0.5) * h),
+                    from_numpy(Float, lo[2] + (kk + 0.5) * h))
+        F, Fu = _contribution(x, from_numpy(UInt, sk), pk, prm.isovalue)
+        idx = from_numpy(UInt, lin)
         dr.scatter_reduce(dr.ReduceOp.Add, grid_I, F, idx)
         dr.scatter_reduce(dr.ReduceOp.Add, grid_U, Fu, idx)
     a = np.stack([np.array(grid_I), np.array(grid_U)], axis=-1).reshape(nz, ny, nx, 2)
-    tex = Texture3f(TensorXf(a.ravel(), shape=(nz, ny, nx, 2)))
+    tex = Texture3f(from_numpy(TensorXf, a))
     data = np.ascontiguousarray(a.transpose(2, 1, 0, 3))
     return BakedField(lo, hi, float(h), (nx, ny, nz), data, tex, total, prm)

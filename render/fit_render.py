@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usdfire.backend import from_numpy
 from usdfire.render.integrator import LayeredFlamesIntegrator
 
 import mitsuba as mi
@@ -102,16 +103,16 @@ class Basis:
             raise ValueError(f"layer must be 'fire' or 'beauty', got {layer!r}")
         H, W = self.shape
         n = H * W
-        out = [mi.Float(self.fixed[..., c].ravel()) for c in range(3)]
+        out = [from_numpy(mi.Float, self.fixed[..., c]) for c in range(3)]
         for k in range(len(self.layers)):
             e = lv.intensity * lv.colors[k]
             for c in range(3):
-                out[c] = out[c] + e[c] * mi.Float(self.layers[k, ..., c].ravel())
+                out[c] = out[c] + e[c] * from_numpy(mi.Float, self.layers[k, ..., c])
         for c in range(3):
-            out[c] = (out[c] + lv.exposure_gain * mi.Float(self.smoke[..., c].ravel())
-                      + lv.particle_gain * mi.Float(self.particles[..., c].ravel()))
+            out[c] = (out[c] + lv.exposure_gain * from_numpy(mi.Float, self.smoke[..., c])
+                      + lv.particle_gain * from_numpy(mi.Float, self.particles[..., c]))
             if layer == "beauty":
-                out[c] = out[c] + mi.Float(self.rest[..., c].ravel())
+                out[c] = out[c] + from_numpy(mi.Float, self.rest[..., c])
         flat = dr.zeros(mi.Float, 3 * n)
         idx = dr.arange(mi.UInt32, n) * 3
         for c in range(3):

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdfire.backend import MITSUBA_VARIANT
+from usdfire.backend import MITSUBA_VARIANT, from_numpy
 import mitsuba as mi
 import drjit as dr
 
@@ -202,8 +202,8 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             sig = np.asarray(v.sigma_t, dtype=np.float32)
             em = np.asarray(v.emission, dtype=np.float32)
             nz = sig.transpose(2, 1, 0)[..., None]
-            tex_s = mi.Texture3f(mi.TensorXf(np.ascontiguousarray(nz)))
-            tex_e = mi.Texture3f(mi.TensorXf(np.ascontiguousarray(em.transpose(2, 1, 0, 3))))
+            tex_s = mi.Texture3f(from_numpy(mi.TensorXf, nz))
+            tex_e = mi.Texture3f(from_numpy(mi.TensorXf, em.transpose(2, 1, 0, 3)))
             self.volumes.append((np.asarray(v.bbox_min, float), np.asarray(v.bbox_max, float),
                                  tex_s, tex_e, bool(getattr(v, "fire", True))))
         if ref_length is None:
@@ -219,7 +219,7 @@ class LayeredFlamesIntegrator(mi.SamplingIntegrator):
             og = build_occupancy(bounds, self.field, th_min, volumes, block=self.occupancy_block)
             if not og.empty:
                 self.occupancy = og
-                self._occ_buffer = mi.Float(og.flat())
+                self._occ_buffer = from_numpy(mi.Float, og.flat())
 
     def _layer(self, vals, k):
         return vals[min(k, len(vals) - 1)]

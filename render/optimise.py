@@ -40,6 +40,7 @@ import numpy as np
 
 from usdfire.render.fit_render import Basis, LookVars
 from usdfire import tokens as T
+from usdfire.backend import from_numpy
 
 import mitsuba as mi
 import drjit as dr
@@ -124,9 +125,9 @@ class LookParameters:
         """Starting values of the optimised variables (mi.Float each)."""
         v = {}
         if COLORS in self.params:
-            v["log_color"] = mi.Float(np.log(self.col0).ravel())
+            v["log_color"] = from_numpy(mi.Float, np.log(self.col0))
         if INTENSITY in self.params:
-            v["log_intensity"] = mi.Float(np.log(max(float(self.look.intensity), 1e-6)))
+            v["log_intensity"] = mi.Float(float(np.log(max(float(self.look.intensity), 1e-6))))
         if EXPOSURE in self.params:
             v["exposure"] = mi.Float(float(self.look.exposure))
         if THRESHOLDS in self.params:
@@ -134,7 +135,7 @@ class LookParameters:
             gaps = np.log(np.maximum(np.log(th[:-1] / th[1:]), 1e-3))
             v["log_threshold"] = mi.Float(float(np.log(th[-1])))
             if len(gaps):
-                v["log_gap"] = mi.Float(gaps)
+                v["log_gap"] = from_numpy(mi.Float, gaps)
         return v
 
     def thresholds(self, opt) -> list:
@@ -191,10 +192,9 @@ class LookParameters:
 
 def relative_loss(img, target: Target):
     """Σ m (x − y)² / Σ m y² of one target (a Dr.Jit Float, in the AD graph of ``img``)."""
-    y = mi.TensorXf(np.ascontiguousarray(target.image, dtype=np.float32))
+    y = from_numpy(mi.TensorXf, target.image)
     if target.mask is not None:
-        m = np.ascontiguousarray(np.repeat(target.mask[..., None], 3, axis=-1), dtype=np.float32)
-        m = mi.TensorXf(m)
+        m = from_numpy(mi.TensorXf, np.repeat(target.mask[..., None], 3, axis=-1))
     else:
         m = 1.0
     den = float(np.sum((target.image * (1.0 if target.mask is None else target.mask[..., None])) ** 2))

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usdfire.backend import MITSUBA_VARIANT
+from usdfire.backend import MITSUBA_VARIANT, from_numpy
 import mitsuba as mi
 
 from usdfire.render.field import FlameSkeletons
@@ -160,13 +160,13 @@ def mesh_shape(mesh: MeshData, time: float, fps: float, detail: float = 0.0,
             "type": "mesh_attribute", "name": "vertex_ember"}})
     m = mi.Mesh(mesh.path, len(Pw), len(tris), props, True, False)
     params = mi.traverse(m)
-    params["vertex_positions"] = mi.Float(Pw.astype(np.float32).ravel())
-    params["vertex_normals"] = mi.Float(pm.normals.astype(np.float32).ravel())
-    params["faces"] = mi.UInt32(tris.astype(np.uint32).ravel())
+    params["vertex_positions"] = from_numpy(mi.Float, Pw)
+    params["vertex_normals"] = from_numpy(mi.Float, pm.normals)
+    params["faces"] = from_numpy(mi.UInt32, tris)
     params.update()
-    m.add_attribute("vertex_color", 3, mi.Float(pm.color.astype(np.float32).ravel()))
+    m.add_attribute("vertex_color", 3, from_numpy(mi.Float, pm.color))
     if pm.ember is not None:
-        m.add_attribute("vertex_ember", 3, mi.Float(pm.ember.astype(np.float32).ravel()))
+        m.add_attribute("vertex_ember", 3, from_numpy(mi.Float, pm.ember))
     return m, Pw
 
 

@@ -86,14 +86,14 @@ def cie_table() -> np.ndarray:
     """(471, 3) CIE 1931 x̄ȳz̄ at 360..830 nm (1 nm) from Mitsuba, else the fit."""
     if not _CMF_CACHE:
         try:
-            from usdfire.backend import MITSUBA_VARIANT
+            from usdfire.backend import MITSUBA_VARIANT, from_numpy
             import mitsuba as mi
             if mi.variant() is None:
                 mi.set_variant(MITSUBA_VARIANT)
             if mi.variant().startswith("scalar"):
                 tab = np.array([np.array(mi.cie1931_xyz(float(l))) for l in _LAMBDA_NM])
             else:
-                tab = np.array(mi.cie1931_xyz(mi.Float(_LAMBDA_NM))).T
+                tab = np.array(mi.cie1931_xyz(from_numpy(mi.Float, _LAMBDA_NM))).T
             if tab.shape != (_LAMBDA_NM.size, 3):
                 raise ValueError(tab.shape)
         except Exception:  # pragma: no cover - a farm node without mitsuba

@@ -79,3 +79,47 @@ ad = _admod
 #: Mitsuba variant matching this backend (used only by ``render/``).
 MITSUBA_VARIANT: str = "cuda_ad_rgb" if BACKEND == "cuda" else "llvm_ad_rgb"
 
+
+
+# ------------------------------------------------------------------ from numpy
+import numpy as _np  # noqa: E402
+
+#: elements of zeros after every array :func:`from_numpy` hands to Dr.Jit: at least the
+#: widest packet of the LLVM backend (16 lanes with AVX-512) minus one
+PAD_ELEMENTS = 64
+_ALIGN = 64          #: bytes; Dr.Jit's own allocations are aligned alike
+_NUMPY_OF = {
+    dr.VarType.Bool: _np.bool_, dr.VarType.Float16: _np.float16, dr.VarType.Float32: _np.float32,
+    dr.VarType.Float64: _np.float64, dr.VarType.Int8: _np.int8, dr.VarType.UInt8: _np.uint8,
+    dr.VarType.Int32: _np.int32, dr.VarType.UInt32: _np.uint32, dr.VarType.Int64: _np.int64,
+    dr.VarType.UInt64: _np.uint64,
+}
+
+
+def from_numpy(dtype, a):
+    """``dtype(a)`` for numpy data ``a``: a flat Dr.Jit array type (``Float``,
+    ``UInt32``, ``mi.Float``, ...) or a tensor type (``TensorXf``, ``mi.TensorXf``:
+    ``a``'s shape is kept), over a private copy of ``a`` converted to the type's
+    element type. Every numpy array the project hands to Dr.Jit goes through here.
+
+    Dr.Jit's LLVM backend maps a contiguous numpy array without copying it, and its
+    kernels read such an input a whole packet (16 lanes) at a time, the last packet
+    too: past the end of the numpy buffer. That segfaults where the buffer ends less
+    than a packet before an unmapped page (seen in the renderer's field bake of
+    11.4 M voxels, in about half of the runs after a cold kernel cache), and a mapped
+    array follows any later change of its numpy array until the kernel that reads it
+    runs. The copy made here is padded with :data:`PAD_ELEMENTS` zeros and aligned to
+    64 bytes, like Dr.Jit's own allocations (the LLVM backend specialises a kernel on
+    the alignment of its inputs, so numpy's alignment would compile kernels again).
+    """
+    npt = _np.dtype(_NUMPY_OF[dr.type_v(dtype)])
+    src = _np.asarray(a, dtype=npt)
+    n = src.size
+    raw = _np.zeros((n + PAD_ELEMENTS) * npt.itemsize + _ALIGN, _np.uint8)
+    skip = (-raw.ctypes.data) % _ALIGN
+    flat = raw[skip: skip + (n + PAD_ELEMENTS) * npt.itemsize].view(npt)
+    view = flat[:n]
+    view[:] = src.ravel()
+    if dr.is_tensor_v(dtype):
+        return dtype(view.reshape(src.shape))
+    return dtype(view)

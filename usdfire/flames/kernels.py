@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from usdfire.backend import Float64, Int, dr
+from usdfire.backend import Float64, Int, dr, from_numpy
 from usdfire.fields import wind as windmod
 from usdfire.flames.collide import SLIDE_PASSES
 
@@ -72,10 +72,10 @@ class _Modes:
     def __init__(self, basis):
         k, e, omega, phase = windmod.turbulence_modes(basis)
         self.count = int(k.shape[0])
-        self.k = [Float64(np.ascontiguousarray(k[:, a])) for a in range(3)]
-        self.e = [Float64(np.ascontiguousarray(e[:, a])) for a in range(3)]
-        self.omega = Float64(omega)
-        self.phase = Float64(phase)
+        self.k = [from_numpy(Float64, k[:, a]) for a in range(3)]
+        self.e = [from_numpy(Float64, e[:, a]) for a in range(3)]
+        self.omega = from_numpy(Float64, omega)
+        self.phase = from_numpy(Float64, phase)
 
 
 _MODE_CACHE: dict[tuple, _Modes] = {}
@@ -117,7 +117,7 @@ class _FieldData:
     def __init__(self, basis):
         g = np.asarray(basis.grid, dtype=np.float64)
         self.n = np.array(g.shape[:3])
-        self.flat = Float64(np.ascontiguousarray(g).reshape(-1))
+        self.flat = from_numpy(Float64, g)
         self.inv = np.linalg.inv(np.asarray(basis.grid_index_to_world, dtype=np.float64))
 
 
@@ -183,7 +183,7 @@ class _ColliderData:
     """A :class:`usdfire.flames.collide.Collider` as Dr.Jit arrays and constants."""
 
     def __init__(self, col) -> None:
-        self.phi = Float64(np.ascontiguousarray(col.phi, dtype=np.float64).ravel())
+        self.phi = from_numpy(Float64, col.phi)
         self.shape = tuple(int(n) for n in col.phi.shape)
         self.origin = [float(c) for c in col.origin]
         self.h = float(col.h)
@@ -276,9 +276,9 @@ def skeletons_dr(inputs, roots: np.ndarray, lengths: np.ndarray, segments: int, 
         return np.zeros((0, segments + 1, 3))
     tt = dr.opaque(Float64, float(t))
     strengths = [dr.opaque(Float64, float(w.strength(t))) for w in inputs.winds]
-    step = Float64(np.asarray(lengths, dtype=np.float64) / segments)
+    step = from_numpy(Float64, np.asarray(lengths, dtype=np.float64) / segments)
     fb = [float(c) for c in fallback]
-    r = [Float64(np.ascontiguousarray(roots[:, a])) for a in range(3)]
+    r = [from_numpy(Float64, roots[:, a]) for a in range(3)]
     cd = None
     if collider is not None:                      # its arrays, once per collider
         if collider.dr_data is None:

@@ -26,7 +26,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from usdfire.backend import Float, UInt, dr
+from usdfire.backend import Float, UInt, dr, from_numpy
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 from usdfire.fluid.linsolve import jacobi_sweep, neighbour_indices
@@ -196,7 +196,7 @@ class VCycle:
         last = self.grids[-1]
         self.dense = None
         if last.n <= DENSE_MAX:
-            self.dense = Float(np.linalg.pinv(coarse_matrix(last), hermitian=True).astype(np.float32).ravel())
+            self.dense = from_numpy(Float, np.linalg.pinv(coarse_matrix(last), hermitian=True))
             dr.eval(self.dense)
 
     def _coarsest(self, b: Float) -> Float:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usdfire.backend import Float, dr
+from usdfire.backend import Float, dr, from_numpy
 from usdfire.fluid import advect as adv
 from usdfire.fluid import diffuse as dif
 from usdfire.fluid import forces as frc
@@ -95,15 +95,15 @@ class FluidSolver:
     def set_velocity(self, ux: np.ndarray, uy: np.ndarray, uz: np.ndarray) -> None:
         """Set the face velocities from (nx, ny, nz) arrays (see grid.py for positions)."""
         from usdfire.fluid import stencil as st
-        self.u = tuple(st.zero_walls(self.grid, Float(np.ravel(a).astype(np.float32)), c)
+        self.u = tuple(st.zero_walls(self.grid, from_numpy(Float, a), c)
                        for c, a in enumerate((ux, uy, uz)))
         dr.eval(*self.u)
 
     def set_scalars(self, density: np.ndarray | None = None, temperature: np.ndarray | None = None) -> None:
         if density is not None:
-            self.density = Float(np.ravel(density).astype(np.float32))
+            self.density = from_numpy(Float, density)
         if temperature is not None:
-            self.temperature = Float(np.ravel(temperature).astype(np.float32))
+            self.temperature = from_numpy(Float, temperature)
 
     def face_velocity(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s = self.grid.shape
@@ -131,15 +131,15 @@ class FluidSolver:
         g, p = self.grid, self.params
         X = src.to_grid_units(g, e.positions)
         inv_vol = 1.0 / g.h ** 3
-        heat, smoke = src.splat(g, X, [Float(e.heat.astype(np.float32)),
-                                       Float(e.smoke.astype(np.float32))], None)
+        heat, smoke = src.splat(g, X, [from_numpy(Float, e.heat),
+                                       from_numpy(Float, e.smoke)], None)
         self.temperature = self.temperature + (dt * inv_vol) * heat
         self.density = self.density + (dt * inv_vol) * smoke
         dr.eval(self.temperature, self.density)
         ones = dr.full(Float, 1.0, e.count)
         target, cover = [], []
         for c in range(3):
-            w, wv = src.splat(g, X, [ones, Float(e.velocity[:, c].astype(np.float32))], c)
+            w, wv = src.splat(g, X, [ones, from_numpy(Float, e.velocity[:, c])], c)
             cover.append(w)
             target.append(dr.select(w > 0, wv / dr.maximum(w, 1e-30), 0.0))
         self.u = frc.relax_velocity(g, self.u, tuple(target), tuple(cover), p.source_relax_time, dt)

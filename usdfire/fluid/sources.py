@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdfire.backend import Array3f, Float, UInt, dr
+from usdfire.backend import Array3f, Float, UInt, dr, from_numpy
 from usdfire.fluid import stencil as st
 from usdfire.fluid.grid import FluidGrid
 
@@ -57,7 +57,7 @@ DENSE_SPLAT = 4
 
 def to_grid_units(g: FluidGrid, positions: np.ndarray) -> Array3f:
     x = (np.asarray(positions, dtype=np.float64).reshape(-1, 3) - g.lo_array) / g.h
-    return Array3f(*(Float(x[:, a].astype(np.float32)) for a in range(3)))
+    return Array3f(*(from_numpy(Float, x[:, a]) for a in range(3)))
 
 
 def splat(g: FluidGrid, X: Array3f, values: list[Float], lattice: int | None) -> list[Float]:
@@ -104,17 +104,17 @@ def splat(g: FluidGrid, X: Array3f, values: list[Float], lattice: int | None) ->
     idx = np.concatenate(idx_all)
     w = np.concatenate(w_all)
     if DENSE_SPLAT * idx.size >= g.n:     # many points: one dense bincount over the lattice is cheapest
-        return [Float(np.bincount(idx, weights=(w * np.tile(v, 8)).astype(np.float64),
-                                  minlength=g.n).astype(np.float32)) for v in vals]
+        return [from_numpy(Float, np.bincount(idx, weights=(w * np.tile(v, 8)).astype(np.float64),
+                                              minlength=g.n)) for v in vals]
     # few points: sum over the touched cells only, then one scatter of distinct indices (no
     # atomics, so deterministic); bincount adds in point order either way: the same bits
     cells, inv = np.unique(idx, return_inverse=True)
-    target = UInt(cells.astype(np.uint32))
+    target = from_numpy(UInt, cells)
     out = []
     for v in vals:
         sums = np.bincount(inv, weights=(w * np.tile(v, 8)).astype(np.float64), minlength=cells.size)
         o = dr.zeros(Float, g.n)
-        dr.scatter(o, Float(sums.astype(np.float32)), target)
+        dr.scatter(o, from_numpy(Float, sums), target)
         out.append(o)
     dr.eval(*out)
     return out

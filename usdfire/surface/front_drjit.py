@@ -38,8 +38,8 @@ from usdfire.surface.front_kernels import BORDER, g3, upload, walk_kernel
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
 #: (bench/bench_surface.py, 2 cores, Dr.Jit's default 2 LLVM threads, ratio to numpy in
 #: one run: 1.7-2.0x at 12.8 k faces, 1.4x at 51 k, 2.9x at 100 k, 2.0x at 1 M with the
-#: machine otherwise idle; with another process busy on both cores the LLVM workers
-#: wait for a core at every kernel: 0.5x, 0.85x, 0.8-1.0x, 1.0-2.1x)
+#: machine otherwise idle; with another process busy on both cores the LLVM worker
+#: waits for a core at every kernel: 0.5x, 0.85x, 0.8-1.0x, 1.0-2.1x)
 DRJIT_MIN_FACES = 20_000
 BACKENDS = ("auto", "numpy", "drjit")
 _ARRAYS = ("pos", "face", "dirv", "pinned", "loop", "arrival")

@@ -147,8 +147,11 @@ def stamp(near8: Int, points4: Float64, arrival: Float64, best: Float64, first: 
     alone, interleaved, at 100 k triangles (n ~ 14 k), the unrolled form was 1.15x
     slower with 2 LLVM threads and 1.15x faster with one. The scatter-reductions take Dr.Jit's LLVM
     default (a private copy of the target per thread, reduced afterwards): atomic
-    min/max straight into memory are compare-and-swap loops on x86, measured 2-3x
-    slower here at 100 k triangles."""
+    min/max straight into memory are compare-and-swap loops on x86. Measured on the
+    whole sub-step at 100 k triangles, 12 interleaved rounds, same fronts: 0.91x with
+    ``ReduceMode.Direct``, 0.97x with ``ReduceMode.Local``. Two thirds of the 6 n
+    candidates are live (unreached vertices), ~5.4 per vertex stamped, so compacting
+    them first would save little."""
     k = dr.arange(UInt32, 6 * dr.width(face))
     owner = k // 6
     v = dr.gather(Int, near8, dr.gather(Int, face, owner) * 8 + Int(k - owner * 6))

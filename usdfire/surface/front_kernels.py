@@ -24,7 +24,7 @@ import weakref
 
 import numpy as np
 
-from usdfire.backend import ArrayXf64, Bool, Float64, Int, UInt64, dr
+from usdfire.backend import ArrayXf64, Bool, Float64, Int, UInt64, dr, from_numpy
 from usdfire.surface import walk as ref
 from usdfire.surface.topology import MeshTopology
 from usdfire.surface.vectors import unit_rows
@@ -40,13 +40,14 @@ ROW = 16     #: float64 per face in the packed tables of the walk
 
 def upload(dtype, a) -> object:
     """numpy array ``a`` as a Dr.Jit array of ``dtype`` (Float64, Int or Bool), in memory
-    that Dr.Jit allocated (a bit-exact copy made by a kernel).
+    that Dr.Jit allocated (a bit-exact copy made by a kernel of the padded copy that
+    :func:`usdfire.backend.from_numpy` makes).
 
-    The LLVM backend specialises a kernel on the alignment of each input buffer, and an
-    array built straight from numpy keeps numpy's (any multiple of 16 bytes): each upload
-    could then miss the kernel cache and compile the front step's kernels again (~80 ms
-    for the walk). Kernel outputs are always aligned alike."""
-    x = dtype(np.ascontiguousarray(a, dtype={Float64: np.float64, Int: np.int32, Bool: bool}[dtype]))
+    The LLVM backend specialises a kernel on the alignment of each input buffer: the
+    front step's state, replaced by kernel outputs at every sub-step, then always comes
+    in memory aligned alike, and an upload (each run, each repair) never compiles the
+    step's kernels again (~80 ms for the walk)."""
+    x = from_numpy(dtype, a)
     if dtype is Float64:
         x = dr.reinterpret_array(Float64, dr.reinterpret_array(UInt64, x) ^ dr.opaque(UInt64, 0))
     else:

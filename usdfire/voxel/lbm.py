@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usdfire.backend import Float, UInt32, dr
+from usdfire.backend import Float, UInt32, dr, from_numpy
 
 #: D3Q19 velocities: rest, 6 faces, 12 edges; opposite pairs are adjacent.
 E = np.array([
@@ -359,13 +359,13 @@ class Lattice:
         self.force_vector = np.zeros(3)
         self._fscale = dr.opaque(Float, 1.0, self.n) if cfg.forcing else dr.opaque(Float, 0.0)
         self.solid = np.zeros(cfg.shape, bool) if solid is None else np.asarray(solid, bool).copy()
-        self._links = UInt32(link_mask(self.solid, cfg.faces).ravel())
+        self._links = from_numpy(UInt32, link_mask(self.solid, cfg.faces))
         rho0 = np.ones(cfg.shape) if rho0 is None else rho0
         u0 = np.zeros(cfg.shape + (3,)) if u0 is None else u0
         feq = equilibrium(np.asarray(rho0, float), np.asarray(u0, float), cfg.equilibrium)
         feq[:, self.solid] = W[:, None]
         # stored shifted, g_q = f_q − w_q: float32 then resolves small deviations
-        self.f = [Float((feq[q] - W[q]).ravel().astype(np.float32)) for q in range(Q)]
+        self.f = [from_numpy(Float, feq[q] - W[q]) for q in range(Q)]
         dr.eval(self.f)
         self._step = dr.freeze(_make_step(cfg))
         self._moments = None
@@ -380,13 +380,13 @@ class Lattice:
         if np.array_equal(solid, self.solid):
             return
         self.solid = solid.copy()
-        self._links = UInt32(link_mask(self.solid, self.cfg.faces).ravel())
+        self._links = from_numpy(UInt32, link_mask(self.solid, self.cfg.faces))
 
     def set_force_scale(self, scale: np.ndarray) -> None:
         """Per-cell force multiplier s(x): F(x) = s(x) · force_vector (needs ``forcing``)."""
         if not self.cfg.forcing:
             raise ValueError("LatticeConfig.forcing is False: no body force to scale")
-        self._fscale = Float(np.asarray(scale, np.float32).ravel())
+        self._fscale = from_numpy(Float, scale)
 
     # -- stepping -----------------------------------------------------------
     def step(self, count: int = 1) -> None:
