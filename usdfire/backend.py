@@ -19,6 +19,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as _np
+
 _LLVM_CANDIDATES = (
     "/usr/lib/x86_64-linux-gnu/libLLVM-19.so",
     "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1",
@@ -82,8 +84,6 @@ MITSUBA_VARIANT: str = "cuda_ad_rgb" if BACKEND == "cuda" else "llvm_ad_rgb"
 
 
 # ------------------------------------------------------------------ from numpy
-import numpy as _np  # noqa: E402
-
 #: elements of zeros after every array :func:`from_numpy` hands to Dr.Jit: at least the
 #: widest packet of the LLVM backend (16 lanes with AVX-512) minus one
 PAD_ELEMENTS = 64
@@ -100,7 +100,8 @@ def from_numpy(dtype, a):
     """``dtype(a)`` for numpy data ``a``: a flat Dr.Jit array type (``Float``,
     ``UInt32``, ``mi.Float``, ...) or a tensor type (``TensorXf``, ``mi.TensorXf``:
     ``a``'s shape is kept), over a private copy of ``a`` converted to the type's
-    element type. Every numpy array the project hands to Dr.Jit goes through here.
+    element type. Every numpy array that usdfire, its renderer and the benchmarks
+    hand to Dr.Jit goes through here (``tests/test_from_numpy.py`` scans for others).
 
     Dr.Jit's LLVM backend maps a contiguous numpy array without copying it, and its
     kernels read such an input a whole packet (16 lanes) at a time, the last packet
