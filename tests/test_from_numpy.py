@@ -7,7 +7,8 @@ last packet. The renderer's field bake segfaulted that way in about half of the
 tests put an array's end right before a page that may not be read (a guard page)
 and show that the direct construction crashes while ``from_numpy`` does not
 (both in a child process), that ``from_numpy`` copies, pads and aligns, and that
-no module of usdfire or the renderer builds a Dr.Jit array straight from numpy.
+no module of usdfire, the renderer, the benchmarks or the tests builds a Dr.Jit
+array straight from numpy.
 """
 from __future__ import annotations
 
@@ -125,7 +126,7 @@ def _direct_constructions(path: Path, root: Path = ROOT) -> list[str]:
 
 
 def test_no_module_builds_a_dr_jit_array_straight_from_numpy():
-    files = [p for d in ("usdfire", "render", "bench") for p in sorted((ROOT / d).rglob("*.py"))]
+    files = [p for d in ("usdfire", "render", "bench", "tests") for p in sorted((ROOT / d).rglob("*.py"))]
     found = [hit for p in files for hit in _direct_constructions(p)]
     assert not found, "use usdfire.backend.from_numpy:\n" + "\n".join(found)
 

@@ -100,8 +100,9 @@ def from_numpy(dtype, a):
     """``dtype(a)`` for numpy data ``a``: a flat Dr.Jit array type (``Float``,
     ``UInt32``, ``mi.Float``, ...) or a tensor type (``TensorXf``, ``mi.TensorXf``:
     ``a``'s shape is kept), over a private copy of ``a`` converted to the type's
-    element type. Every numpy array that usdfire, its renderer and the benchmarks
-    hand to Dr.Jit goes through here (``tests/test_from_numpy.py`` scans for others).
+    element type. Every numpy array that usdfire, its renderer, the benchmarks and
+    the tests hand to Dr.Jit goes through here (``tests/test_from_numpy.py`` scans
+    the sources for a Dr.Jit constructor applied to numpy data).
 
     Dr.Jit's LLVM backend maps a contiguous numpy array without copying it, and its
     kernels read such an input a whole packet (16 lanes) at a time, the last packet

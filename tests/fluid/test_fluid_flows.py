@@ -56,7 +56,7 @@ def test_taylor_green_inviscid_loss_is_numerical_viscosity_of_order_Uh():
 
 
 def _box_mass_error(n, scheme, trace):
-    from usdfire.backend import Float
+    from usdfire.backend import Float, from_numpy
     from usdfire.fluid import stencil as st
     from usdfire.fluid.advect import advect_scalar
     L = np.pi
@@ -65,12 +65,12 @@ def _box_mass_error(n, scheme, trace):
     # cellular flow with zero normal velocity on every wall of [0, π]²
     ux = np.sin(fx[..., 0]) * np.cos(fx[..., 1])
     uy = -np.cos(fy[..., 0]) * np.sin(fy[..., 1])
-    vel = tuple(st.zero_walls(g, Float(a.ravel().astype(np.float32)), c)
+    vel = tuple(st.zero_walls(g, from_numpy(Float, a), c)
                 for c, a in enumerate((ux, uy, np.zeros_like(ux))))
     c = g.cell_centres()
     d0 = np.exp(-np.sum((c[..., :2] - [0.3 * L, 0.5 * L]) ** 2, -1) / (2 * (L / 10) ** 2)).astype(np.float32)
     steps = int(4.0 / g.h)
-    d = Float(d0.ravel())
+    d = from_numpy(Float, d0)
     for _ in range(steps):
         d = advect_scalar(g, d, vel, 4.0 / steps, scheme, trace)
     d = np.array(d)

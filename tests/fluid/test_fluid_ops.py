@@ -7,7 +7,7 @@ identities are checked to 1e-6 and solver results to their stated residual.
 import numpy as np
 import pytest
 
-from usdfire.backend import Float, dr
+from usdfire.backend import Float, dr, from_numpy
 from usdfire.fluid import stencil as st
 from usdfire.fluid.advect import advect_scalar, advect_velocity
 from usdfire.fluid.diffuse import diffuse_field
@@ -19,7 +19,7 @@ BCS = ("fixed", "periodic")
 
 def _random_vel(g, seed=0):
     rng = np.random.default_rng(seed)
-    vel = tuple(st.zero_walls(g, Float(rng.standard_normal(g.n).astype(np.float32)), c) for c in range(3))
+    vel = tuple(st.zero_walls(g, from_numpy(Float, rng.standard_normal(g.n)), c) for c in range(3))
     dr.eval(*vel)
     return vel
 
@@ -57,7 +57,7 @@ def test_projection_removes_a_gradient_field():
     g = FluidGrid(shape=(16, 12, 10), h=0.2, lo=(0.0, 0.0, 0.0), boundary="periodic")
     # a pure gradient field (of a smooth potential) projects to ~0
     rng = np.random.default_rng(3)
-    phi = Float(rng.standard_normal(g.n).astype(np.float32))
+    phi = from_numpy(Float, rng.standard_normal(g.n))
     zero = tuple(dr.zeros(Float, g.n) for _ in range(3))
     from usdfire.fluid.project import subtract_gradient
     grad = subtract_gradient(g, zero, phi)          # = -grad(phi), zero normal flux on walls
@@ -71,7 +71,7 @@ def test_projection_removes_a_gradient_field():
 def test_zero_dt_and_zero_velocity_are_identity(scheme, bc):
     g = FluidGrid(shape=(12, 10, 8), h=0.1, lo=(0.0, 0.0, 0.0), boundary=bc)
     rng = np.random.default_rng(2)
-    q = Float(rng.uniform(0, 1, g.n).astype(np.float32))
+    q = from_numpy(Float, rng.uniform(0, 1, g.n))
     vel = _random_vel(g)
     assert np.array_equal(np.array(advect_scalar(g, q, vel, 0.0, scheme)), np.array(q))
     zero = tuple(dr.zeros(Float, g.n) for _ in range(3))
@@ -90,7 +90,7 @@ def test_periodic_shift_wraps(scheme):
     q = rng.uniform(0, 1, g.shape).astype(np.float32)
     dt = 0.25
     vel = (dr.full(Float, 3 * g.h / dt, g.n), dr.full(Float, -2 * g.h / dt, g.n), dr.zeros(Float, g.n))
-    out = Float(q.ravel())
+    out = from_numpy(Float, q)
     for _ in range(7):  # 21 cells in x: wraps past the boundary (16 cells)
         out = advect_scalar(g, out, vel, dt, scheme)
     expect = np.roll(np.roll(q, 21, axis=0), -14, axis=1)
@@ -114,7 +114,7 @@ def test_diffusion_of_a_fourier_mode_matches_the_discrete_closed_form():
     x = g.cell_centres()[..., 0]
     k, nu, dt = 3.0, 0.2, 0.5
     w = np.sin(k * x).astype(np.float32)
-    out, stats = diffuse_field(g, Float(w.ravel()), None, nu, dt, tol=1e-7)
+    out, stats = diffuse_field(g, from_numpy(Float, w), None, nu, dt, tol=1e-7)
     factor = 1.0 / (1.0 + nu * dt / g.h ** 2 * (2 - 2 * np.cos(k * g.h)))
     np.testing.assert_allclose(_np(out, g), factor * w, atol=2e-6)
 
@@ -215,12 +215,12 @@ def test_trilinear_sample_matches_scipy_inside_and_outside_the_box(shape, lattic
     X[:50] = np.floor(X[:50])                     # exactly on samples and cell corners
     Xf = np.ascontiguousarray(X.astype(np.float32))
     P = st.Array3f(*(Float(Xf[:, a]) for a in range(3)))
-    got = np.asarray(st.sample(g, Float(field.ravel()), lattice, P))
+    got = np.asarray(st.sample(g, from_numpy(Float, field), lattice, P))
     ref = _reference_trilinear(field, lattice, Xf.astype(np.float64))
     np.testing.assert_allclose(got, ref, atol=2e-6)
-    val, lo, hi = (np.asarray(v) for v in st.sample(g, Float(field.ravel()), lattice, P, bounds=True))
+    val, lo, hi = (np.asarray(v) for v in st.sample(g, from_numpy(Float, field), lattice, P, bounds=True))
     np.testing.assert_array_equal(val, got)
     assert np.all(lo <= val + 1e-6) and np.all(val <= hi + 1e-6)
     # a NaN position stays inside the grid (no out-of-range gather) and gives a finite value
     nanP = st.Array3f(Float([np.nan]), Float([0.5]), Float([0.5]))
-    assert np.isfinite(np.asarray(st.sample(g, Float(field.ravel()), lattice, nanP))).all()
+    assert np.isfinite(np.asarray(st.sample(g, from_numpy(Float, field), lattice, nanP))).all()

@@ -5,7 +5,7 @@ import pytest
 
 from usdfire.fluid import sources as src
 from usdfire.fluid.grid import FluidGrid
-from usdfire.backend import Float
+from usdfire.backend import Float, from_numpy
 
 
 @pytest.mark.parametrize("bc", ["fixed", "periodic"])
@@ -14,7 +14,7 @@ def test_sparse_and_dense_splat_are_bit_identical(bc, monkeypatch):
     rng = np.random.default_rng(0)
     n = 200                                  # 1600 corners of 12288 cells: the sparse path
     X = src.to_grid_units(g, rng.uniform(-0.2, 3.5, (n, 3)))   # some outside the box (clamped)
-    vals = [Float(rng.normal(size=n).astype(np.float32)) for _ in range(2)]
+    vals = [from_numpy(Float, rng.normal(size=n)) for _ in range(2)]
     for lattice in (None, 0, 1, 2):
         sparse = [np.array(a) for a in src.splat(g, X, vals, lattice)]
         monkeypatch.setattr(src, "DENSE_SPLAT", 10 ** 9)

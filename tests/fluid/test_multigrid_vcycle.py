@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usdfire.backend import Float, dr
+from usdfire.backend import Float, dr, from_numpy
 from usdfire.fluid import multigrid as mg
 from usdfire.fluid.grid import FluidGrid
 from usdfire.fluid.linsolve import jacobi_sweep, neg_laplacian
@@ -23,7 +23,7 @@ def _reference(grids, b, level=0):
     g = grids[level]
     if level == len(grids) - 1:
         A = mg.coarse_matrix(g)
-        return Float((np.linalg.pinv(A, hermitian=True) @ np.array(b, dtype=np.float64)).astype(np.float32))
+        return from_numpy(Float, np.linalg.pinv(A, hermitian=True) @ np.array(b, dtype=np.float64))
     w = mg.OMEGA
     x = dr.zeros(Float, g.n)
     for _ in range(2):
@@ -31,8 +31,8 @@ def _reference(grids, b, level=0):
     r = np.array(b - neg_laplacian(g, x, None)).reshape(g.shape)
     nx, ny, nz = g.shape
     rc = 0.5 * r.reshape(nx // 2, 2, ny // 2, 2, nz // 2, 2).sum(axis=(1, 3, 5))
-    e = np.array(_reference(grids, Float(rc.ravel().astype(np.float32)), level + 1)).reshape(rc.shape)
-    x = x + Float(np.repeat(np.repeat(np.repeat(e, 2, 0), 2, 1), 2, 2).ravel())
+    e = np.array(_reference(grids, from_numpy(Float, rc), level + 1)).reshape(rc.shape)
+    x = x + from_numpy(Float, np.repeat(np.repeat(np.repeat(e, 2, 0), 2, 1), 2, 2))
     for _ in range(2):
         x = (1 - w) * x + w * jacobi_sweep(g, x, b)
     return x

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import demo_stages as ds
+from usdfire.backend import from_numpy
 from usdfire.render.field import bake
 from usdfire.render.frame import field_params
 from usdfire.render.occupancy import build_occupancy
@@ -23,7 +24,7 @@ def test_occupancy_is_conservative():
     rng = np.random.default_rng(0)
     p = baked.bbox_min + rng.random((200_000, 3)) * (baked.bbox_max - baked.bbox_min)
     uvw = (p - baked.bbox_min) / (baked.bbox_max - baked.bbox_min)
-    val = baked.texture.eval(mi.Point3f(*(mi.Float(uvw[:, c].astype(np.float32)) for c in range(3))))
+    val = baked.texture.eval(mi.Point3f(*(from_numpy(mi.Float, uvw[:, c]) for c in range(3))))
     I = np.array(val[0])
     hot = I >= th
     assert hot.sum() > 100

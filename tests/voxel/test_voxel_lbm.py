@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from usdfire.backend import Float
+from usdfire.backend import Float, from_numpy
 from usdfire.voxel.lbm import EQUILIBRIA, E, OPP, W, Lattice, LatticeConfig, equilibrium
 
 MAGIC_TAU = 0.5 + np.sqrt(3.0 / 16.0)
@@ -151,7 +151,7 @@ def test_fused_kernel_matches_numpy_stream_and_collide(model):
     rho0 = 1 + 0.01 * rng.standard_normal(shape)
     f0 = equilibrium(rho0, u0, model) + 1e-3 * W[:, None, None, None] * rng.standard_normal((19,) + shape)
     lat = Lattice(LatticeConfig(shape, tau=tau, forcing=True, equilibrium=model))
-    lat.f = [Float((f0[q] - W[q]).ravel().astype(np.float32)) for q in range(19)]
+    lat.f = [from_numpy(Float, f0[q] - W[q]) for q in range(19)]
     lat.force_vector = force
     lat.step(1)
     got = np.stack([np.asarray(lat.f[q]).reshape(shape) + W[q] for q in range(19)])
