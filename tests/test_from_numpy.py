@@ -34,7 +34,7 @@ base = ctypes.addressof(ctypes.c_char.from_buffer(buf))
 libc = ctypes.CDLL(None)
 libc.mprotect.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
 assert libc.mprotect(base + 2 * page, page, 0) == 0          # the page after the array
-n = 1000                                                      # not a multiple of 16 lanes
+n = 1001                                                      # not a multiple of 4, 8 or 16 lanes
 a = np.frombuffer(buf, dtype=np.float32, count=n, offset=2 * page - 4 * n)
 a[:] = 1.0
 x = from_numpy(Float, a) if sys.argv[1] == "from_numpy" else Float(a)
@@ -56,7 +56,7 @@ def test_direct_construction_reads_past_the_array_and_from_numpy_does_not():
     assert direct.returncode != 0, "Dr.Jit no longer reads past a mapped numpy array: from_numpy's reason is gone"
     safe = _guarded("from_numpy")
     assert safe.returncode == 0, safe.stderr[-2000:]
-    assert "sum 3000.0" in safe.stdout
+    assert "sum 3003.0" in safe.stdout
 
 
 def test_from_numpy_copies_and_converts():
