@@ -27,7 +27,8 @@ A gently bumpy n x n grid (2 n^2 triangles: n = 224 gives 100,352, n = 708 gives
 Throughput = front vertices x sub-steps / second. The Dr.Jit solver's state upload
 (once per run in the pipeline, again after each repair) is outside the timed steps of
 ``front_step`` and inside those of ``front_step_merging``; it compiles nothing
-(``front_kernels.upload``), so round 0 is the only one that compiles kernels.
+(``usdfire.backend.from_numpy`` aligns it like Dr.Jit's own memory), so round 0 is
+the only one that compiles kernels.
 
 Run: ``.venv/bin/python -m bench.bench_surface`` (``--quick``: 12.8k and 51k triangles).
 """

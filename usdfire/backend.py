@@ -117,9 +117,10 @@ def from_numpy(dtype, a):
     npt = _np.dtype(_NUMPY_OF[dr.type_v(dtype)])
     src = _np.asarray(a, dtype=npt)
     n = src.size
-    raw = _np.zeros((n + PAD_ELEMENTS) * npt.itemsize + _ALIGN, _np.uint8)
+    raw = _np.empty((n + PAD_ELEMENTS) * npt.itemsize + _ALIGN, _np.uint8)
     skip = (-raw.ctypes.data) % _ALIGN
     flat = raw[skip: skip + (n + PAD_ELEMENTS) * npt.itemsize].view(npt)
+    flat[n:] = 0
     view = flat[:n]
     view[:] = src.ravel()
     if dr.is_tensor_v(dtype):

@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from usdfire.backend import Bool, Float64, Int, UInt64, dr
+from usdfire.backend import Bool, Float64, Int, UInt64, dr, from_numpy
 from usdfire.surface import front as ref
 from usdfire.surface import front_drjit_ops as ops
-from usdfire.surface.front_kernels import BORDER, g3, upload, walk_kernel
+from usdfire.surface.front_kernels import BORDER, g3, walk_kernel
 
 #: meshes with at least this many faces run the Dr.Jit step under ``backend="auto"``
 #: (bench/bench_surface.py, 2 cores, Dr.Jit's default 2 LLVM threads, ratio to numpy in
@@ -53,15 +53,15 @@ class _MeshTables:
         self.walk = walk_kernel(topo)
         k = self.walk
         self.normal = k.normal
-        self.tri = upload(Int, topo.tri.ravel())
+        self.tri = from_numpy(Int, topo.tri.ravel())
         # rows padded to a power of two, read by packet gathers (front_kernels.row)
         near8 = np.zeros((topo.n_faces, 8), dtype=np.int32)
         near8[:, :6] = topo.near6
-        self.near8 = upload(Int, near8.ravel())
+        self.near8 = from_numpy(Int, near8.ravel())
         points4 = np.zeros((topo.n_vertices, 4))
         points4[:, :3] = topo.points
-        self.points4 = upload(Float64, points4.ravel())
-        self.h = upload(Float64, topo.h)
+        self.points4 = from_numpy(Float64, points4.ravel())
+        self.h = from_numpy(Float64, topo.h)
         dr.eval(self.tri, self.near8, self.points4, self.h)
 
 
@@ -111,7 +111,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         self._np_stale = False
         super().__init__(topo, vertex_fuel, speed, t0, pose)
         self._tab = _MeshTables(topo)
-        self._fuel_dj = upload(Float64, self.fuel)
+        self._fuel_dj = from_numpy(Float64, self.fuel)
         self._sh = None                   # (numpy spacing_h it came from, Float64)
         self._best = dr.full(Float64, dr.inf, topo.n_vertices)
         self._first = dr.full(UInt64, _FIRST0, topo.n_vertices)
@@ -147,12 +147,12 @@ class DrJitFrontSolver(ref.FrontSolver):
         a = self._np
         S = _State()
         pos, dirv = np.asarray(a["pos"], np.float64), np.asarray(a["dirv"], np.float64)
-        S.x = tuple(upload(Float64, pos[:, c]) for c in range(3))
-        S.d = tuple(upload(Float64, dirv[:, c]) for c in range(3))
-        S.face = upload(Int, a["face"])
-        S.pinned = upload(Bool, a["pinned"])
-        S.loop = upload(Int, a["loop"])
-        S.arrival = upload(Float64, a["arrival"])
+        S.x = tuple(from_numpy(Float64, pos[:, c]) for c in range(3))
+        S.d = tuple(from_numpy(Float64, dirv[:, c]) for c in range(3))
+        S.face = from_numpy(Int, a["face"])
+        S.pinned = from_numpy(Bool, a["pinned"])
+        S.loop = from_numpy(Int, a["loop"])
+        S.arrival = from_numpy(Float64, a["arrival"])
         S.n_loops = int(a["loop"].max()) + 1 if len(a["loop"]) else 1
         S.relink()
         dr.eval(S.arrays(), S.arrival)
@@ -168,7 +168,7 @@ class DrJitFrontSolver(ref.FrontSolver):
 
     def _spacing(self) -> Float64:
         if self._sh is None or self._sh[0] is not self.spacing_h:
-            self._sh = (self.spacing_h, upload(Float64, self.spacing_h))
+            self._sh = (self.spacing_h, from_numpy(Float64, self.spacing_h))
         return self._sh[1]
 
     # ---------------------------------------------------------------- physics
@@ -188,7 +188,7 @@ class DrJitFrontSolver(ref.FrontSolver):
         if sm.wind_factor > 0 and sm.wind is not None:
             x = np.stack([_host(c) for c in S.x], axis=1)
             w = np.asarray(sm.wind(x, self.t), dtype=np.float64)
-            wind = tuple(upload(Float64, w[:, c]) for c in range(3))
+            wind = tuple(from_numpy(Float64, w[:, c]) for c in range(3))
         s = ops.speeds(sm, fuel, nrm, S.pinned, wind)
         rate = s / dr.gather(Float64, self._spacing(), S.face)     # for max_dt, same kernel
         dr.eval(nrm, s, rate)

@@ -38,24 +38,6 @@ _V3 = tuple[Float64, Float64, Float64]
 ROW = 16     #: float64 per face in the packed tables of the walk
 
 
-def upload(dtype, a) -> object:
-    """numpy array ``a`` as a Dr.Jit array of ``dtype`` (Float64, Int or Bool), in memory
-    that Dr.Jit allocated (a bit-exact copy made by a kernel of the padded copy that
-    :func:`usdfire.backend.from_numpy` makes).
-
-    The LLVM backend specialises a kernel on the alignment of each input buffer: the
-    front step's state, replaced by kernel outputs at every sub-step, then always comes
-    in memory aligned alike, and an upload (each run, each repair) never compiles the
-    step's kernels again (~80 ms for the walk)."""
-    x = from_numpy(dtype, a)
-    if dtype is Float64:
-        x = dr.reinterpret_array(Float64, dr.reinterpret_array(UInt64, x) ^ dr.opaque(UInt64, 0))
-    else:
-        x = x ^ dr.opaque(dtype, False if dtype is Bool else 0)
-    dr.eval(x)
-    return x
-
-
 def g3(table: Float64, idx, active=True) -> _V3:
     """Rows ``idx`` of a flat (R, 3) float64 table, as three arrays."""
     return tuple(dr.gather(Float64, table, idx * 3 + c, active) for c in range(3))  # type: ignore[return-value]
@@ -84,7 +66,7 @@ class WalkKernel:
 
     def __init__(self, topo: MeshTopology):
         self.n_faces = int(topo.tri.shape[0])
-        f64 = lambda a: upload(Float64, np.asarray(a, dtype=np.float64).ravel())  # noqa: E731
+        f64 = lambda a: from_numpy(Float64, a)  # noqa: E731
         self.normal = f64(topo.normal)              # (F, 3)
         # (F, 3, 3) unit vector of local edge k (corner k+1 -> corner k+2 reversed), as the
         # reference's unfolding computes it
@@ -177,10 +159,10 @@ class WalkKernel:
         dist = np.asarray(distance, dtype=np.float64)
         pos = np.asarray(pos, dtype=np.float64)
         d = np.asarray(direction, dtype=np.float64)
-        f = upload(Int, face)
-        x = tuple(upload(Float64, pos[:, c]) for c in range(3))
-        dv = tuple(upload(Float64, d[:, c]) for c in range(3))
-        f2, x2, d2, rem, st = self.walk_arrays(f, x, dv, upload(Float64, dist), int(max_crossings))
+        f = from_numpy(Int, face)
+        x = tuple(from_numpy(Float64, pos[:, c]) for c in range(3))
+        dv = tuple(from_numpy(Float64, d[:, c]) for c in range(3))
+        f2, x2, d2, rem, st = self.walk_arrays(f, x, dv, from_numpy(Float64, dist), int(max_crossings))
         dr.eval(f2, x2, d2, rem, st)
         face_out = np.array(f2).astype(np.int64)
         pos_out = np.stack([np.array(c) for c in x2], axis=1)
